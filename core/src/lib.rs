@@ -1,0 +1,46 @@
+//! # kamae-core
+//!
+//! The engine of Kamae, a pose finder for artists: sketch a stick figure, get back real 3D human
+//! poses that match it, seen from the angle you drew. This crate has no GUI and no CLI; the app
+//! (`kamae`) and the maintainers' tool (`kamae-builder`) are thin layers over it.
+//!
+//! ## Brief overview
+//! * [`joints`]: the ten major joints, their names and the order the app asks for them.
+//! * [`view`]: camera directions, the paper's 24-view set and orthographic projection.
+//! * [`feature`]: the 90-bit joint-order feature (the paper's "joint-order relationships").
+//! * [`query`]: a partial sketch as a code plus mask, with the near-tie tolerance.
+//! * [`search`]: the bitset scan: top k distinct poses at their best view, plus the histogram.
+//! * [`kernels`]: the scoring loop, compiled per CPU feature and chosen at run time.
+//! * [`skeleton`]: Acclaim skeletons and forward kinematics.
+//! * [`db`]: the pose database and its versioned, validated file format.
+//! * [`render`]: the tiny-skia thumbnail renderer (off the GPU, usable from any thread).
+//! * [`align`]: similarity fits that lay a result over the sketch.
+//! * [`synthetic`]: reproducible synthetic skeletons and databases for tests and benchmarks.
+//! * [`fsutil`]: atomic file writes.
+//!
+//! Data flow: the builder turns AMC frames into [`db::NewPose`]s (channel values of a
+//! [`skeleton::Skeleton`]); [`db::Database`] runs forward kinematics, turns each figure to face
+//! +z, projects its ten joints from every [`view::View`] and stores one [`feature::Feature`] per
+//! (pose, view) in a [`search::FeatureIndex`]. A sketch becomes a [`query::Query`]; the search
+//! returns [`search::Hit`]s; [`render`] draws each hit's figure from its view.
+
+pub mod align;
+pub mod db;
+pub mod feature;
+pub mod fsutil;
+pub mod joints;
+pub mod kernels;
+pub mod query;
+pub mod render;
+pub mod search;
+pub mod skeleton;
+pub mod synthetic;
+pub mod view;
+
+pub use db::Database;
+pub use feature::Feature;
+pub use joints::{INPUT_ORDER, JOINT_COUNT, Joint};
+pub use kernels::Kernel;
+pub use query::{Query, QueryOptions, Sketch};
+pub use search::{FeatureIndex, Hit, SearchOptions, SearchResult};
+pub use view::{View, ViewSet};

@@ -1,0 +1,607 @@
+//! The bitset search: score every feature, keep each pose once at its best view, return the top
+//! k poses and the histogram of all scores.
+//!
+//! # How it is fast
+//! * Features are two parallel arrays (the low 64 bits and the high 26 bits), stored pose by
+//!   pose, so a scan reads 12 bytes per feature and a pose's views are contiguous.
+//! * The scan scores a block of poses at once into a byte buffer with the best
+//!   [`Kernel`](crate::Kernel) for this CPU, then takes each pose's best view from the buffer.
+//! * Scores are small integers (0 to 90), so the top k is kept with a running threshold over a
+//!   histogram of admitted scores instead of a heap: a pose below the threshold costs one compare.
+//! * Large indexes are split in two halves scanned on two threads and merged; small ones stay on
+//!   one thread, where a hand-off would cost more than it saves.
+//!
+//! Ties are broken deterministically: equal scores rank by lower feature index, and a pose's best
+//! view is its first view with the best score.
+
+use crate::feature::{BIT_COUNT, Feature};
+use crate::kernels::{Kernel, KernelQuery};
+use crate::query::Query;
+use serde::{Deserialize, Serialize};
+use std::cmp::Reverse;
+
+/// Number of features scored per kernel call.
+const BLOCK_FEATURES: usize = 4096;
+
+/// Below this many features the search stays on one thread (measured: `cargo bench -p
+/// kamae-core`, group `threads`).
+pub const PARALLEL_MIN_FEATURES: usize = 400_000;
+
+/// How many threads one search may use.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Threads {
+    /// One thread for small indexes, two for large ones.
+    #[default]
+    Auto,
+    /// Exactly this many (at least 1).
+    Fixed(usize),
+}
+
+/// Settings of one search.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SearchOptions {
+    /// How many distinct poses to return.
+    pub k: usize,
+    /// Threads to use.
+    pub threads: Threads,
+    /// Whether to count the histogram of every feature's score.
+    pub histogram: bool,
+}
+
+impl Default for SearchOptions {
+    fn default() -> Self {
+        SearchOptions {
+            k: 100,
+            threads: Threads::Auto,
+            histogram: true,
+        }
+    }
+}
+
+/// One result: a pose at its best-scoring view.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct Hit {
+    /// Pose index.
+    pub pose: u32,
+    /// Index of the pose's best feature.
+    pub feature: u32,
+    /// Index of that feature's view in the view set.
+    pub view: u16,
+    /// Agreeing bits inside the query's mask.
+    pub score: u32,
+}
+
+/// Number of histogram bins: one per score 0..=90.
+pub const HISTOGRAM_BINS: usize = BIT_COUNT + 1;
+
+/// What a search returns.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SearchResult {
+    /// The best poses, best first, each once.
+    pub hits: Vec<Hit>,
+    /// `histogram[s]` is the number of features that scored `s` (all zero unless asked for).
+    pub histogram: [u32; HISTOGRAM_BINS],
+    /// The best possible score of the query.
+    pub max_score: u32,
+    /// Features scored.
+    pub features_scanned: usize,
+}
+
+impl SearchResult {
+    fn empty(max_score: u32) -> SearchResult {
+        SearchResult {
+            hits: Vec::new(),
+            histogram: [0; HISTOGRAM_BINS],
+            max_score,
+            features_scanned: 0,
+        }
+    }
+}
+
+/// Errors in the shape of a feature index.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+pub enum IndexError {
+    /// The per-feature arrays differ in length.
+    #[error("feature arrays differ in length: {lo} low words, {hi} high words, {views} views")]
+    LengthMismatch {
+        /// Low words.
+        lo: usize,
+        /// High words.
+        hi: usize,
+        /// View indices.
+        views: usize,
+    },
+    /// Pose offsets are not a non-decreasing sequence from 0 to the number of features.
+    #[error("pose offsets must rise from 0 to {features}; offset {at} is out of order")]
+    BadPoseOffsets {
+        /// Number of features.
+        features: usize,
+        /// Index of the first bad offset.
+        at: usize,
+    },
+    /// More features or poses than 32-bit ids allow.
+    #[error("too many features or poses for 32-bit ids")]
+    TooLarge,
+}
+
+/// Features stored pose by pose, ready to scan.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct FeatureIndex {
+    lo: Vec<u64>,
+    hi: Vec<u32>,
+    view: Vec<u16>,
+    /// `pose_start[p]..pose_start[p + 1]` are pose `p`'s features; one more entry than poses.
+    pose_start: Vec<u32>,
+    max_pose_features: usize,
+}
+
+impl FeatureIndex {
+    /// An index from features grouped by pose: `poses[p]` lists pose `p`'s `(view, feature)`s.
+    pub fn from_poses<'a, I>(poses: I) -> Result<FeatureIndex, IndexError>
+    where
+        I: IntoIterator<Item = &'a [(u16, Feature)]>,
+    {
+        let mut index = FeatureIndex {
+            pose_start: vec![0],
+            ..FeatureIndex::default()
+        };
+        for pose in poses {
+            index.push_pose(pose.iter().copied())?;
+        }
+        Ok(index)
+    }
+
+    /// Appends one pose's `(view, feature)`s; returns the new pose's index.
+    pub fn push_pose(
+        &mut self,
+        features: impl IntoIterator<Item = (u16, Feature)>,
+    ) -> Result<u32, IndexError> {
+        if self.pose_start.is_empty() {
+            self.pose_start.push(0);
+        }
+        let before = self.lo.len();
+        for (view, f) in features {
+            self.lo.push(f.lo);
+            self.hi.push(f.hi & crate::feature::HI_MASK);
+            self.view.push(view);
+        }
+        let end = u32::try_from(self.lo.len()).map_err(|_| IndexError::TooLarge)?;
+        let pose = u32::try_from(self.pose_start.len() - 1).map_err(|_| IndexError::TooLarge)?;
+        self.pose_start.push(end);
+        self.max_pose_features = self.max_pose_features.max(self.lo.len() - before);
+        Ok(pose)
+    }
+
+    /// An index from raw arrays, checked.
+    pub fn from_parts(
+        lo: Vec<u64>,
+        hi: Vec<u32>,
+        view: Vec<u16>,
+        pose_start: Vec<u32>,
+    ) -> Result<FeatureIndex, IndexError> {
+        if lo.len() != hi.len() || lo.len() != view.len() {
+            return Err(IndexError::LengthMismatch {
+                lo: lo.len(),
+                hi: hi.len(),
+                views: view.len(),
+            });
+        }
+        let features = lo.len();
+        u32::try_from(features).map_err(|_| IndexError::TooLarge)?;
+        if pose_start.first() != Some(&0) {
+            return Err(IndexError::BadPoseOffsets { features, at: 0 });
+        }
+        let mut max_pose_features = 0;
+        for (at, w) in pose_start.windows(2).enumerate() {
+            if w[1] < w[0] {
+                return Err(IndexError::BadPoseOffsets {
+                    features,
+                    at: at + 1,
+                });
+            }
+            max_pose_features = max_pose_features.max((w[1] - w[0]) as usize);
+        }
+        if pose_start.last().map(|&e| e as usize) != Some(features) {
+            return Err(IndexError::BadPoseOffsets {
+                features,
+                at: pose_start.len() - 1,
+            });
+        }
+        let hi = hi
+            .into_iter()
+            .map(|h| h & crate::feature::HI_MASK)
+            .collect();
+        Ok(FeatureIndex {
+            lo,
+            hi,
+            view,
+            pose_start,
+            max_pose_features,
+        })
+    }
+
+    /// Number of features.
+    pub fn len(&self) -> usize {
+        self.lo.len()
+    }
+
+    /// True when there are no features.
+    pub fn is_empty(&self) -> bool {
+        self.lo.is_empty()
+    }
+
+    /// Number of poses.
+    pub fn pose_count(&self) -> usize {
+        self.pose_start.len().saturating_sub(1)
+    }
+
+    /// Feature `i`.
+    pub fn feature(&self, i: usize) -> Option<Feature> {
+        Some(Feature {
+            lo: *self.lo.get(i)?,
+            hi: *self.hi.get(i)?,
+        })
+    }
+
+    /// The view index of feature `i`.
+    pub fn view_of(&self, i: usize) -> Option<u16> {
+        self.view.get(i).copied()
+    }
+
+    /// The range of feature indices of pose `p`.
+    pub fn pose_features(&self, p: usize) -> std::ops::Range<usize> {
+        match (self.pose_start.get(p), self.pose_start.get(p + 1)) {
+            (Some(&a), Some(&b)) => a as usize..b as usize,
+            _ => 0..0,
+        }
+    }
+
+    /// Bytes used by the scanned arrays and their bookkeeping.
+    pub fn heap_bytes(&self) -> usize {
+        self.lo.len() * 8 + self.hi.len() * 4 + self.view.len() * 2 + self.pose_start.len() * 4
+    }
+
+    /// Searches with the best kernel for this CPU.
+    pub fn search(&self, query: &Query, options: &SearchOptions) -> SearchResult {
+        self.search_with_kernel(query, options, Kernel::detect())
+    }
+
+    /// Searches with a given kernel (for benchmarks; an unsupported kernel falls back to the
+    /// portable one).
+    pub fn search_with_kernel(
+        &self,
+        query: &Query,
+        options: &SearchOptions,
+        kernel: Kernel,
+    ) -> SearchResult {
+        let max_score = query.max_score();
+        if query.is_empty() || self.is_empty() {
+            return SearchResult::empty(max_score);
+        }
+        let kernel = if Kernel::available().contains(&kernel) {
+            kernel
+        } else {
+            Kernel::Portable
+        };
+        let kq = KernelQuery::new(query.code, query.mask);
+        let threads = match options.threads {
+            Threads::Auto if self.len() >= PARALLEL_MIN_FEATURES => {
+                rayon::current_num_threads().clamp(1, 2)
+            }
+            Threads::Auto => 1,
+            Threads::Fixed(n) => n.max(1),
+        };
+        let partial = if threads == 1 {
+            self.scan(0..self.pose_count(), kq, options, kernel)
+        } else {
+            let ranges = self.split_poses(threads);
+            use rayon::prelude::*;
+            let parts: Vec<Partial> = ranges
+                .into_par_iter()
+                .map(|r| self.scan(r, kq, options, kernel))
+                .collect();
+            let mut merged = Partial::new(options.k);
+            for part in parts {
+                for (m, h) in merged.histogram.iter_mut().zip(part.histogram.iter()) {
+                    *m += h;
+                }
+                merged.top.candidates.extend(part.top.finish());
+            }
+            merged
+        };
+        let mut histogram = [0u32; HISTOGRAM_BINS];
+        histogram.copy_from_slice(&partial.histogram[..HISTOGRAM_BINS]);
+        SearchResult {
+            hits: partial.top.finish(),
+            histogram,
+            max_score,
+            features_scanned: self.len(),
+        }
+    }
+
+    /// Splits the poses into `parts` ranges of about equal feature counts.
+    fn split_poses(&self, parts: usize) -> Vec<std::ops::Range<usize>> {
+        let mut ranges = Vec::with_capacity(parts);
+        let mut start = 0;
+        for k in 1..=parts {
+            let target = (self.len() * k / parts) as u32;
+            let end = if k == parts {
+                self.pose_count()
+            } else {
+                self.pose_start
+                    .partition_point(|&s| s < target)
+                    .min(self.pose_count())
+                    .max(start)
+            };
+            ranges.push(start..end);
+            start = end;
+        }
+        ranges
+    }
+
+    fn scan(
+        &self,
+        poses: std::ops::Range<usize>,
+        kq: KernelQuery,
+        options: &SearchOptions,
+        kernel: Kernel,
+    ) -> Partial {
+        let mut partial = Partial::new(options.k);
+        let mut scores = vec![0u8; BLOCK_FEATURES.max(self.max_pose_features)];
+        let mut sub_histograms = [[0u32; 256]; 4];
+        let mut pose = poses.start;
+        while pose < poses.end {
+            let first = self.pose_start[pose] as usize;
+            let mut end_pose = pose + 1;
+            while end_pose < poses.end
+                && self.pose_start[end_pose + 1] as usize - first <= BLOCK_FEATURES
+            {
+                end_pose += 1;
+            }
+            let last = self.pose_start[end_pose] as usize;
+            let block = &mut scores[..last - first];
+            kernel.score_unchecked_dispatch(
+                &self.lo[first..last],
+                &self.hi[first..last],
+                kq,
+                block,
+            );
+            if options.histogram {
+                let mut chunks = block.chunks_exact(4);
+                for c in &mut chunks {
+                    sub_histograms[0][c[0] as usize] += 1;
+                    sub_histograms[1][c[1] as usize] += 1;
+                    sub_histograms[2][c[2] as usize] += 1;
+                    sub_histograms[3][c[3] as usize] += 1;
+                }
+                for &s in chunks.remainder() {
+                    sub_histograms[0][s as usize] += 1;
+                }
+            }
+            if options.k > 0 {
+                for p in pose..end_pose {
+                    let a = self.pose_start[p] as usize - first;
+                    let b = self.pose_start[p + 1] as usize - first;
+                    let views = &block[a..b];
+                    let Some(&best) = views.iter().max() else {
+                        continue;
+                    };
+                    let best = u32::from(best);
+                    if best < partial.top.threshold {
+                        continue;
+                    }
+                    let offset = views
+                        .iter()
+                        .position(|&s| u32::from(s) == best)
+                        .unwrap_or(0);
+                    let feature = first + a + offset;
+                    partial.top.admit(Hit {
+                        pose: p as u32,
+                        feature: feature as u32,
+                        view: self.view[feature],
+                        score: best,
+                    });
+                }
+            }
+            pose = end_pose;
+        }
+        for sub in &sub_histograms {
+            for (h, s) in partial.histogram.iter_mut().zip(sub) {
+                *h += s;
+            }
+        }
+        partial
+    }
+}
+
+struct Partial {
+    top: TopK,
+    histogram: [u32; HISTOGRAM_BINS],
+}
+
+impl Partial {
+    fn new(k: usize) -> Partial {
+        Partial {
+            top: TopK::new(k),
+            histogram: [0; HISTOGRAM_BINS],
+        }
+    }
+}
+
+/// Top k by a running score threshold: once k admitted poses score at least `t + 1`, nothing
+/// scoring `t` or less can make the top k.
+struct TopK {
+    k: usize,
+    threshold: u32,
+    /// Admitted candidates scoring at least `threshold`.
+    at_or_above: usize,
+    counts: [usize; HISTOGRAM_BINS + 1],
+    candidates: Vec<Hit>,
+}
+
+impl TopK {
+    fn new(k: usize) -> TopK {
+        TopK {
+            k,
+            threshold: 0,
+            at_or_above: 0,
+            counts: [0; HISTOGRAM_BINS + 1],
+            candidates: Vec::with_capacity(k.min(4096) * 2),
+        }
+    }
+
+    fn admit(&mut self, hit: Hit) {
+        let score = (hit.score as usize).min(HISTOGRAM_BINS);
+        self.candidates.push(hit);
+        self.counts[score] += 1;
+        self.at_or_above += 1;
+        while (self.threshold as usize) < HISTOGRAM_BINS
+            && self.at_or_above - self.counts[self.threshold as usize] >= self.k
+        {
+            self.at_or_above -= self.counts[self.threshold as usize];
+            self.threshold += 1;
+        }
+        if self.candidates.len() >= 2 * self.k + 1024 {
+            let threshold = self.threshold;
+            self.candidates.retain(|h| h.score >= threshold);
+        }
+    }
+
+    fn finish(mut self) -> Vec<Hit> {
+        let threshold = self.threshold;
+        self.candidates.retain(|h| h.score >= threshold);
+        self.candidates
+            .sort_unstable_by_key(|h| (Reverse(h.score), h.feature));
+        self.candidates.truncate(self.k);
+        self.candidates
+    }
+}
+
+/// The obvious search, for tests: score everything, best view per pose, sort.
+pub fn reference_search(index: &FeatureIndex, query: &Query, k: usize) -> SearchResult {
+    let mut result = SearchResult::empty(query.max_score());
+    if query.is_empty() {
+        return result;
+    }
+    let mut hits = Vec::new();
+    for p in 0..index.pose_count() {
+        let mut best: Option<Hit> = None;
+        for f in index.pose_features(p) {
+            let Some(feature) = index.feature(f) else {
+                continue;
+            };
+            let score = query.score(feature);
+            result.histogram[score as usize] += 1;
+            if best.is_none_or(|b| score > b.score) {
+                let view = index.view_of(f).unwrap_or(0);
+                best = Some(Hit {
+                    pose: p as u32,
+                    feature: f as u32,
+                    view,
+                    score,
+                });
+            }
+        }
+        hits.extend(best);
+    }
+    hits.sort_by_key(|h| (Reverse(h.score), h.feature));
+    hits.truncate(k);
+    result.hits = hits;
+    result.features_scanned = index.len();
+    result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn index_from(poses: &[Vec<Feature>]) -> FeatureIndex {
+        let grouped: Vec<Vec<(u16, Feature)>> = poses
+            .iter()
+            .map(|p| p.iter().enumerate().map(|(v, &f)| (v as u16, f)).collect())
+            .collect();
+        FeatureIndex::from_poses(grouped.iter().map(|p| p.as_slice())).unwrap_or_default()
+    }
+
+    fn feature_strategy() -> impl Strategy<Value = Feature> {
+        (any::<u64>(), any::<u32>()).prop_map(|(lo, hi)| Feature {
+            lo,
+            hi: hi & crate::feature::HI_MASK,
+        })
+    }
+
+    #[test]
+    fn empty_mask_returns_nothing() {
+        let index = index_from(&[vec![Feature::default(); 3]]);
+        let r = index.search(&Query::default(), &SearchOptions::default());
+        assert!(r.hits.is_empty());
+        assert_eq!(r.histogram.iter().sum::<u32>(), 0);
+    }
+
+    #[test]
+    fn exact_match_ranks_first_and_ties_go_to_the_lower_index() {
+        let target = Feature {
+            lo: 0xdead_beef,
+            hi: 0x155,
+        };
+        let other = Feature {
+            lo: !0xdead_beef,
+            hi: 0,
+        };
+        let index = index_from(&[
+            vec![other, other],
+            vec![other, target],
+            vec![target, target],
+        ]);
+        let r = index.search(
+            &Query::exact(target),
+            &SearchOptions {
+                k: 2,
+                ..Default::default()
+            },
+        );
+        assert_eq!(r.hits.len(), 2);
+        assert_eq!(
+            (r.hits[0].pose, r.hits[0].view, r.hits[0].score),
+            (1, 1, 90)
+        );
+        assert_eq!(
+            (r.hits[1].pose, r.hits[1].view, r.hits[1].feature),
+            (2, 0, 4)
+        );
+        assert_eq!(r.histogram.iter().sum::<u32>(), 6);
+        assert_eq!(r.histogram[90], 3);
+    }
+
+    #[test]
+    fn bad_parts_are_rejected() {
+        assert!(FeatureIndex::from_parts(vec![1], vec![], vec![0], vec![0, 1]).is_err());
+        assert!(FeatureIndex::from_parts(vec![1], vec![1], vec![0], vec![0, 2]).is_err());
+        assert!(
+            FeatureIndex::from_parts(vec![1, 2], vec![1, 2], vec![0, 0], vec![0, 2, 1, 2]).is_err()
+        );
+        assert!(FeatureIndex::from_parts(vec![1], vec![1], vec![0], vec![1, 1]).is_err());
+        assert!(FeatureIndex::from_parts(vec![1], vec![1], vec![0], vec![0, 1]).is_ok());
+    }
+
+    proptest! {
+        #[test]
+        fn fast_search_equals_reference(
+            poses in proptest::collection::vec(proptest::collection::vec(feature_strategy(), 0..30), 0..400),
+            code in feature_strategy(),
+            mask in feature_strategy(),
+            k in 0usize..50,
+            threads in 1usize..4,
+        ) {
+            let index = index_from(&poses);
+            let query = Query { code, mask };
+            let options = SearchOptions { k, threads: Threads::Fixed(threads), histogram: true };
+            for kernel in Kernel::available() {
+                let fast = index.search_with_kernel(&query, &options, kernel);
+                let slow = reference_search(&index, &query, k);
+                prop_assert_eq!(&fast, &slow);
+            }
+        }
+    }
+}
