@@ -1,2 +1,182 @@
-//! placeholder
-fn main() {}
+//! Search speed: the targets of `BENCHMARKS.md`, run by `cargo bench -p kamae-core`.
+//!
+//! Groups:
+//! * `search`: full and 6-joint queries, top 100 distinct poses, on synthetic indexes of 13,827
+//!   (the paper's size), 1,200,000 and 10,000,000 features with 24 views per pose; the small
+//!   index on one thread, the larger ones on one and on two.
+//! * `bandwidth`: summing a 256 MiB `u64` array on one and two threads, the memory read
+//!   bandwidth that bounds the 10,000,000 case (compare its bytes/s with 12 bytes per feature).
+//! * `kernels`: every scoring kernel this CPU can run, through the whole search (the benchmark
+//!   that justifies `kernels.rs`'s `unsafe`), in cache and out of it.
+//! * `threads`: one against two threads at several sizes (picks `PARALLEL_MIN_FEATURES`).
+//! * `histogram`: the cost of counting the score histogram.
+//!
+//! Each run takes a few minutes on two cores; `-- <filter>` runs one group, e.g.
+//! `cargo bench -p kamae-core -- kernels`.
+
+use criterion::{
+    BenchmarkId, Criterion, SamplingMode, Throughput, criterion_group, criterion_main,
+};
+use glam::Vec2;
+use kamae_core::search::Threads;
+use kamae_core::synthetic::{SplitMix64, random_index};
+use kamae_core::{
+    FeatureIndex, INPUT_ORDER, JOINT_COUNT, Kernel, Query, QueryOptions, SearchOptions, Sketch,
+};
+use std::hint::black_box;
+use std::time::Duration;
+
+const PAPER: usize = 13_827;
+const DEFAULT_DB: usize = 1_200_000;
+const LARGE: usize = 10_000_000;
+const VIEWS: usize = 24;
+const K: usize = 100;
+
+/// A random full sketch and the same sketch with only the first six joints of the input order
+/// (neck, pelvis and both arms), as the app builds them.
+fn queries() -> [(&'static str, Query); 2] {
+    let mut rng = SplitMix64::new(7);
+    let full: Sketch =
+        std::array::from_fn(|_| Some(Vec2::new(rng.range(0.0, 400.0), rng.range(0.0, 600.0))));
+    let mut six: Sketch = [None; JOINT_COUNT];
+    for joint in &INPUT_ORDER[..6] {
+        six[joint.index()] = full[joint.index()];
+    }
+    let options = QueryOptions::default();
+    let full = Query::from_sketch(&full, &options);
+    let six = Query::from_sketch(&six, &options);
+    assert_eq!(full.max_score(), 90);
+    assert_eq!(six.max_score(), 30);
+    [("full", full), ("6-joint", six)]
+}
+
+fn options(threads: usize) -> SearchOptions {
+    SearchOptions {
+        k: K,
+        threads: Threads::Fixed(threads),
+        histogram: true,
+    }
+}
+
+fn index(n: usize) -> FeatureIndex {
+    random_index(n, VIEWS, 42)
+}
+
+fn search(c: &mut Criterion) {
+    let queries = queries();
+    for (n, threads) in [
+        (PAPER, &[1][..]),
+        (DEFAULT_DB, &[1, 2][..]),
+        (LARGE, &[1, 2][..]),
+    ] {
+        let index = index(n);
+        let mut group = c.benchmark_group("search");
+        group.throughput(Throughput::Elements(n as u64));
+        if n >= LARGE {
+            group.sampling_mode(SamplingMode::Flat).sample_size(20);
+        }
+        for (name, query) in &queries {
+            for &t in threads {
+                let opts = options(t);
+                group.bench_function(BenchmarkId::new(format!("{name}/{t}t"), n), |b| {
+                    b.iter(|| index.search(black_box(query), &opts))
+                });
+            }
+        }
+        group.finish();
+    }
+}
+
+/// Sums `data` on `threads` threads (each its own contiguous part).
+fn sum(data: &[u64], threads: usize) -> u64 {
+    if threads <= 1 {
+        return data.iter().fold(0u64, |a, &x| a.wrapping_add(x));
+    }
+    let part = data.len().div_ceil(threads);
+    std::thread::scope(|s| {
+        let handles: Vec<_> = data
+            .chunks(part)
+            .map(|chunk| s.spawn(move || chunk.iter().fold(0u64, |a, &x| a.wrapping_add(x))))
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap())
+            .fold(0, u64::wrapping_add)
+    })
+}
+
+fn bandwidth(c: &mut Criterion) {
+    const BYTES: usize = 256 << 20;
+    let mut rng = SplitMix64::new(1);
+    let data: Vec<u64> = (0..BYTES / 8).map(|_| rng.next_u64()).collect();
+    let mut group = c.benchmark_group("bandwidth");
+    group.throughput(Throughput::Bytes(BYTES as u64));
+    group.sampling_mode(SamplingMode::Flat).sample_size(20);
+    for threads in [1, 2] {
+        group.bench_function(BenchmarkId::new("sum-256MiB", format!("{threads}t")), |b| {
+            b.iter(|| sum(black_box(&data), threads))
+        });
+    }
+    group.finish();
+}
+
+fn kernels(c: &mut Criterion) {
+    let [(_, full), _] = queries();
+    for n in [PAPER, DEFAULT_DB] {
+        let index = index(n);
+        let mut group = c.benchmark_group("kernels");
+        group.throughput(Throughput::Elements(n as u64));
+        let opts = options(1);
+        for kernel in Kernel::available() {
+            group.bench_function(BenchmarkId::new(kernel.name(), n), |b| {
+                b.iter(|| index.search_with_kernel(black_box(&full), &opts, kernel))
+            });
+        }
+        group.finish();
+    }
+}
+
+fn threads(c: &mut Criterion) {
+    let [(_, full), _] = queries();
+    let mut group = c.benchmark_group("threads");
+    for n in [100_000, 200_000, 400_000, 800_000] {
+        let index = index(n);
+        group.throughput(Throughput::Elements(n as u64));
+        for t in [1, 2] {
+            let opts = options(t);
+            group.bench_function(BenchmarkId::new(format!("{t}t"), n), |b| {
+                b.iter(|| index.search(black_box(&full), &opts))
+            });
+        }
+    }
+    group.finish();
+}
+
+fn histogram(c: &mut Criterion) {
+    let [(_, full), _] = queries();
+    let mut group = c.benchmark_group("histogram");
+    for n in [PAPER, DEFAULT_DB] {
+        let index = index(n);
+        group.throughput(Throughput::Elements(n as u64));
+        for on in [true, false] {
+            let opts = SearchOptions {
+                histogram: on,
+                ..options(1)
+            };
+            let name = if on { "on" } else { "off" };
+            group.bench_function(BenchmarkId::new(name, n), |b| {
+                b.iter(|| index.search(black_box(&full), &opts))
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default()
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(3));
+    targets = search, bandwidth, kernels, threads, histogram
+}
+criterion_main!(benches);

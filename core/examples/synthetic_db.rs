@@ -7,6 +7,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let poses: usize = args.next().map(|p| p.parse()).transpose()?.unwrap_or(2000);
     let db = kamae_core::synthetic::random_database(poses, 42);
     db.save(std::path::Path::new(&out))?;
-    println!("{out}: {} poses, {} features", db.pose_count(), db.feature_count());
+    println!(
+        "{out}: {} poses, {} features",
+        db.pose_count(),
+        db.feature_count()
+    );
     Ok(())
 }

@@ -161,3 +161,136 @@ mod tests {
         assert!(err < 1e-3, "{err}");
     }
 }
+
+/// The best 3D similarity (rotation, uniform scale, translation; no reflection) taking `source`
+/// onto `target`, by Horn's quaternion method; returns the mean distance between the mapped
+/// source and the target. `None` with fewer than 2 points or a degenerate source.
+pub fn procrustes_3d(source: &[glam::Vec3], target: &[glam::Vec3]) -> Option<f32> {
+    use glam::{DVec3, Mat3, Quat};
+    let n = source.len().min(target.len());
+    if n < 2 {
+        return None;
+    }
+    let to_d = |v: &glam::Vec3| DVec3::new(f64::from(v.x), f64::from(v.y), f64::from(v.z));
+    let ca = source[..n].iter().map(to_d).sum::<DVec3>() / n as f64;
+    let cb = target[..n].iter().map(to_d).sum::<DVec3>() / n as f64;
+    // Cross-covariance S = Σ a bᵀ over centred points.
+    let mut s = [[0.0f64; 3]; 3];
+    let mut norm_a = 0.0;
+    for (a, b) in source[..n].iter().zip(&target[..n]) {
+        let (a, b) = (to_d(a) - ca, to_d(b) - cb);
+        let (a, b) = (a.to_array(), b.to_array());
+        for r in 0..3 {
+            for c in 0..3 {
+                s[r][c] += a[r] * b[c];
+            }
+        }
+        norm_a += a.iter().map(|x| x * x).sum::<f64>();
+    }
+    if !(norm_a > 1e-12) {
+        return None;
+    }
+    let [[sxx, sxy, sxz], [syx, syy, syz], [szx, szy, szz]] = s;
+    let mut m = [
+        [sxx + syy + szz, syz - szy, szx - sxz, sxy - syx],
+        [syz - szy, sxx - syy - szz, sxy + syx, szx + sxz],
+        [szx - sxz, sxy + syx, -sxx + syy - szz, syz + szy],
+        [sxy - syx, szx + sxz, syz + szy, -sxx - syy + szz],
+    ];
+    let (values, vectors) = jacobi_eigen_4(&mut m);
+    let best = (0..4).max_by(|&i, &j| values[i].total_cmp(&values[j]))?;
+    let q = [
+        vectors[0][best],
+        vectors[1][best],
+        vectors[2][best],
+        vectors[3][best],
+    ];
+    let rotation = Mat3::from_quat(
+        Quat::from_xyzw(q[1] as f32, q[2] as f32, q[3] as f32, q[0] as f32).normalize(),
+    );
+    // Umeyama's scale for the chosen rotation: trace(Rᵀ S)... = λ_max / Σ|a|².
+    let scale = (values[best] / norm_a) as f32;
+    let (ca, cb) = (ca.as_vec3(), cb.as_vec3());
+    let total: f32 = source[..n]
+        .iter()
+        .zip(&target[..n])
+        .map(|(a, b)| (rotation * (*a - ca) * scale + cb).distance(*b))
+        .sum();
+    let mean = total / n as f32;
+    mean.is_finite().then_some(mean)
+}
+
+/// Eigen-decomposition of a symmetric 4×4 matrix by cyclic Jacobi rotations; returns the
+/// eigenvalues and the eigenvectors as columns.
+fn jacobi_eigen_4(a: &mut [[f64; 4]; 4]) -> ([f64; 4], [[f64; 4]; 4]) {
+    let mut v = [[0.0f64; 4]; 4];
+    for (i, row) in v.iter_mut().enumerate() {
+        row[i] = 1.0;
+    }
+    for _sweep in 0..30 {
+        let off: f64 = (0..4)
+            .flat_map(|i| (0..4).filter(move |&j| j != i).map(move |j| (i, j)))
+            .map(|(i, j)| a[i][j] * a[i][j])
+            .sum();
+        if off < 1e-22 {
+            break;
+        }
+        for p in 0..3 {
+            for q in p + 1..4 {
+                if a[p][q].abs() < 1e-300 {
+                    continue;
+                }
+                let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
+                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+                let t = if theta == 0.0 { 1.0 } else { t };
+                let c = 1.0 / (t * t + 1.0).sqrt();
+                let s = t * c;
+                for k in 0..4 {
+                    let (akp, akq) = (a[k][p], a[k][q]);
+                    a[k][p] = c * akp - s * akq;
+                    a[k][q] = s * akp + c * akq;
+                }
+                for k in 0..4 {
+                    let (apk, aqk) = (a[p][k], a[q][k]);
+                    a[p][k] = c * apk - s * aqk;
+                    a[q][k] = s * apk + c * aqk;
+                }
+                for row in v.iter_mut() {
+                    let (vkp, vkq) = (row[p], row[q]);
+                    row[p] = c * vkp - s * vkq;
+                    row[q] = s * vkp + c * vkq;
+                }
+            }
+        }
+    }
+    ([a[0][0], a[1][1], a[2][2], a[3][3]], v)
+}
+
+#[cfg(test)]
+mod procrustes_tests {
+    use super::*;
+    use glam::{Mat3, Vec3};
+
+    #[test]
+    fn a_rotated_scaled_moved_copy_has_zero_error() {
+        let pts: Vec<Vec3> = (0..10)
+            .map(|i| {
+                Vec3::new(
+                    i as f32 * 0.1,
+                    ((i * 7) % 5) as f32 * 0.2,
+                    ((i * 3) % 4) as f32 * 0.15,
+                )
+            })
+            .collect();
+        let r = Mat3::from_euler(glam::EulerRot::YXZ, 1.1, -0.4, 0.7);
+        let moved: Vec<Vec3> = pts
+            .iter()
+            .map(|&p| r * p * 2.5 + Vec3::new(3.0, -1.0, 2.0))
+            .collect();
+        let err = procrustes_3d(&pts, &moved).unwrap();
+        assert!(err < 1e-4, "{err}");
+        // And it does not reflect: a mirrored copy keeps an error.
+        let mirrored: Vec<Vec3> = pts.iter().map(|&p| Vec3::new(-p.x, p.y, p.z)).collect();
+        assert!(procrustes_3d(&pts, &mirrored).unwrap() > 1e-2);
+    }
+}

@@ -55,6 +55,13 @@ impl KernelQuery {
 fn score_body(lo: &[u64], hi: &[u32], q: KernelQuery, out: &mut [u8]) {
     let n = out.len().min(lo.len()).min(hi.len());
     let (lo, hi, out) = (&lo[..n], &hi[..n], &mut out[..n]);
+    if q.mask_hi == 0 {
+        // Queries that leave out the legs use only bits 0 to 63: skip a third of the reads.
+        for (o, &l) in out.iter_mut().zip(lo) {
+            *o = ((l ^ q.negated_lo) & q.mask_lo).count_ones() as u8;
+        }
+        return;
+    }
     for ((o, &l), &h) in out.iter_mut().zip(lo).zip(hi) {
         let agree_lo = ((l ^ q.negated_lo) & q.mask_lo).count_ones();
         let agree_hi = ((h ^ q.negated_hi) & q.mask_hi).count_ones();
@@ -90,7 +97,7 @@ impl Kernel {
     pub fn detect() -> Kernel {
         static BEST: OnceLock<Kernel> = OnceLock::new();
         *BEST.get_or_init(|| {
-            Kernel::available()
+            Kernel::detected()
                 .last()
                 .copied()
                 .unwrap_or(Kernel::Portable)
@@ -99,24 +106,37 @@ impl Kernel {
 
     /// Every kernel this CPU can run, slowest first.
     pub fn available() -> Vec<Kernel> {
-        let mut kernels = vec![Kernel::Portable];
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("popcnt") {
-                kernels.push(Kernel::Popcnt);
-                if std::arch::is_x86_feature_detected!("avx2") {
-                    kernels.push(Kernel::Avx2);
-                    if std::arch::is_x86_feature_detected!("avx512f")
-                        && std::arch::is_x86_feature_detected!("avx512bw")
-                        && std::arch::is_x86_feature_detected!("avx512vl")
-                        && std::arch::is_x86_feature_detected!("avx512vpopcntdq")
-                    {
-                        kernels.push(Kernel::Avx512);
+        Kernel::detected().to_vec()
+    }
+
+    /// Whether this CPU can run this kernel.
+    pub fn is_available(self) -> bool {
+        Kernel::detected().contains(&self)
+    }
+
+    /// The kernels this CPU can run, slowest first, detected once.
+    fn detected() -> &'static [Kernel] {
+        static DETECTED: OnceLock<Vec<Kernel>> = OnceLock::new();
+        DETECTED.get_or_init(|| {
+            let mut kernels = vec![Kernel::Portable];
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("popcnt") {
+                    kernels.push(Kernel::Popcnt);
+                    if std::arch::is_x86_feature_detected!("avx2") {
+                        kernels.push(Kernel::Avx2);
+                        if std::arch::is_x86_feature_detected!("avx512f")
+                            && std::arch::is_x86_feature_detected!("avx512bw")
+                            && std::arch::is_x86_feature_detected!("avx512vl")
+                            && std::arch::is_x86_feature_detected!("avx512vpopcntdq")
+                        {
+                            kernels.push(Kernel::Avx512);
+                        }
                     }
                 }
             }
-        }
-        kernels
+            kernels
+        })
     }
 
     /// A short name for benchmarks and the About box.
@@ -134,7 +154,7 @@ impl Kernel {
     /// A kernel this CPU cannot run falls back to the portable loop, so any `Kernel` value is
     /// safe to pass.
     pub fn score(self, lo: &[u64], hi: &[u32], query: KernelQuery, out: &mut [u8]) {
-        let kernel = if Kernel::available().contains(&self) {
+        let kernel = if self.is_available() {
             self
         } else {
             Kernel::Portable

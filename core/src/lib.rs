@@ -14,7 +14,8 @@
 //! * [`skeleton`]: Acclaim skeletons and forward kinematics.
 //! * [`db`]: the pose database and its versioned, validated file format.
 //! * [`render`]: the tiny-skia thumbnail renderer (off the GPU, usable from any thread).
-//! * [`align`]: similarity fits that lay a result over the sketch.
+//! * [`align`]: similarity fits that lay a result over the sketch, and 3D Procrustes.
+//! * [`fit`]: the continuous view fit that re-ranks candidates and diversifies results.
 //! * [`synthetic`]: reproducible synthetic skeletons and databases for tests and benchmarks.
 //! * [`fsutil`]: atomic file writes.
 //!
@@ -27,6 +28,7 @@
 pub mod align;
 pub mod db;
 pub mod feature;
+pub mod fit;
 pub mod fsutil;
 pub mod joints;
 pub mod kernels;

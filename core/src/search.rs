@@ -278,12 +278,19 @@ impl FeatureIndex {
         if query.is_empty() || self.is_empty() {
             return SearchResult::empty(max_score);
         }
-        let kernel = if Kernel::available().contains(&kernel) {
+        let kernel = if kernel.is_available() {
             kernel
         } else {
             Kernel::Portable
         };
-        let kq = KernelQuery::new(query.code, query.mask);
+        let scan = Scan {
+            index: self,
+            query: KernelQuery::new(query.code, query.mask),
+            kernel,
+            k: options.k,
+            histogram: options.histogram,
+            max_score,
+        };
         let threads = match options.threads {
             Threads::Auto if self.len() >= PARALLEL_MIN_FEATURES => {
                 rayon::current_num_threads().clamp(1, 2)
@@ -291,28 +298,39 @@ impl FeatureIndex {
             Threads::Auto => 1,
             Threads::Fixed(n) => n.max(1),
         };
-        let partial = if threads == 1 {
-            self.scan(0..self.pose_count(), kq, options, kernel)
+        let (candidates, histogram) = if threads == 1 {
+            let part = scan.run(0..self.pose_count());
+            (part.top.candidates, part.histogram)
         } else {
             let ranges = self.split_poses(threads);
-            use rayon::prelude::*;
-            let parts: Vec<Partial> = ranges
-                .into_par_iter()
-                .map(|r| self.scan(r, kq, options, kernel))
-                .collect();
-            let mut merged = Partial::new(options.k);
-            for part in parts {
-                for (m, h) in merged.histogram.iter_mut().zip(part.histogram.iter()) {
+            let mut parts: Vec<Option<Partial>> = ranges.iter().map(|_| None).collect();
+            // The calling thread scans the first part while the pool scans the others: one
+            // hand-off per extra part, and no thread sits idle waiting.
+            rayon::in_place_scope(|s| {
+                let mut slots = parts.iter_mut().zip(ranges);
+                let first = slots.next();
+                for (slot, range) in slots {
+                    let scan = &scan;
+                    s.spawn(move |_| *slot = Some(scan.run(range)));
+                }
+                if let Some((slot, range)) = first {
+                    *slot = Some(scan.run(range));
+                }
+            });
+            // Parts cover increasing feature ranges, and each keeps its candidates in feature
+            // order, so the concatenation is in feature order too.
+            let mut candidates = Vec::new();
+            let mut histogram = [0u32; HISTOGRAM_BINS];
+            for part in parts.into_iter().flatten() {
+                for (m, h) in histogram.iter_mut().zip(part.histogram.iter()) {
                     *m += h;
                 }
-                merged.top.candidates.extend(part.top.finish());
+                candidates.extend(part.top.candidates);
             }
-            merged
+            (candidates, histogram)
         };
-        let mut histogram = [0u32; HISTOGRAM_BINS];
-        histogram.copy_from_slice(&partial.histogram[..HISTOGRAM_BINS]);
         SearchResult {
-            hits: partial.top.finish(),
+            hits: best_first(candidates, options.k),
             histogram,
             max_score,
             features_scanned: self.len(),
@@ -338,70 +356,49 @@ impl FeatureIndex {
         }
         ranges
     }
+}
 
-    fn scan(
-        &self,
-        poses: std::ops::Range<usize>,
-        kq: KernelQuery,
-        options: &SearchOptions,
-        kernel: Kernel,
-    ) -> Partial {
-        let mut partial = Partial::new(options.k);
-        let mut scores = vec![0u8; BLOCK_FEATURES.max(self.max_pose_features)];
-        let mut sub_histograms = [[0u32; 256]; 4];
+/// One search's fixed inputs, shared by the threads that scan parts of the index.
+struct Scan<'a> {
+    index: &'a FeatureIndex,
+    query: KernelQuery,
+    kernel: Kernel,
+    k: usize,
+    histogram: bool,
+    max_score: u32,
+}
+
+impl Scan<'_> {
+    /// Scans a range of poses block by block: score, count, then pick the poses that can still
+    /// enter the top k.
+    fn run(&self, poses: std::ops::Range<usize>) -> Partial {
+        let index = self.index;
+        let mut partial = Partial::new(self.k);
+        let mut scores = vec![0u8; BLOCK_FEATURES.max(index.max_pose_features)];
+        let mut sub_histograms = [[0u32; 256]; HISTOGRAM_LANES];
         let mut pose = poses.start;
         while pose < poses.end {
-            let first = self.pose_start[pose] as usize;
+            let first = index.pose_start[pose] as usize;
+            // Whole poses, as many as fit in a block (at least one).
             let mut end_pose = pose + 1;
             while end_pose < poses.end
-                && self.pose_start[end_pose + 1] as usize - first <= BLOCK_FEATURES
+                && index.pose_start[end_pose + 1] as usize - first <= BLOCK_FEATURES
             {
                 end_pose += 1;
             }
-            let last = self.pose_start[end_pose] as usize;
+            let last = index.pose_start[end_pose] as usize;
             let block = &mut scores[..last - first];
-            kernel.score_unchecked_dispatch(
-                &self.lo[first..last],
-                &self.hi[first..last],
-                kq,
+            self.kernel.score_unchecked_dispatch(
+                &index.lo[first..last],
+                &index.hi[first..last],
+                self.query,
                 block,
             );
-            if options.histogram {
-                let mut chunks = block.chunks_exact(4);
-                for c in &mut chunks {
-                    sub_histograms[0][c[0] as usize] += 1;
-                    sub_histograms[1][c[1] as usize] += 1;
-                    sub_histograms[2][c[2] as usize] += 1;
-                    sub_histograms[3][c[3] as usize] += 1;
-                }
-                for &s in chunks.remainder() {
-                    sub_histograms[0][s as usize] += 1;
-                }
+            if self.histogram {
+                count_scores(block, &mut sub_histograms);
             }
-            if options.k > 0 {
-                for p in pose..end_pose {
-                    let a = self.pose_start[p] as usize - first;
-                    let b = self.pose_start[p + 1] as usize - first;
-                    let views = &block[a..b];
-                    let Some(&best) = views.iter().max() else {
-                        continue;
-                    };
-                    let best = u32::from(best);
-                    if best < partial.top.threshold {
-                        continue;
-                    }
-                    let offset = views
-                        .iter()
-                        .position(|&s| u32::from(s) == best)
-                        .unwrap_or(0);
-                    let feature = first + a + offset;
-                    partial.top.admit(Hit {
-                        pose: p as u32,
-                        feature: feature as u32,
-                        view: self.view[feature],
-                        score: best,
-                    });
-                }
+            if self.k > 0 && partial.top.min_score <= self.max_score {
+                self.select(pose, first, block, &mut partial.top);
             }
             pose = end_pose;
         }
@@ -412,6 +409,98 @@ impl FeatureIndex {
         }
         partial
     }
+
+    /// Admits every pose of a scored block (poses from `pose` on, features from `first` on)
+    /// whose best view reaches the top k's current bar. Only views at or above the bar are
+    /// looked at one by one; the rest are skipped eight at a time.
+    fn select(&self, mut pose: usize, first: usize, block: &[u8], top: &mut TopK) {
+        let pose_start = &self.index.pose_start;
+        let mut from = 0;
+        while top.min_score <= self.max_score {
+            let Some(at) = find_at_least(block, from, top.min_score) else {
+                return;
+            };
+            // The pose holding that view: poses are contiguous and blocks hold whole poses, so
+            // walking forward from the last one finds it.
+            let feature = first + at;
+            while pose_start[pose + 1] as usize <= feature {
+                pose += 1;
+            }
+            let a = pose_start[pose] as usize - first;
+            let b = pose_start[pose + 1] as usize - first;
+            let views = &block[a..b];
+            let best = views.iter().fold(0u8, |m, &s| m.max(s));
+            // The first view with the best score; `at` is inside `views`, so one exists.
+            let offset = views.iter().position(|&s| s == best).unwrap_or(0);
+            let feature = first + a + offset;
+            top.admit(Hit {
+                pose: pose as u32,
+                feature: feature as u32,
+                view: self.index.view[feature],
+                score: u32::from(best),
+            });
+            from = b;
+            pose += 1;
+        }
+    }
+}
+
+/// Per-lane histograms: consecutive scores go to different tables, so increments of equal scores
+/// do not wait on each other.
+const HISTOGRAM_LANES: usize = 4;
+
+/// Adds each score of `block` to the lane histograms.
+#[inline]
+fn count_scores(block: &[u8], lanes: &mut [[u32; 256]; HISTOGRAM_LANES]) {
+    let (words, rest) = block.as_chunks::<8>();
+    for w in words {
+        let [a, b, c, d, e, f, g, h] = *w;
+        lanes[0][a as usize] += 1;
+        lanes[1][b as usize] += 1;
+        lanes[2][c as usize] += 1;
+        lanes[3][d as usize] += 1;
+        lanes[0][e as usize] += 1;
+        lanes[1][f as usize] += 1;
+        lanes[2][g as usize] += 1;
+        lanes[3][h as usize] += 1;
+    }
+    for &s in rest {
+        lanes[0][s as usize] += 1;
+    }
+}
+
+/// The position of the first score at or above `min` in `scores[from..]`.
+///
+/// Scores are at most 90, so adding `128 - min` to every byte of a word at once sets a byte's
+/// top bit exactly when that score is at least `min`, with no carry into the next byte.
+#[inline]
+fn find_at_least(scores: &[u8], from: usize, min: u32) -> Option<usize> {
+    debug_assert!(min <= 128);
+    const ONES: u64 = 0x0101_0101_0101_0101;
+    const TOPS: u64 = 0x8080_8080_8080_8080;
+    let scores = scores.get(from..)?;
+    let add = u64::from(128 - min.min(128)) * ONES;
+    let (words, rest) = scores.as_chunks::<8>();
+    // Four words at a time while nothing is found (the usual case once the top k has filled).
+    let (quads, _) = words.as_chunks::<4>();
+    let skip = quads
+        .iter()
+        .position(|q| {
+            q.iter()
+                .fold(0, |m, w| m | u64::from_le_bytes(*w).wrapping_add(add))
+                & TOPS
+                != 0
+        })
+        .unwrap_or(quads.len());
+    for (i, w) in words.iter().enumerate().skip(skip * 4) {
+        let hit = u64::from_le_bytes(*w).wrapping_add(add) & TOPS;
+        if hit != 0 {
+            return Some(from + 8 * i + (hit.trailing_zeros() / 8) as usize);
+        }
+    }
+    rest.iter()
+        .position(|&s| u32::from(s) >= min)
+        .map(|i| from + 8 * words.len() + i)
 }
 
 struct Partial {
@@ -428,14 +517,19 @@ impl Partial {
     }
 }
 
-/// Top k by a running score threshold: once k admitted poses score at least `t + 1`, nothing
-/// scoring `t` or less can make the top k.
+/// The top k of one scan by a running bar instead of a heap.
+///
+/// A scan admits poses in increasing feature order, so a newcomer loses every tie against what
+/// is already admitted: once k admitted poses score at least `s`, a newcomer needs `s + 1`.
+/// `min_score` is that bar (0 until k poses are in, and above the query's best score once k poses
+/// have it, when nothing more can enter).
 struct TopK {
     k: usize,
-    threshold: u32,
-    /// Admitted candidates scoring at least `threshold`.
+    min_score: u32,
+    /// Admitted poses scoring at least `min_score` (always fewer than k).
     at_or_above: usize,
     counts: [usize; HISTOGRAM_BINS + 1],
+    /// Admitted poses in feature order (some of them already pushed out of the top k).
     candidates: Vec<Hit>,
 }
 
@@ -443,38 +537,80 @@ impl TopK {
     fn new(k: usize) -> TopK {
         TopK {
             k,
-            threshold: 0,
+            min_score: 0,
             at_or_above: 0,
             counts: [0; HISTOGRAM_BINS + 1],
             candidates: Vec::with_capacity(k.min(4096) * 2),
         }
     }
 
+    /// Admits a pose scoring at least `min_score`.
+    #[inline]
     fn admit(&mut self, hit: Hit) {
-        let score = (hit.score as usize).min(HISTOGRAM_BINS);
+        debug_assert!(hit.score >= self.min_score);
+        let score = (hit.score as usize).min(HISTOGRAM_BINS - 1);
         self.candidates.push(hit);
         self.counts[score] += 1;
         self.at_or_above += 1;
-        while (self.threshold as usize) < HISTOGRAM_BINS
-            && self.at_or_above - self.counts[self.threshold as usize] >= self.k
-        {
-            self.at_or_above -= self.counts[self.threshold as usize];
-            self.threshold += 1;
+        while self.at_or_above >= self.k {
+            self.at_or_above -= self.counts[self.min_score as usize];
+            self.min_score += 1;
         }
         if self.candidates.len() >= 2 * self.k + 1024 {
-            let threshold = self.threshold;
-            self.candidates.retain(|h| h.score >= threshold);
+            // Poses scoring `min_score - 1` may still be in the top k; lower ones never again.
+            let keep = self.min_score.saturating_sub(1);
+            self.candidates.retain(|h| h.score >= keep);
         }
     }
+}
 
-    fn finish(mut self) -> Vec<Hit> {
-        let threshold = self.threshold;
-        self.candidates.retain(|h| h.score >= threshold);
-        self.candidates
-            .sort_unstable_by_key(|h| (Reverse(h.score), h.feature));
-        self.candidates.truncate(self.k);
-        self.candidates
+/// The best `k` of candidates given in feature order: by score, best first, ties by lower
+/// feature index. A counting sort by score keeps the feature order within each score.
+fn best_first(candidates: Vec<Hit>, k: usize) -> Vec<Hit> {
+    if k == 0 {
+        return Vec::new();
     }
+    let mut counts = [0usize; HISTOGRAM_BINS];
+    for h in &candidates {
+        counts[(h.score as usize).min(HISTOGRAM_BINS - 1)] += 1;
+    }
+    // Lowest score that makes the top k, and how many of that score fit.
+    let mut taken = 0;
+    let mut cut = 0;
+    for s in (0..HISTOGRAM_BINS).rev() {
+        if taken + counts[s] >= k {
+            cut = s;
+            break;
+        }
+        taken += counts[s];
+    }
+    let mut starts = [0usize; HISTOGRAM_BINS];
+    let mut at = 0;
+    for s in (cut..HISTOGRAM_BINS).rev() {
+        starts[s] = at;
+        at += counts[s];
+    }
+    let len = at.min(k);
+    let mut hits = vec![
+        Hit {
+            pose: 0,
+            feature: 0,
+            view: 0,
+            score: 0,
+        };
+        len
+    ];
+    for h in candidates {
+        let s = (h.score as usize).min(HISTOGRAM_BINS - 1);
+        if s < cut {
+            continue;
+        }
+        if let Some(slot) = hits.get_mut(starts[s]) {
+            *slot = h;
+        }
+        starts[s] += 1;
+    }
+    hits
 }
 
 /// The obvious search, for tests: score everything, best view per pose, sort.

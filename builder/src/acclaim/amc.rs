@@ -644,3 +644,196 @@ fn fast_number(b: &[u8], mut pos: usize) -> Option<(f64, usize)> {
     };
     Some((if negative { -value } else { value }, pos))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::fixtures::{MINI_AMC, MINI_ASF, mini};
+    use super::super::parse_asf;
+    use super::*;
+    use glam::Vec3;
+    use kamae_core::joints::Joint;
+    use std::f32::consts::FRAC_PI_2;
+
+    fn close(a: Vec3, b: Vec3) -> bool {
+        a.abs_diff_eq(b, 1e-5)
+    }
+
+    fn mini_motion() -> Motion {
+        parse_amc(MINI_AMC, Path::new("mini.amc"), &mini()).unwrap()
+    }
+
+    #[test]
+    fn frames_are_numbered_and_laid_out_in_channel_order() {
+        let m = mini_motion();
+        assert_eq!(m.len(), 3);
+        assert_eq!(m.frame_numbers(), [1, 2, 3]);
+        assert_eq!(m.channel_count(), 24);
+        assert_eq!(m.values().len(), 72);
+        // Channels: root 0..6, lfemur 6 7, ltibia 8, rfemur 9 10 11, rtibia 12, thorax 13..16,
+        // lhumerus 16..19, lradius 19, rhumerus 20..23, rradius 23 (the skeleton's bone order,
+        // not the file's line order).
+        let mut expected = [0.0f32; 24];
+        (expected[6], expected[7]) = (FRAC_PI_2, FRAC_PI_2);
+        (expected[9], expected[10], expected[11]) = (FRAC_PI_2, -FRAC_PI_2, FRAC_PI_2);
+        assert_eq!(m.frame(1).unwrap(), expected);
+        let mut first = [0.0f32; 24];
+        first[19] = FRAC_PI_2;
+        assert_eq!(m.frame(0).unwrap(), first);
+        assert_eq!(m.frame(3), None);
+        let numbers: Vec<u32> = m.frames().map(|(n, v)| {
+            assert_eq!(v.len(), 24);
+            n
+        }).collect();
+        assert_eq!(numbers, [1, 2, 3]);
+    }
+
+    #[test]
+    fn a_ninety_degree_elbow_puts_the_wrist_straight_above_it() {
+        // Frame 1: lradius rz = 90. Elbow at (0.3, 1.5, 0); the 0.25 m forearm along +x turns
+        // about z to +y: the wrist is at (0.3, 1.75, 0).
+        let asf = mini();
+        let s = &asf.skeleton;
+        let m = mini_motion();
+        let j = s.major_joints(&s.pose(m.frame(0).unwrap()));
+        assert!(close(j[Joint::LeftElbow.index()], Vec3::new(0.3, 1.5, 0.0)));
+        assert!(close(j[Joint::LeftWrist.index()], Vec3::new(0.3, 1.75, 0.0)), "{}", j[Joint::LeftWrist.index()]);
+        assert!(close(j[Joint::RightWrist.index()], Vec3::new(-0.55, 1.5, 0.0)));
+    }
+
+    #[test]
+    fn two_dofs_about_a_turned_axis_apply_in_the_listed_order() {
+        // Frame 2, lfemur: axis 0 0 90 (C = Rz(90)), dof rx ry = 90 90, so the thigh turns by
+        // C·Ry(90)·Rx(90)·C⁻¹. Its direction d = (0, -0.4, 0): C⁻¹d = (-0.4, 0, 0); Rx(90)
+        // keeps it; Ry(90) gives (0, 0, 0.4); C keeps it. Hip end (0.1, 1, 0), so the knee is at
+        // (0.1, 1, 0.4) and the straight shin puts the ankle at (0.1, 1, 0.8). Applying Ry
+        // before Rx would give (0.4, 0, 0) instead; ignoring the axis, (-0.4, 0, 0).
+        let asf = mini();
+        let s = &asf.skeleton;
+        let m = mini_motion();
+        let j = s.major_joints(&s.pose(m.frame(1).unwrap()));
+        assert!(close(j[Joint::LeftKnee.index()], Vec3::new(0.1, 1.0, 0.4)), "{}", j[Joint::LeftKnee.index()]);
+        assert!(close(j[Joint::LeftAnkle.index()], Vec3::new(0.1, 1.0, 0.8)));
+    }
+
+    #[test]
+    fn three_dofs_about_a_turned_axis_apply_in_the_listed_order() {
+        // Frame 2, rfemur: axis 90 0 0 (C = Rx(90)), dof rx ry rz = 90 -90 90. With
+        // d = (0, -0.4, 0): C⁻¹d = (0, 0, 0.4); Rx(90) gives (0, -0.4, 0); Ry(-90) keeps it;
+        // Rz(90) gives (0.4, 0, 0); C keeps it. Hip end (-0.1, 1, 0): knee (0.3, 1, 0), ankle
+        // (0.7, 1, 0). Every other order of the three rotations gives another point.
+        let asf = mini();
+        let s = &asf.skeleton;
+        let m = mini_motion();
+        let j = s.major_joints(&s.pose(m.frame(1).unwrap()));
+        assert!(close(j[Joint::RightKnee.index()], Vec3::new(0.3, 1.0, 0.0)), "{}", j[Joint::RightKnee.index()]);
+        assert!(close(j[Joint::RightAnkle.index()], Vec3::new(0.7, 1.0, 0.0)));
+    }
+
+    #[test]
+    fn the_root_moves_and_turns_the_figure() {
+        // Frame 3: root translation (1, 0, 2) on the rest position (0, 1, 0), turned 90 degrees
+        // about y: the left hip (0.1 along +x) ends up 0.1 along -z.
+        let asf = mini();
+        let s = &asf.skeleton;
+        let posed = s.pose(mini_motion().frame(2).unwrap());
+        assert!(close(posed.root, Vec3::new(1.0, 1.0, 2.0)));
+        assert!(close(posed.bone_end[0], Vec3::new(1.0, 1.0, 1.9)), "{}", posed.bone_end[0]);
+    }
+
+    #[test]
+    fn radians_and_degrees_give_the_same_motion() {
+        let asf = mini();
+        let rad = parse_amc(include_str!("../../tests/fixtures/mini_rad.amc"), Path::new("r.amc"), &asf).unwrap();
+        let deg = mini_motion();
+        assert_eq!(rad.frame_numbers(), deg.frame_numbers());
+        for (a, b) in rad.values().iter().zip(deg.values()) {
+            assert!((a - b).abs() < 1e-6, "{a} {b}");
+        }
+    }
+
+    #[test]
+    fn crlf_tabs_and_runs_of_blanks_give_the_same_motion() {
+        let asf = mini();
+        let path = super::super::fixtures::dir().join("mini_crlf.amc");
+        let bytes = std::fs::read(&path).unwrap();
+        assert!(bytes.windows(2).filter(|w| w == b"\r\n").count() >= 38, "the fixture must keep its CRLF");
+        assert!(bytes.contains(&b'\t'));
+        assert_eq!(super::super::read_amc(&path, &asf).unwrap(), mini_motion());
+        // And the same text converted here, in case a checkout rewrote the file's endings.
+        let crlf = MINI_AMC.replace('\n', "\r\n").replace(' ', " \t  ");
+        assert_eq!(parse_amc(&crlf, &path, &asf).unwrap(), mini_motion());
+    }
+
+    #[test]
+    fn root_translation_is_in_the_skeleton_length_unit() {
+        // `length 0.45`: a root translation of 45 is 45 / 0.45 * 0.0254 = 2.54 m, on top of the
+        // rest position 1 / 0.45 * 0.0254 = 0.056444 m.
+        let asf = parse_asf(&MINI_ASF.replace("  length 0.0254", "  length 0.45"), Path::new("a.asf")).unwrap();
+        let amc = MINI_AMC.replacen("root 0 0 0 0 0 0", "root 0 45 0 0 0 0", 1);
+        let m = parse_amc(&amc, Path::new("a.amc"), &asf).unwrap();
+        assert!((m.frame(0).unwrap()[1] - 2.54).abs() < 1e-6);
+        let posed = asf.skeleton.pose(m.frame(0).unwrap());
+        assert!((posed.root.y - (2.54 + 0.056_444_44)).abs() < 1e-6, "{}", posed.root);
+        // Rotations do not scale.
+        assert_eq!(m.frame(0).unwrap()[19], FRAC_PI_2);
+    }
+
+    #[test]
+    fn gaps_in_frame_numbers_and_listed_bones_without_channels_are_accepted() {
+        let asf = mini();
+        let amc = MINI_AMC.replacen("\n2\n", "\n20\nlhipjoint\n", 1).replacen("\n3\n", "\n31\n", 1);
+        let m = parse_amc(&amc, Path::new("a.amc"), &asf).unwrap();
+        assert_eq!(m.frame_numbers(), [1, 20, 31]);
+        let amc = MINI_AMC.replacen("\n2\n", "\n2\nlhipjoint 0\n", 1);
+        let e = parse_amc(&amc, Path::new("a.amc"), &asf).unwrap_err();
+        assert!(matches!(e.kind, ErrorKind::WrongValueCount { expected: 0, found: 1, .. }), "{e}");
+        assert_eq!(e.line, Some(16));
+    }
+
+    #[test]
+    fn fast_numbers_match_the_standard_library() {
+        let mut cases: Vec<String> = [
+            "0", "-0", "1", "+1", "12.5", "-12.5", ".5", "5.", "-0.000123", "3.64024e-015", "-7.62852e-016",
+            "1e22", "1e-22", "1E5", "2.5e+3", "123456789012345678", "0.1", "0.2", "0.3", "179.999",
+            "-1.53601e-011", "9007199254740993", "1e23", "1e-30", "00012.50",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        // Numbers as CMU writes them (6 significant digits, sometimes an exponent).
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        for _ in 0..20_000 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let mantissa = (state % 2_000_000) as f64 / 1000.0 - 1000.0;
+            let s = match state % 3 {
+                0 => format!("{mantissa}"),
+                1 => format!("{:.6e}", mantissa),
+                _ => format!("{:.4}", mantissa / 7.0),
+            };
+            cases.push(s);
+        }
+        for s in &cases {
+            let expected: f64 = s.parse().unwrap();
+            match fast_number(s.as_bytes(), 0) {
+                Some((v, end)) => {
+                    assert_eq!(end, s.len(), "{s}");
+                    assert_eq!(v.to_bits(), expected.to_bits(), "{s}: {v} vs {expected}");
+                }
+                // Declined: the caller falls back on the standard library.
+                None => assert!(s.len() > 15 || s.contains("e23") || s.contains("e-30"), "{s} declined"),
+            }
+        }
+        for bad in ["-", ".", "e5", "-.e1", "1e", "1e+"] {
+            assert!(fast_number(bad.as_bytes(), 0).is_none(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn an_empty_file_has_no_frames() {
+        let e = parse_amc("", Path::new("e.amc"), &mini()).unwrap_err();
+        assert!(matches!(e.kind, ErrorKind::NoFrames));
+        assert_eq!(e.line, Some(1));
+    }
+}

@@ -340,9 +340,7 @@ pub fn parse_asf(text: &str, path: &Path) -> Result<Asf, AcclaimError> {
     let mut tokens: Vec<&str> = Vec::new();
     for (index, raw_line) in text.split('\n').enumerate() {
         let line = index + 1;
-        let content = raw_line
-            .split_once('#')
-            .map_or(raw_line, |(before, _)| before);
+        let content = strip_comment(raw_line);
         tokens.clear();
         tokens.extend(content.split_ascii_whitespace());
         let Some(&first) = tokens.first() else {
@@ -364,7 +362,9 @@ pub fn parse_asf(text: &str, path: &Path) -> Result<Asf, AcclaimError> {
             Section::Skipped => {}
             Section::Units => state.units_line(&tokens).map_err(at)?,
             Section::Root => state.root_line(&tokens, line).map_err(at)?,
-            Section::Bonedata => state.bonedata_line(&tokens, line).map_err(at)?,
+            Section::Bonedata => state
+                .bonedata_line(&tokens, line)
+                .map_err(|(line, kind)| AcclaimError::new(path, line, kind))?,
             Section::Hierarchy => state.hierarchy_line(&tokens, line).map_err(at)?,
         }
     }
@@ -525,7 +525,22 @@ impl<'a> State<'a> {
         }
     }
 
-    fn bonedata_line(&mut self, tokens: &[&'a str], line: usize) -> Result<(), ErrorKind> {
+    /// A line of `:bonedata`; errors carry their line, which for a finished block may be an
+    /// earlier line of the block.
+    fn bonedata_line(&mut self, tokens: &[&'a str], line: usize) -> Result<(), (usize, ErrorKind)> {
+        if tokens[0] == "end" && self.block.is_some() {
+            self.in_limits = false;
+            if let Some(&extra) = tokens.get(1) {
+                let kind = ErrorKind::Expected { expected: "the end of the line", found: extra.into() };
+                return Err((line, kind));
+            }
+            let block = self.block.take().unwrap_or_default();
+            return self.end_block(block, line);
+        }
+        self.bonedata_keyword(tokens, line).map_err(|kind| (line, kind))
+    }
+
+    fn bonedata_keyword(&mut self, tokens: &[&'a str], line: usize) -> Result<(), ErrorKind> {
         let (keyword, rest) = (tokens[0], &tokens[1..]);
         let Some(block) = self.block.as_mut() else {
             if keyword == "begin" && rest.is_empty() {
@@ -553,16 +568,6 @@ impl<'a> State<'a> {
                 expected: "`end` closing the bone block",
                 found: keyword.into(),
             }),
-            "end" => {
-                if let Some(&extra) = rest.first() {
-                    return Err(ErrorKind::Expected {
-                        expected: "the end of the line",
-                        found: extra.into(),
-                    });
-                }
-                let block = self.block.take().unwrap_or_default();
-                self.end_block(block)
-            }
             "id" => {
                 let [id] = rest else {
                     return Err(ErrorKind::WrongValueCount {
@@ -623,14 +628,15 @@ impl<'a> State<'a> {
                     keyword,
                 )
             }
-            "dof" => set_once(
-                &mut block.dofs,
-                At {
-                    value: dof_list(rest)?,
-                    line,
-                },
-                keyword,
-            ),
+            "dof" => {
+                let dofs = dof_list(rest)?;
+                // Kamae's forward kinematics moves bones only by rotation (and length).
+                if let Some(bad) = dofs.iter().position(|d| matches!(d, Dof::Tx | Dof::Ty | Dof::Tz)) {
+                    let owner = block.name.map_or("a bone".into(), |n| format!("bone `{}`", n.value));
+                    return Err(ErrorKind::UnsupportedDof { dof: rest[bad].into(), owner });
+                }
+                set_once(&mut block.dofs, At { value: dofs, line }, keyword)
+            }
             "limits" => {
                 let mut values = Vec::new();
                 limit_numbers(rest, &mut values)?;
@@ -654,38 +660,39 @@ impl<'a> State<'a> {
         }
     }
 
-    /// A bone block is complete: check it and file it.
-    fn end_block(&mut self, block: RawBone<'a>) -> Result<(), ErrorKind> {
+    /// A bone block is complete (its `end` is at `line`): check it and file it.
+    fn end_block(&mut self, block: RawBone<'a>, line: usize) -> Result<(), (usize, ErrorKind)> {
         let Some(name) = block.name else {
-            return Err(ErrorKind::Missing("`name` in the bone block"));
+            return Err((line, ErrorKind::Missing("`name` in the bone block")));
         };
         if block.direction.is_none() {
-            return Err(ErrorKind::Missing("`direction` in the bone block"));
+            return Err((line, ErrorKind::Missing("`direction` in the bone block")));
         }
         if block.length.is_none() {
-            return Err(ErrorKind::Missing("`length` in the bone block"));
+            return Err((line, ErrorKind::Missing("`length` in the bone block")));
         }
         if block.axis.is_none() {
-            return Err(ErrorKind::Missing("`axis` in the bone block"));
+            return Err((line, ErrorKind::Missing("`axis` in the bone block")));
         }
         let dof_count = block.dofs.as_ref().map_or(0, |d| d.value.len());
         if let Some(limits) = &block.limits
             && limits.value.len() != 2 * dof_count
         {
-            return Err(ErrorKind::WrongValueCount {
-                what: "limits (one pair per degree of freedom)".into(),
+            let kind = ErrorKind::WrongValueCount {
+                what: "limits (a pair per degree of freedom)".into(),
                 expected: 2 * dof_count,
                 found: limits.value.len(),
-            });
+            };
+            return Err((limits.line, kind));
         }
-        // AMC files name the root `root`, so no bone may take the name.
+        // AMC files call the root `root`, so no bone may take the name.
         if name.value == "root" || self.bone_index.contains_key(name.value) {
-            return Err(ErrorKind::DuplicateBone(name.value.into()));
+            return Err((name.line, ErrorKind::DuplicateBone(name.value.into())));
         }
         if let Some(id) = block.id
             && self.bone_ids.insert(id.value, self.bones.len()).is_some()
         {
-            return Err(ErrorKind::DuplicateId(id.value));
+            return Err((id.line, ErrorKind::DuplicateId(id.value)));
         }
         self.bone_index.insert(name.value, self.bones.len());
         self.bones.push(block);
@@ -875,17 +882,6 @@ impl<'a> State<'a> {
                 ));
             };
             let dofs = raw.dofs.as_ref().map_or_else(Vec::new, |d| d.value.clone());
-            if let Some(&bad) = dofs
-                .iter()
-                .find(|d| matches!(d, Dof::Tx | Dof::Ty | Dof::Tz))
-            {
-                let line = raw.dofs.as_ref().map_or(raw.begin_line, |d| d.line);
-                let kind = ErrorKind::UnsupportedDof {
-                    dof: format!("{bad:?}"),
-                    owner: format!("bone `{}`", name.value),
-                };
-                return Err(err(line, kind));
-            }
             let norm = direction.value.iter().map(|v| v * v).sum::<f64>().sqrt();
             if !(norm > 1e-9) {
                 let kind = out_of_range(
@@ -1023,5 +1019,199 @@ fn out_of_range(what: String, value: f64, min: f64, max: f64) -> ErrorKind {
         value,
         min,
         max,
+    }
+}
+
+/// The line without its comment: `#` at the start of the line or after a blank starts one. A
+/// `#` inside a token is left for the token's own parsing to reject (`-1.#IND` is not a number).
+fn strip_comment(line: &str) -> &str {
+    let bytes = line.as_bytes();
+    let start = bytes
+        .iter()
+        .enumerate()
+        .find(|&(i, &b)| b == b'#' && (i == 0 || bytes[i - 1].is_ascii_whitespace()))
+        .map_or(line.len(), |(i, _)| i);
+    line.get(..start).unwrap_or(line)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::fixtures::{MINI_ASF, mini};
+    use super::*;
+    use std::f32::consts::FRAC_PI_2;
+
+    fn close(a: Vec3, b: Vec3) -> bool {
+        a.abs_diff_eq(b, 1e-5)
+    }
+
+    #[test]
+    fn bones_come_parents_first_in_depth_first_hierarchy_order() {
+        let asf = mini();
+        let s = &asf.skeleton;
+        let names: Vec<&str> = s.bones.iter().map(|b| b.name.as_str()).collect();
+        // The file lists lradius before lhumerus and the `lhumerus lradius` link first.
+        let expected = [
+            "lhipjoint", "lfemur", "ltibia", "rhipjoint", "rfemur", "rtibia", "thorax", "head",
+            "lhumerus", "lradius", "rhumerus", "rradius",
+        ];
+        assert_eq!(names, expected);
+        let parents: Vec<Option<u16>> = s.bones.iter().map(|b| b.parent).collect();
+        let expected =
+            [None, Some(0), Some(1), None, Some(3), Some(4), None, Some(6), Some(6), Some(8), Some(6), Some(10)];
+        assert_eq!(parents, expected);
+        assert_eq!(s.channel_count(), 24);
+    }
+
+    #[test]
+    fn mini_skeleton_is_in_metres_and_radians_with_its_joints_mapped() {
+        let asf = mini();
+        let s = &asf.skeleton;
+        assert_eq!(s.name, "mini");
+        assert_eq!(asf.name.as_deref(), Some("MINI"));
+        assert_eq!(asf.version.as_deref(), Some("1.10"));
+        assert_eq!(asf.units, Units { mass: 1.0, length: 0.0254, angle: AngleUnit::Degrees });
+        assert_eq!(s.root.order, [Dof::Tx, Dof::Ty, Dof::Tz, Dof::Rx, Dof::Ry, Dof::Rz]);
+        assert!(close(s.root.position, Vec3::new(0.0, 1.0, 0.0)));
+        let bone = |name: &str| s.bones.iter().find(|b| b.name == name).unwrap();
+        let lfemur = bone("lfemur");
+        assert!((lfemur.length - 0.4).abs() < 1e-6);
+        assert_eq!(lfemur.axis, [0.0, 0.0, FRAC_PI_2]);
+        assert_eq!(lfemur.dofs, [Dof::Rx, Dof::Ry]);
+        assert_eq!(lfemur.side, Side::Left);
+        assert_eq!(lfemur.radius, 0.05);
+        assert_eq!(bone("rfemur").axis, [FRAC_PI_2, 0.0, 0.0]);
+        // `direction 0 2 0` is normalised; `axis 0 0 0 ZYX` keeps its order.
+        let head = bone("head");
+        assert_eq!(head.direction, Vec3::Y);
+        assert_eq!(head.axis_order, AxisOrder([Axis::Z, Axis::Y, Axis::X]));
+        assert_eq!((head.side, head.radius), (Side::Centre, 0.09));
+        assert_eq!((bone("thorax").side, bone("thorax").radius), (Side::Centre, 0.07));
+        assert_eq!((bone("rradius").side, bone("rradius").radius), (Side::Right, 0.04));
+        assert_eq!(bone("rhipjoint").radius, 0.04);
+        // Sites: the ends of thorax, the arm and leg bones; hips and head by name.
+        let index = |name: &str| s.bones.iter().position(|b| b.name == name).unwrap() as u16;
+        let end = |name| JointSite::BoneEnd(index(name));
+        assert_eq!(
+            s.major,
+            [
+                JointSite::Root,
+                end("thorax"),
+                end("rhumerus"),
+                end("rradius"),
+                end("lhumerus"),
+                end("lradius"),
+                end("rfemur"),
+                end("rtibia"),
+                end("lfemur"),
+                end("ltibia"),
+            ]
+        );
+        assert_eq!(s.hips, Some([index("lhipjoint"), index("rhipjoint")]));
+        assert_eq!(s.head, Some(index("head")));
+        // Limits in radians, continuation lines included; none for a bone without `limits`.
+        let l = &asf.limits[index("rfemur") as usize];
+        assert_eq!(l.len(), 3);
+        assert!((l[2].min - (-60f32).to_radians()).abs() < 1e-6 && (l[2].max - 70f32.to_radians()).abs() < 1e-6);
+        assert!(asf.limits[index("rtibia") as usize].is_empty());
+    }
+
+    #[test]
+    fn rest_pose_joints_are_where_the_file_puts_them() {
+        let s = mini().skeleton;
+        let posed = s.pose(&[]);
+        let j = s.major_joints(&posed);
+        let at = |joint: Joint| j[joint.index()];
+        assert!(close(at(Joint::Pelvis), Vec3::new(0.0, 1.0, 0.0)));
+        assert!(close(at(Joint::Neck), Vec3::new(0.0, 1.5, 0.0)));
+        assert!(close(at(Joint::LeftElbow), Vec3::new(0.3, 1.5, 0.0)));
+        assert!(close(at(Joint::LeftWrist), Vec3::new(0.55, 1.5, 0.0)));
+        assert!(close(at(Joint::RightWrist), Vec3::new(-0.55, 1.5, 0.0)));
+        assert!(close(at(Joint::LeftKnee), Vec3::new(0.1, 0.6, 0.0)));
+        assert!(close(at(Joint::RightAnkle), Vec3::new(-0.1, 0.2, 0.0)));
+        // Left is +x, so the figure faces +z already.
+        assert!(s.facing_yaw(&posed).abs() < 1e-6);
+    }
+
+    #[test]
+    fn radians_file_gives_the_same_skeleton_as_degrees() {
+        let deg = mini();
+        let rad = parse_asf(include_str!("../../tests/fixtures/mini_rad.asf"), Path::new("mini.asf")).unwrap();
+        assert_eq!(rad.units.angle, AngleUnit::Radians);
+        for (a, b) in deg.skeleton.bones.iter().zip(&rad.skeleton.bones) {
+            for k in 0..3 {
+                assert!((a.axis[k] - b.axis[k]).abs() < 1e-6, "{}", a.name);
+            }
+        }
+        for (a, b) in deg.limits.iter().flatten().zip(rad.limits.iter().flatten()) {
+            assert!((a.min - b.min).abs() < 1e-6 && (a.max - b.max).abs() < 1e-6);
+        }
+        assert_eq!(deg.limits.iter().flatten().count(), rad.limits.iter().flatten().count());
+    }
+
+    #[test]
+    fn crlf_tabs_and_runs_of_blanks_change_nothing() {
+        let lf = mini();
+        let crlf = MINI_ASF.replace('\n', "\r\n").replace("     ", "\t  \t");
+        assert_eq!(parse_asf(&crlf, Path::new("mini.asf")).unwrap(), lf);
+    }
+
+    #[test]
+    fn lengths_and_root_position_scale_by_the_length_unit() {
+        // CMU's `length 0.45`: metres = value / 0.45 * 0.0254.
+        let text = MINI_ASF.replace("  length 0.0254", "  length 0.45");
+        let asf = parse_asf(&text, Path::new("mini.asf")).unwrap();
+        let thorax = asf.skeleton.bones.iter().find(|b| b.name == "thorax").unwrap();
+        // 0.5 / 0.45 * 0.0254 = 0.028222…
+        assert!((thorax.length - 0.028_222_22).abs() < 1e-7, "{}", thorax.length);
+        // Root position y = 1 / 0.45 * 0.0254 = 0.056444…
+        assert!((asf.skeleton.root.position.y - 0.056_444_44).abs() < 1e-7);
+        assert!((asf.units.metres_per_unit() - 0.0254 / 0.45).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_default_units_are_inches_and_degrees() {
+        let i = MINI_ASF.find(":units").unwrap();
+        let j = MINI_ASF.find(":documentation").unwrap();
+        let text = format!("{}{}", &MINI_ASF[..i], &MINI_ASF[j..]);
+        let asf = parse_asf(&text, Path::new("mini.asf")).unwrap();
+        assert_eq!(asf.units, Units::default());
+        let thorax = asf.skeleton.bones.iter().find(|b| b.name == "thorax").unwrap();
+        assert!((thorax.length - 0.5 * 0.0254).abs() < 1e-7);
+    }
+
+    #[test]
+    fn sides_come_from_cmu_limb_names_only() {
+        for (name, side) in [
+            ("lowerback", Side::Centre),
+            ("lowerneck", Side::Centre),
+            ("root", Side::Centre),
+            ("rhipjoint", Side::Right),
+            ("lthumb", Side::Left),
+            ("rfingers", Side::Right),
+            ("lfoot", Side::Left),
+            ("rx", Side::Centre),
+        ] {
+            assert_eq!(side_and_base(name).0, side, "{name}");
+        }
+        assert_eq!(drawing_radius(side_and_base("ltoes").1), 0.025);
+        assert_eq!(drawing_radius(side_and_base("lowerneck").1), 0.04);
+        assert_eq!(drawing_radius(side_and_base("tail").1), 0.03);
+    }
+
+    #[test]
+    fn comments_start_at_a_token() {
+        assert_eq!(strip_comment("length 2 # metres"), "length 2 ");
+        assert_eq!(strip_comment("# all"), "");
+        assert_eq!(strip_comment("x -1.#IND"), "x -1.#IND");
+        assert_eq!(strip_comment("x\t#y"), "x\t");
+    }
+
+    #[test]
+    fn parse_errors_name_the_file_given() {
+        let text = MINI_ASF.replace("     name rtibia", "     name rtibia extra");
+        let e = parse_asf(&text, Path::new("some/dir/07.asf")).unwrap_err();
+        assert_eq!(e.path, Path::new("some/dir/07.asf"));
+        assert!(matches!(e.kind, ErrorKind::WrongValueCount { .. }), "{e}");
+        assert!(e.to_string().starts_with("some/dir/07.asf:"), "{e}");
     }
 }

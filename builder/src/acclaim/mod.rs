@@ -284,9 +284,67 @@ pub(crate) fn last_line(text: &str) -> usize {
     }
 }
 
+/// The hand-written fixtures, for the unit tests of every module.
+#[cfg(test)]
+pub(crate) mod fixtures {
+    use super::*;
+
+    /// The ten-joint skeleton of `tests/fixtures/mini.asf` (file units are metres).
+    pub(crate) const MINI_ASF: &str = include_str!("../../tests/fixtures/mini.asf");
+    /// Three frames for it (`tests/fixtures/mini.amc`).
+    pub(crate) const MINI_AMC: &str = include_str!("../../tests/fixtures/mini.amc");
+
+    /// The fixtures folder.
+    pub(crate) fn dir() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures")
+    }
+
+    pub(crate) fn mini() -> Asf {
+        parse_asf(MINI_ASF, Path::new("mini.asf")).unwrap()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every file of `tests/fixtures/malformed` starts with `# expect: Kind LINE (why)`: it must
+    /// fail with that kind of error at that line, naming the file. AMC files are read against
+    /// `mini.asf`.
+    #[test]
+    fn malformed_files_fail_with_the_expected_error_at_the_expected_line() {
+        let asf = fixtures::mini();
+        let mut paths: Vec<PathBuf> = std::fs::read_dir(fixtures::dir().join("malformed"))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .collect();
+        paths.sort();
+        assert!(paths.len() >= 50, "{} malformed files", paths.len());
+        let mut failures = Vec::new();
+        for path in &paths {
+            let bytes = std::fs::read(path).unwrap();
+            let header = String::from_utf8_lossy(bytes.split(|&b| b == b'\n').next().unwrap());
+            let mut words = header.strip_prefix("# expect: ").expect("an expectation line").split_whitespace();
+            let kind = words.next().unwrap();
+            let line: usize = words.next().unwrap().parse().unwrap();
+            let result = match path.extension().and_then(|e| e.to_str()) {
+                Some("asf") => read_asf(path).map(|_| ()),
+                Some("amc") => read_amc(path, &asf).map(|_| ()),
+                other => panic!("unexpected file type {other:?}"),
+            };
+            match result {
+                Ok(()) => failures.push(format!("{}: parsed without error", path.display())),
+                Err(e) => {
+                    let got = format!("{:?}", e.kind);
+                    let got = got.split(['(', ' ', '{']).next().unwrap();
+                    if got != kind || e.line != Some(line) || e.path != *path {
+                        failures.push(format!("{}: expected {kind} at line {line}, got {e}", path.display()));
+                    }
+                }
+            }
+        }
+        assert!(failures.is_empty(), "\n{}", failures.join("\n"));
+    }
 
     #[test]
     fn errors_display_file_and_line() {

@@ -1,0 +1,89 @@
+//! Reference images (PNG or JPEG) to sketch over: decoded with limits, so a huge or broken file
+//! is an error message and never a crash or an out-of-memory, and downscaled to the GPU's
+//! texture limit.
+
+use egui::ColorImage;
+use std::path::Path;
+
+/// Largest file read, bytes.
+pub const MAX_FILE_BYTES: u64 = 256 * 1024 * 1024;
+/// Largest decoded side, pixels.
+pub const MAX_DECODED_SIDE_PX: u32 = 30_000;
+/// Most memory the decoder may allocate, bytes.
+pub const MAX_DECODE_ALLOC_BYTES: u64 = 1024 * 1024 * 1024;
+/// The longest side kept, pixels, even on GPUs that allow more (a reference needs no more).
+pub const MAX_KEPT_SIDE_PX: u32 = 4096;
+
+/// The file extensions offered for reference images.
+pub const IMAGE_EXTENSIONS: &[&str] = &["png", "jpg", "jpeg"];
+
+/// Reads and decodes an image file, downscaled so that neither side exceeds `max_side_px`.
+pub fn load_reference_image(path: &Path, max_side_px: usize) -> Result<ColorImage, String> {
+    let meta = std::fs::metadata(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    if meta.len() > MAX_FILE_BYTES {
+        return Err(format!(
+            "{}: {} MB is larger than the {} MB limit",
+            path.display(),
+            meta.len() / (1024 * 1024),
+            MAX_FILE_BYTES / (1024 * 1024)
+        ));
+    }
+    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    decode_reference_image(&bytes, max_side_px).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Decodes PNG or JPEG bytes with limits, downscaled to at most `max_side_px` a side.
+pub fn decode_reference_image(bytes: &[u8], max_side_px: usize) -> Result<ColorImage, String> {
+    let mut reader = image::ImageReader::new(std::io::Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(|e| e.to_string())?;
+    match reader.format() {
+        Some(image::ImageFormat::Png | image::ImageFormat::Jpeg) => {}
+        Some(other) => return Err(format!("{other:?} images are not supported; use PNG or JPEG")),
+        None => return Err("not a PNG or JPEG image".to_owned()),
+    }
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(MAX_DECODED_SIDE_PX);
+    limits.max_image_height = Some(MAX_DECODED_SIDE_PX);
+    limits.max_alloc = Some(MAX_DECODE_ALLOC_BYTES);
+    reader.limits(limits);
+    let decoded = reader.decode().map_err(|e| e.to_string())?;
+    let max_side = u32::try_from(max_side_px)
+        .unwrap_or(u32::MAX)
+        .clamp(1, MAX_KEPT_SIDE_PX);
+    let fitted = if decoded.width() > max_side || decoded.height() > max_side {
+        decoded.resize(max_side, max_side, image::imageops::FilterType::Triangle)
+    } else {
+        decoded
+    };
+    let rgba = fitted.to_rgba8();
+    let size = [rgba.width() as usize, rgba.height() as usize];
+    Ok(ColorImage::from_rgba_unmultiplied(size, rgba.as_raw()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn png(width: u32, height: u32) -> Vec<u8> {
+        let img = image::RgbaImage::from_pixel(width, height, image::Rgba([10, 20, 30, 255]));
+        let mut bytes = Vec::new();
+        image::DynamicImage::ImageRgba8(img)
+            .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+            .unwrap();
+        bytes
+    }
+
+    #[test]
+    fn large_images_are_downscaled_and_broken_ones_are_errors() {
+        let image = decode_reference_image(&png(300, 150), 100).unwrap();
+        assert_eq!(image.size, [100, 50]);
+        let image = decode_reference_image(&png(30, 20), 100).unwrap();
+        assert_eq!(image.size, [30, 20]);
+        assert!(decode_reference_image(b"not an image", 100).is_err());
+        let mut truncated = png(64, 64);
+        truncated.truncate(truncated.len() / 2);
+        assert!(decode_reference_image(&truncated, 100).is_err());
+        assert!(load_reference_image(Path::new("/nonexistent/kamae.png"), 100).is_err());
+    }
+}

@@ -1,0 +1,126 @@
+//! Files written in the background, and the machine-readable status for end-to-end tests.
+//!
+//! When `KAMAE_STATUS_FILE` names a path, the app writes a small JSON there (atomically) after
+//! each search: how many joints are placed, how many results are shown, how long the search
+//! took and the last frame's CPU time, plus where the canvas is, so a script can tap on it.
+
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::mpsc::{Receiver, Sender, channel};
+
+/// Environment variable naming the status file.
+pub const STATUS_FILE_ENV: &str = "KAMAE_STATUS_FILE";
+
+/// The status file's content.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Status {
+    /// Joints placed on the canvas.
+    pub joints_placed: usize,
+    /// Results in the grid.
+    pub results_shown: usize,
+    /// Duration of the last search, microseconds.
+    pub search_micros: u64,
+    /// CPU time of the last frame, milliseconds (`frame.info().cpu_usage`), if known.
+    pub frame_cpu_ms: Option<f32>,
+    /// Slowest frame CPU time seen while dragging a joint, milliseconds.
+    pub drag_frame_cpu_ms_max: Option<f32>,
+    /// Poses in the database.
+    pub poses: usize,
+    /// The canvas rect in logical pixels: `[left, top, right, bottom]`.
+    pub canvas_rect: [f32; 4],
+    /// Physical pixels per logical pixel.
+    pub pixels_per_point: f32,
+    /// Searches run since the start.
+    pub searches: u64,
+}
+
+/// Writes files on a background thread, newest content per path winning, so the UI thread
+/// never waits for a disk.
+pub struct BackgroundWriter {
+    sender: Option<Sender<(PathBuf, Vec<u8>)>>,
+    worker: Option<std::thread::JoinHandle<()>>,
+}
+
+impl BackgroundWriter {
+    /// Starts the writer thread.
+    pub fn new() -> BackgroundWriter {
+        let (sender, receiver) = channel();
+        let worker = std::thread::Builder::new()
+            .name("kamae-writer".to_owned())
+            .spawn(move || writer_loop(&receiver))
+            .ok();
+        BackgroundWriter {
+            sender: Some(sender),
+            worker,
+        }
+    }
+
+    /// Queues `bytes` to be written to `path` atomically.
+    pub fn write(&self, path: PathBuf, bytes: Vec<u8>) {
+        if let Some(sender) = &self.sender {
+            let _ = sender.send((path, bytes));
+        }
+    }
+
+    /// Waits until everything queued is written.
+    pub fn flush(&mut self) {
+        self.sender = None;
+        if let Some(worker) = self.worker.take() {
+            let _ = worker.join();
+        }
+        *self = BackgroundWriter::new();
+    }
+}
+
+impl Default for BackgroundWriter {
+    fn default() -> Self {
+        BackgroundWriter::new()
+    }
+}
+
+impl Drop for BackgroundWriter {
+    fn drop(&mut self) {
+        self.sender = None;
+        if let Some(worker) = self.worker.take() {
+            let _ = worker.join();
+        }
+    }
+}
+
+fn writer_loop(receiver: &Receiver<(PathBuf, Vec<u8>)>) {
+    while let Ok(first) = receiver.recv() {
+        // Coalesce: only the newest content of each path is written.
+        let mut latest: BTreeMap<PathBuf, Vec<u8>> = BTreeMap::new();
+        latest.insert(first.0, first.1);
+        while let Ok((path, bytes)) = receiver.try_recv() {
+            latest.insert(path, bytes);
+        }
+        for (path, bytes) in latest {
+            if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                let _ = std::fs::create_dir_all(dir);
+            }
+            let _ = kamae_core::fsutil::write_atomically(&path, &bytes);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn writes_land_and_the_newest_wins() {
+        let dir = std::env::temp_dir().join(format!("kamae-writer-{}", std::process::id()));
+        let path = dir.join("status.json");
+        let mut writer = BackgroundWriter::new();
+        for i in 0..50 {
+            writer.write(path.clone(), format!("{i}").into_bytes());
+        }
+        writer.flush();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "49");
+        let json = serde_json::to_value(Status::default()).unwrap();
+        assert!(json.get("joints_placed").is_some() && json.get("search_micros").is_some());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

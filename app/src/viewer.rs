@@ -1,0 +1,310 @@
+//! The 3D view of a selected result: the pose's whole skeleton as capsules, drawn back to front,
+//! orbited by dragging and zoomed by pinch or wheel, starting at the view that matched the
+//! sketch. The framing is fixed per pose (a sphere around the figure), so orbiting never makes
+//! the figure jump. Exports use the same framing at any size.
+
+use crate::canvas::round_segment;
+use crate::tokens;
+use egui::{Color32, Pos2, Rect, Sense, Stroke, vec2};
+use glam::{Vec2, Vec3};
+use kamae_core::align::{Similarity, overlay_on_sketch};
+use kamae_core::render::{Figure, Framing, RenderStyle, render_framed};
+use kamae_core::view::View;
+use kamae_core::{Database, JOINT_COUNT, Sketch};
+
+/// The state of the 3D view.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Viewer {
+    /// The pose shown.
+    pub pose: u32,
+    /// The view index that matched the sketch.
+    pub matched_view: u16,
+    /// The view that matched, where the orbit starts and "Reset view" returns.
+    pub start: View,
+    /// The current view.
+    pub view: View,
+    /// 1 fits the figure's bounding sphere.
+    pub zoom: f32,
+    /// The figure drawn.
+    pub figure: Figure,
+    /// The ten major joints (metres, y up, pelvis at the origin).
+    pub joints: [Vec3; JOINT_COUNT],
+    centre: Vec3,
+    radius: f32,
+}
+
+impl Viewer {
+    /// Smallest zoom.
+    pub const MIN_ZOOM: f32 = 0.3;
+    /// Largest zoom.
+    pub const MAX_ZOOM: f32 = 6.0;
+    /// Degrees of orbit per logical pixel dragged.
+    pub const DEGREES_PER_PX: f32 = 0.5;
+
+    /// The viewer for pose `pose`, starting at view index `view` of the database's view set.
+    pub fn new(db: &Database, pose: u32, view: u16) -> Option<Viewer> {
+        let figure = Figure::of_pose(db, pose)?;
+        let joints = *db.pose(pose)?.joints;
+        let start = db
+            .views()
+            .views
+            .get(usize::from(view))
+            .copied()
+            .unwrap_or_default();
+        let points: Vec<(Vec3, f32)> = figure
+            .limbs
+            .iter()
+            .flat_map(|l| [(l.start, l.radius), (l.end, l.radius)])
+            .chain(figure.head)
+            .chain(joints.iter().map(|&j| (j, 0.03)))
+            .collect();
+        let (lo, hi) = points.iter().fold(
+            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+            |(lo, hi), &(p, r)| (lo.min(p - Vec3::splat(r)), hi.max(p + Vec3::splat(r))),
+        );
+        let centre = if lo.is_finite() && hi.is_finite() {
+            (lo + hi) * 0.5
+        } else {
+            Vec3::ZERO
+        };
+        let radius = points
+            .iter()
+            .map(|&(p, r)| p.distance(centre) + r)
+            .fold(0.0f32, f32::max)
+            .max(0.1);
+        Some(Viewer {
+            pose,
+            matched_view: view,
+            start,
+            view: start,
+            zoom: 1.0,
+            figure,
+            joints,
+            centre,
+            radius,
+        })
+    }
+
+    /// Back to the matched view at zoom 1.
+    pub fn reset(&mut self) {
+        self.view = self.start;
+        self.zoom = 1.0;
+    }
+
+    /// Turns the camera by a drag of `delta` logical pixels.
+    pub fn orbit(&mut self, delta: egui::Vec2) {
+        let az = self.view.azimuth_deg - delta.x * Self::DEGREES_PER_PX;
+        self.view.azimuth_deg = az.rem_euclid(360.0);
+        self.view.elevation_deg =
+            (self.view.elevation_deg + delta.y * Self::DEGREES_PER_PX).clamp(-89.0, 89.0);
+    }
+
+    /// The framing of the current view in a `width` × `height` image (pixels).
+    pub fn framing(&self, width: f32, height: f32) -> Framing {
+        let camera = self.view.camera();
+        let scale = self.zoom * 0.5 * width.min(height) * 0.94 / self.radius;
+        let offset = Vec2::new(width, height) * 0.5 - camera.project(self.centre) * scale;
+        Framing {
+            camera,
+            scale,
+            offset,
+        }
+    }
+
+    /// The pose's ten joints projected by the current view (screen space, metres).
+    pub fn projected_joints(&self) -> [Vec2; JOINT_COUNT] {
+        let camera = self.view.camera();
+        self.joints.map(|j| camera.project(j))
+    }
+
+    /// Renders the current view with tiny-skia at `width` × `height` pixels.
+    pub fn render(&self, width: u32, height: u32) -> Result<egui::ColorImage, String> {
+        let framing = self.framing(width as f32, height as f32);
+        let pixmap = render_framed(&self.figure, &framing, width, height, &RenderStyle::default())
+            .map_err(|e| e.to_string())?;
+        Ok(egui::ColorImage::from_rgba_premultiplied(
+            [pixmap.width() as usize, pixmap.height() as usize],
+            pixmap.data(),
+        ))
+    }
+
+    /// Renders the current view as PNG bytes at `width` × `height` pixels.
+    pub fn render_png(&self, width: u32, height: u32) -> Result<Vec<u8>, String> {
+        let framing = self.framing(width as f32, height as f32);
+        let pixmap = render_framed(&self.figure, &framing, width, height, &RenderStyle::default())
+            .map_err(|e| e.to_string())?;
+        pixmap.encode_png().map_err(|e| e.to_string())
+    }
+}
+
+/// The inverse of a similarity transform (`None` when it is degenerate).
+pub fn inverse(s: &Similarity) -> Option<Similarity> {
+    let d = s.c * s.c + s.s * s.s;
+    if !(d > 1e-12) {
+        return None;
+    }
+    let (c, si) = (s.c / d, -s.s / d);
+    let t = -Vec2::new(c * s.t.x - si * s.t.y, si * s.t.x + c * s.t.y);
+    Some(Similarity { c, s: si, t })
+}
+
+/// Draws the viewer's figure into `rect`.
+fn paint_figure(painter: &egui::Painter, rect: Rect, viewer: &Viewer) {
+    let framing = viewer.framing(rect.width(), rect.height());
+    let to_screen = |p: Vec3| {
+        let q = framing.to_pixels(p);
+        rect.min + vec2(q.x, q.y)
+    };
+    let camera = framing.camera;
+    enum Item {
+        Limb(Vec3, Vec3, f32, kamae_core::joints::Side),
+        Head(Vec3, f32),
+    }
+    let mut items: Vec<(f32, Item)> = viewer
+        .figure
+        .limbs
+        .iter()
+        .map(|l| {
+            (
+                (camera.depth(l.start) + camera.depth(l.end)) * 0.5,
+                Item::Limb(l.start, l.end, l.radius, l.side),
+            )
+        })
+        .collect();
+    if let Some((c, r)) = viewer.figure.head {
+        items.push((camera.depth(c), Item::Head(c, r)));
+    }
+    items.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (lo, hi) = items
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), (d, _)| {
+            (lo.min(*d), hi.max(*d))
+        });
+    let span = (hi - lo).max(1e-3);
+    let outline_px = (framing.scale * 0.008).clamp(1.0, 4.0);
+    for (depth, item) in &items {
+        let brightness = 0.72 + 0.28 * ((depth - lo) / span).clamp(0.0, 1.0);
+        match *item {
+            Item::Limb(a, b, radius, side) => {
+                let (a, b) = (to_screen(a), to_screen(b));
+                let width = (2.0 * radius * framing.scale).max(1.0);
+                round_segment(painter, a, b, width + 2.0 * outline_px, tokens::INK);
+                let colour = tokens::side_colour(side);
+                round_segment(painter, a, b, width, scale_colour(colour, brightness));
+            }
+            Item::Head(c, r) => {
+                let c = to_screen(c);
+                let r = (r * framing.scale).max(1.0);
+                painter.circle_filled(c, r + outline_px, tokens::INK);
+                painter.circle_filled(c, r, scale_colour(tokens::CENTRE_SIDE, brightness));
+            }
+        }
+    }
+}
+
+fn scale_colour(c: Color32, k: f32) -> Color32 {
+    let f = |v: u8| (f32::from(v) * k).round().clamp(0.0, 255.0) as u8;
+    Color32::from_rgb(f(c.r()), f(c.g()), f(c.b()))
+}
+
+/// Draws the sketch over the figure, fitted to the figure's projected joints.
+fn paint_sketch_overlay(painter: &egui::Painter, rect: Rect, viewer: &Viewer, sketch: &Sketch) {
+    let projected = viewer.projected_joints();
+    let (_, fit) = overlay_on_sketch(&projected, sketch);
+    let Some(back) = inverse(&fit) else {
+        return;
+    };
+    let framing = viewer.framing(rect.width(), rect.height());
+    let to_screen = |p: Vec2| {
+        let q = framing.offset + back.apply(p) * framing.scale;
+        rect.min + vec2(q.x, q.y)
+    };
+    let ink = Color32::from_rgba_unmultiplied(30, 30, 36, 200);
+    for &(a, b) in &kamae_core::joints::STICK_BONES {
+        if let (Some(pa), Some(pb)) = (sketch[a.index()], sketch[b.index()]) {
+            round_segment(painter, to_screen(pa), to_screen(pb), 3.0, ink);
+        }
+    }
+    for p in sketch.iter().flatten() {
+        painter.circle(
+            to_screen(*p),
+            5.0,
+            tokens::PLACED_JOINT,
+            Stroke::new(1.5, Color32::WHITE),
+        );
+    }
+}
+
+/// The 3D view; fills the available space. Drag to orbit, pinch or wheel to zoom.
+pub fn viewer_ui(ui: &mut egui::Ui, viewer: &mut Viewer, sketch: Option<&Sketch>) {
+    let (rect, response) = ui.allocate_exact_size(ui.available_size(), Sense::drag());
+    let response = response.accessible_name("3D view: drag to orbit, pinch or wheel to zoom");
+    if response.dragged() {
+        viewer.orbit(response.drag_delta());
+    }
+    if response.contains_pointer() || response.dragged() {
+        let (zoom, scroll) = ui.input(|i| (i.zoom_delta(), i.smooth_scroll_delta().y));
+        let wheel = (scroll / 200.0).exp();
+        viewer.zoom = (viewer.zoom * zoom * wheel).clamp(Viewer::MIN_ZOOM, Viewer::MAX_ZOOM);
+    }
+    if !ui.is_rect_visible(rect) {
+        return;
+    }
+    let painter = ui.painter_at(rect);
+    painter.rect_filled(rect, 6.0, tokens::PAPER);
+    paint_figure(&painter, rect, viewer);
+    if let Some(sketch) = sketch {
+        paint_sketch_overlay(&painter, rect, viewer, sketch);
+    }
+    let caption = format!(
+        "azimuth {:.0}°, elevation {:.0}°",
+        viewer.view.azimuth_deg, viewer.view.elevation_deg
+    );
+    painter.text(
+        rect.left_bottom() + vec2(10.0, -10.0),
+        egui::Align2::LEFT_BOTTOM,
+        caption,
+        egui::FontId::proportional(13.0),
+        tokens::INK.gamma_multiply(0.7),
+    );
+}
+
+/// A point where the viewer puts a world point inside `rect` (for tests).
+pub fn screen_position(viewer: &Viewer, rect: Rect, p: Vec3) -> Pos2 {
+    let q = viewer.framing(rect.width(), rect.height()).to_pixels(p);
+    rect.min + vec2(q.x, q.y)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn inverse_undoes_a_similarity() {
+        let s = Similarity {
+            c: 1.5,
+            s: -0.7,
+            t: Vec2::new(3.0, 4.0),
+        };
+        let inv = inverse(&s).unwrap();
+        let p = Vec2::new(-2.0, 5.0);
+        assert!((inv.apply(s.apply(p)) - p).length() < 1e-4);
+        assert!(inverse(&Similarity { c: 0.0, s: 0.0, t: Vec2::ZERO }).is_none());
+    }
+
+    #[test]
+    fn orbit_keeps_the_figure_centred_and_exports_render() {
+        let db = kamae_core::synthetic::random_database(4, 7);
+        let mut viewer = Viewer::new(&db, 1, 3).unwrap();
+        let rect = Rect::from_min_size(Pos2::ZERO, vec2(300.0, 400.0));
+        let centre = screen_position(&viewer, rect, viewer.centre);
+        viewer.orbit(vec2(90.0, 40.0));
+        assert!(screen_position(&viewer, rect, viewer.centre).distance(centre) < 1e-3);
+        assert_ne!(viewer.view, viewer.start);
+        viewer.reset();
+        assert_eq!(viewer.view, viewer.start);
+        let png = viewer.render_png(64, 48).unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+        assert!(viewer.render(0, 10).is_err());
+    }
+}

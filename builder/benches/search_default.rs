@@ -1,0 +1,2 @@
+//! Search on the default database (being written).
+fn main() {}
