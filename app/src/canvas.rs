@@ -115,7 +115,7 @@ pub struct CanvasParams<'a> {
 }
 
 /// What happened on the canvas this frame.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug)]
 pub struct CanvasOutcome {
     /// The canvas rect on screen.
     pub rect: Rect,
@@ -171,7 +171,10 @@ pub fn canvas_ui(ui: &mut egui::Ui, params: CanvasParams<'_>) -> CanvasOutcome {
     } = params;
     let (rect, response) = ui.allocate_exact_size(ui.available_size(), Sense::click_and_drag());
     let response = response.accessible_name(match model.next_joint() {
-        Some(j) => format!("Sketch canvas: tap to place the {}", j.label().to_lowercase()),
+        Some(j) => format!(
+            "Sketch canvas: tap to place the {}",
+            j.label().to_lowercase()
+        ),
         None => "Sketch canvas: all joints placed, drag one to move it".to_owned(),
     });
     let mut outcome = CanvasOutcome {
@@ -189,8 +192,7 @@ pub fn canvas_ui(ui: &mut egui::Ui, params: CanvasParams<'_>) -> CanvasOutcome {
         )
     });
     let before_view = *transform;
-    if let Some(touch) = multi_touch.filter(|_| response.contains_pointer() || response.dragged())
-    {
+    if let Some(touch) = multi_touch.filter(|_| response.contains_pointer() || response.dragged()) {
         if let CanvasGesture::Joint(_) = gesture {
             model.end_gesture();
         }
@@ -205,8 +207,9 @@ pub fn canvas_ui(ui: &mut egui::Ui, params: CanvasParams<'_>) -> CanvasOutcome {
         }
         transform.pan += scroll_delta;
     }
-    if response.dragged_by(egui::PointerButton::Secondary)
-        || response.dragged_by(egui::PointerButton::Middle)
+    if (response.dragged_by(egui::PointerButton::Secondary)
+        || response.dragged_by(egui::PointerButton::Middle))
+        && !response.drag_started()
     {
         *gesture = CanvasGesture::Navigate;
         transform.pan += response.drag_delta();
@@ -329,17 +332,15 @@ fn paint_canvas(
         std::array::from_fn(|i| joints[i].map(|p| transform.to_screen(rect, p)));
 
     // Head: a ring above the neck, in line with the spine.
-    if let (Some(neck), Some(pelvis)) = (
-        screen[Joint::Neck.index()],
-        screen[Joint::Pelvis.index()],
-    ) {
+    if let (Some(neck), Some(pelvis)) = (screen[Joint::Neck.index()], screen[Joint::Pelvis.index()])
+    {
         let spine = neck - pelvis;
         let length = spine.length();
         if length > 1.0 {
-            let centre = neck + spine / length * length * 0.3;
+            let centre = neck + spine * 0.24;
             painter.circle_stroke(
                 centre,
-                length * 0.2,
+                length * 0.14,
                 Stroke::new(zoom_width(tokens::BONE_WIDTH_PX * 0.8), tokens::CENTRE_SIDE),
             );
         }
@@ -380,7 +381,8 @@ fn paint_canvas(
             tokens::PLACED_JOINT
         };
         painter.circle(p, r, fill, Stroke::new(2.0, Color32::WHITE));
-        let galley = painter.layout_no_wrap(short_label(joint).to_owned(), font.clone(), tokens::INK);
+        let galley =
+            painter.layout_no_wrap(short_label(joint).to_owned(), font.clone(), tokens::INK);
         let offset = match joint.side() {
             Side::Right => vec2(-r - 6.0 - galley.size().x, -galley.size().y * 0.5),
             _ => vec2(r + 6.0, -galley.size().y * 0.5),
@@ -410,7 +412,10 @@ fn paint_canvas(
         tokens::PLACED_JOINT
     };
     let galley = painter.layout_no_wrap(hint, egui::FontId::proportional(16.0), Color32::WHITE);
-    let chip = Rect::from_min_size(rect.min + vec2(12.0, 12.0), galley.size() + vec2(20.0, 12.0));
+    let chip = Rect::from_min_size(
+        rect.min + vec2(12.0, 12.0),
+        galley.size() + vec2(20.0, 12.0),
+    );
     painter.rect_filled(chip, 6.0, colour);
     painter.galley(chip.min + vec2(10.0, 6.0), galley, Color32::WHITE);
 }

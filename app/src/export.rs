@@ -32,7 +32,8 @@ pub fn pose_json(db: &Database, pose: u32) -> Option<Value> {
 
 /// Writes `bytes` to `path` atomically (a temporary file, then a rename).
 pub fn write_file(path: &Path, bytes: &[u8]) -> Result<(), String> {
-    kamae_core::fsutil::write_atomically(path, bytes).map_err(|e| format!("{}: {e}", path.display()))
+    kamae_core::fsutil::write_atomically(path, bytes)
+        .map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// A file name for exports of a pose: `kamae-<subject>_<trial>-f<frame>.<ext>`.
@@ -54,6 +55,7 @@ pub fn export_file_name(db: &Database, pose: u32, ext: &str) -> String {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
 

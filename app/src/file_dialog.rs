@@ -122,7 +122,8 @@ impl FileDialog {
         match list_dir(dir) {
             Ok(mut entries) => {
                 entries.retain(|e| {
-                    (self.show_all || !e.name.starts_with('.')) && (e.is_dir || self.accepts(&e.name))
+                    (self.show_all || !e.name.starts_with('.'))
+                        && (e.is_dir || self.accepts(&e.name))
                 });
                 self.entries = entries;
                 self.dir = dir.to_path_buf();
@@ -182,7 +183,7 @@ impl FileDialog {
     /// The dialog, as a modal window. Returns what happened.
     pub fn ui(&mut self, ctx: &egui::Context) -> DialogOutcome {
         let mut outcome = DialogOutcome::Open;
-        let modal = egui::Modal::new(egui::Id::new("kamae-file-dialog")).show(ctx, |ui| {
+        let modal = egui::Modal::new(egui::Id::unique("kamae-file-dialog")).show(ctx, |ui| {
             ui.set_width(620.0_f32.min(ctx.content_rect().width() - 40.0));
             ui.heading(&self.title);
             ui.horizontal(|ui| {
@@ -196,10 +197,7 @@ impl FileDialog {
                 {
                     self.navigate(&home);
                 }
-                if ui
-                    .selectable_label(self.show_all, "All files")
-                    .clicked()
-                {
+                if ui.selectable_label(self.show_all, "All files").clicked() {
                     self.show_all = !self.show_all;
                     let dir = self.dir.clone();
                     self.navigate(&dir);
@@ -209,7 +207,7 @@ impl FileDialog {
                 let field = egui::TextEdit::singleline(&mut self.path_text)
                     .desired_width(ui.available_width() - 70.0)
                     .min_size(vec2(0.0, tokens::MIN_TARGET_PX))
-                    .vertical_align(Align::Center);
+                    .align(egui::Align2::LEFT_CENTER);
                 let response = ui.add(field).accessible_name("Folder or file path");
                 let entered =
                     response.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
@@ -238,7 +236,8 @@ impl FileDialog {
                             let selected = !entry.is_dir && entry.name == self.file_name;
                             let response = ui.add_sized(
                                 vec2(ui.available_width(), row_height),
-                                egui::Button::selectable(selected, label).frame_when_inactive(false),
+                                egui::Button::selectable(selected, label)
+                                    .frame_when_inactive(false),
                             );
                             if response.clicked() {
                                 if entry.is_dir {
@@ -268,7 +267,7 @@ impl FileDialog {
                     let field = egui::TextEdit::singleline(&mut self.file_name)
                         .desired_width(ui.available_width())
                         .min_size(vec2(0.0, tokens::MIN_TARGET_PX))
-                        .vertical_align(Align::Center);
+                        .align(egui::Align2::LEFT_CENTER);
                     ui.add(field).accessible_name("File name");
                 });
             }
@@ -336,6 +335,7 @@ pub fn list_dir(dir: &Path) -> std::io::Result<Vec<Entry>> {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
 

@@ -1,1 +1,67 @@
-//! app
+//! # kamae (the app)
+//!
+//! The pen-first desktop app of Kamae: sketch the joints of a stick figure on a canvas and see
+//! the best matching 3D poses from motion capture, each drawn from the view that matches the
+//! sketch. Built on [`kamae_core`] with egui/eframe.
+//!
+//! ## Brief overview
+//! * [`app`]: [`KamaeApp`], the state of the whole app and its top-level UI.
+//! * [`sketch`]: the sketch editing model (placed joints, next joint, undo/redo), UI-free.
+//! * [`canvas`]: the sketch canvas (tap, drag, pinch, wheel) and its zoom/pan transform.
+//! * [`template`]: the template figure that shows and chooses the next joint.
+//! * [`thumbs`]: result thumbnails rendered on a worker thread and cached.
+//! * [`viewer`]: the 3D view of a selected result, and its exports.
+//! * [`export`]: pose JSON and atomic file writes.
+//! * [`file_dialog`]: a pure-egui file dialog (no portal needed).
+//! * [`reference`]: reference images decoded with limits and downscaled.
+//! * [`persist`]: the sketch and settings kept between runs.
+//! * [`status`]: background file writes and the status file for end-to-end tests.
+//! * [`tokens`]: design tokens: sizes and colours.
+//!
+//! Every interactive element is at least [`tokens::MIN_TARGET_PX`] logical pixels, nothing
+//! depends on hover, and a drag on the canvas never scrolls: it works with a pen, a finger and a
+//! mouse.
+
+pub mod app;
+pub mod canvas;
+pub mod export;
+pub mod file_dialog;
+pub mod persist;
+pub mod reference;
+pub mod sketch;
+pub mod status;
+pub mod template;
+pub mod thumbs;
+pub mod tokens;
+pub mod viewer;
+
+pub use app::{AppConfig, KamaeApp, Notice};
+
+/// The database compiled into the binary.
+pub static DEFAULT_DATABASE: &[u8] = include_bytes!("../../assets/default.kamae");
+
+/// Decodes the built-in database.
+pub fn default_database() -> Result<kamae_core::Database, kamae_core::db::DbError> {
+    kamae_core::Database::from_bytes(DEFAULT_DATABASE)
+}
+
+impl eframe::App for KamaeApp {
+    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
+        self.set_frame_cpu_ms(frame.info().cpu_usage.map(|s| s * 1000.0));
+        self.app_ui(ui);
+    }
+
+    fn on_exit(&mut self) {
+        self.save_state_now();
+    }
+
+    fn clear_color(&self, _visuals: &egui::Visuals) -> [f32; 4] {
+        let c = tokens::PAPER;
+        [
+            f32::from(c.r()) / 255.0,
+            f32::from(c.g()) / 255.0,
+            f32::from(c.b()) / 255.0,
+            1.0,
+        ]
+    }
+}

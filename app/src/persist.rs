@@ -243,6 +243,7 @@ fn config_dir(var: &dyn Fn(&str) -> Option<std::ffi::OsString>) -> Option<PathBu
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
 

@@ -39,7 +39,11 @@ pub fn decode_reference_image(bytes: &[u8], max_side_px: usize) -> Result<ColorI
         .map_err(|e| e.to_string())?;
     match reader.format() {
         Some(image::ImageFormat::Png | image::ImageFormat::Jpeg) => {}
-        Some(other) => return Err(format!("{other:?} images are not supported; use PNG or JPEG")),
+        Some(other) => {
+            return Err(format!(
+                "{other:?} images are not supported; use PNG or JPEG"
+            ));
+        }
         None => return Err("not a PNG or JPEG image".to_owned()),
     }
     let mut limits = image::Limits::default();
@@ -62,6 +66,7 @@ pub fn decode_reference_image(bytes: &[u8], max_side_px: usize) -> Result<ColorI
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
 
@@ -69,7 +74,10 @@ mod tests {
         let img = image::RgbaImage::from_pixel(width, height, image::Rgba([10, 20, 30, 255]));
         let mut bytes = Vec::new();
         image::DynamicImage::ImageRgba8(img)
-            .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+            .write_to(
+                &mut std::io::Cursor::new(&mut bytes),
+                image::ImageFormat::Png,
+            )
             .unwrap();
         bytes
     }

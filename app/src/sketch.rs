@@ -200,9 +200,7 @@ impl SketchModel {
         let before = self.joints;
         self.joints[joint.index()] = None;
         self.push_undo(before);
-        if self.chosen_next.is_none() || self.chosen_next == Some(joint) {
-            self.chosen_next = None;
-        }
+        self.chosen_next = None;
         self.selected = None;
         self.changed();
     }
@@ -289,6 +287,7 @@ impl SketchModel {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
 

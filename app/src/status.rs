@@ -106,6 +106,7 @@ fn writer_loop(receiver: &Receiver<(PathBuf, Vec<u8>)>) {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
 

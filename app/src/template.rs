@@ -36,8 +36,11 @@ pub fn template_label(joint: Joint) -> String {
 
 /// The template figure; a tap chooses the next joint. Returns whether the choice changed.
 pub fn template_ui(ui: &mut egui::Ui, model: &mut SketchModel) -> bool {
-    let width = ui.available_width().max(TEMPLATE_SIZE.x);
-    let scale = (width / TEMPLATE_SIZE.x).min(1.3);
+    // Fit the width, leaving room below for the panel's other controls; never so small that
+    // neighbouring targets overlap.
+    let by_width = ui.available_width() / TEMPLATE_SIZE.x;
+    let by_height = (ui.available_height() - 250.0) / TEMPLATE_SIZE.y;
+    let scale = by_width.min(by_height).clamp(0.9, 1.3);
     let size = TEMPLATE_SIZE * scale;
     let (rect, _) = ui.allocate_exact_size(vec2(ui.available_width(), size.y), Sense::hover());
     let origin = pos2(rect.center().x - size.x * 0.5, rect.top());
@@ -48,8 +51,8 @@ pub fn template_ui(ui: &mut egui::Ui, model: &mut SketchModel) -> bool {
     // Head and bones.
     let neck = place(Joint::Neck);
     painter.circle(
-        neck - vec2(0.0, 44.0 * scale),
-        24.0 * scale,
+        neck - vec2(0.0, 40.0 * scale),
+        20.0 * scale,
         Color32::WHITE,
         Stroke::new(3.0, tokens::CENTRE_SIDE),
     );
@@ -62,7 +65,7 @@ pub fn template_ui(ui: &mut egui::Ui, model: &mut SketchModel) -> bool {
     for joint in Joint::ALL {
         let centre = place(joint);
         let target = Rect::from_center_size(centre, tokens::MIN_TARGET);
-        let id = ui.id().with(("template", joint));
+        let id = ui.scope_id().with(("template", joint));
         let response = ui.interact(target, id, Sense::click());
         let placed = model.position(joint).is_some();
         let is_next = next == Some(joint);

@@ -146,8 +146,11 @@ impl Thumbnails {
             self.last_sent.clone_from(&self.wanted);
         }
         if self.textures.len() > MAX_CACHED_TEXTURES {
-            let mut by_age: Vec<(u64, ThumbKey)> =
-                self.textures.iter().map(|(k, (_, used))| (*used, *k)).collect();
+            let mut by_age: Vec<(u64, ThumbKey)> = self
+                .textures
+                .iter()
+                .map(|(k, (_, used))| (*used, *k))
+                .collect();
             by_age.sort_unstable_by_key(|&(used, _)| used);
             let excess = self.textures.len() - MAX_CACHED_TEXTURES;
             for (_, key) in by_age.into_iter().take(excess) {
@@ -225,8 +228,8 @@ pub fn render_thumbnail(
         .views
         .get(usize::from(key.view))
         .ok_or_else(|| format!("no view {}", key.view))?;
-    let pixmap = render_figure(&figure, view, key.side_px, key.side_px, style)
-        .map_err(|e| e.to_string())?;
+    let pixmap =
+        render_figure(&figure, view, key.side_px, key.side_px, style).map_err(|e| e.to_string())?;
     Ok(ColorImage::from_rgba_premultiplied(
         [pixmap.width() as usize, pixmap.height() as usize],
         pixmap.data(),

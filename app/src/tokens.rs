@@ -25,7 +25,7 @@ pub const TEMPLATE_TARGET_RADIUS_PX: f32 = MIN_TARGET_PX / 2.0;
 pub const BONE_WIDTH_PX: f32 = 5.0;
 
 /// Side of a result thumbnail, logical pixels.
-pub const THUMBNAIL_SIDE_PX: f32 = 124.0;
+pub const THUMBNAIL_SIDE_PX: f32 = 116.0;
 
 /// Space between interface items, logical pixels.
 pub const GAP_PX: f32 = 8.0;
@@ -37,7 +37,7 @@ pub const BODY_TEXT_PX: f32 = 15.0;
 pub const TEMPLATE_PANEL_WIDTH_PX: f32 = 230.0;
 
 /// Default width of the results panel, logical pixels.
-pub const RESULTS_PANEL_WIDTH_PX: f32 = 440.0;
+pub const RESULTS_PANEL_WIDTH_PX: f32 = 430.0;
 
 /// Height of the score-distribution plot, logical pixels.
 pub const PLOT_HEIGHT_PX: f32 = 130.0;
@@ -84,7 +84,7 @@ pub fn apply_style(ctx: &egui::Context) {
     ctx.all_styles_mut(|style| {
         let spacing = &mut style.spacing;
         spacing.interact_size = Vec2::new(MIN_TARGET_PX, MIN_TARGET_PX);
-        spacing.button_padding = Vec2::new(12.0, 6.0);
+        spacing.button_padding = Vec2::new(14.0, 6.0);
         spacing.item_spacing = Vec2::new(GAP_PX, GAP_PX);
         spacing.slider_width = 150.0;
         spacing.slider_rail_height = 6.0;

@@ -120,8 +120,14 @@ impl Viewer {
     /// Renders the current view with tiny-skia at `width` × `height` pixels.
     pub fn render(&self, width: u32, height: u32) -> Result<egui::ColorImage, String> {
         let framing = self.framing(width as f32, height as f32);
-        let pixmap = render_framed(&self.figure, &framing, width, height, &RenderStyle::default())
-            .map_err(|e| e.to_string())?;
+        let pixmap = render_framed(
+            &self.figure,
+            &framing,
+            width,
+            height,
+            &RenderStyle::default(),
+        )
+        .map_err(|e| e.to_string())?;
         Ok(egui::ColorImage::from_rgba_premultiplied(
             [pixmap.width() as usize, pixmap.height() as usize],
             pixmap.data(),
@@ -131,8 +137,14 @@ impl Viewer {
     /// Renders the current view as PNG bytes at `width` × `height` pixels.
     pub fn render_png(&self, width: u32, height: u32) -> Result<Vec<u8>, String> {
         let framing = self.framing(width as f32, height as f32);
-        let pixmap = render_framed(&self.figure, &framing, width, height, &RenderStyle::default())
-            .map_err(|e| e.to_string())?;
+        let pixmap = render_framed(
+            &self.figure,
+            &framing,
+            width,
+            height,
+            &RenderStyle::default(),
+        )
+        .map_err(|e| e.to_string())?;
         pixmap.encode_png().map_err(|e| e.to_string())
     }
 }
@@ -140,7 +152,7 @@ impl Viewer {
 /// The inverse of a similarity transform (`None` when it is degenerate).
 pub fn inverse(s: &Similarity) -> Option<Similarity> {
     let d = s.c * s.c + s.s * s.s;
-    if !(d > 1e-12) {
+    if d.is_nan() || d <= 1e-12 {
         return None;
     }
     let (c, si) = (s.c / d, -s.s / d);
@@ -239,13 +251,22 @@ fn paint_sketch_overlay(painter: &egui::Painter, rect: Rect, viewer: &Viewer, sk
 pub fn viewer_ui(ui: &mut egui::Ui, viewer: &mut Viewer, sketch: Option<&Sketch>) {
     let (rect, response) = ui.allocate_exact_size(ui.available_size(), Sense::drag());
     let response = response.accessible_name("3D view: drag to orbit, pinch or wheel to zoom");
-    if response.dragged() {
-        viewer.orbit(response.drag_delta());
-    }
-    if response.contains_pointer() || response.dragged() {
-        let (zoom, scroll) = ui.input(|i| (i.zoom_delta(), i.smooth_scroll_delta().y));
-        let wheel = (scroll / 200.0).exp();
-        viewer.zoom = (viewer.zoom * zoom * wheel).clamp(Viewer::MIN_ZOOM, Viewer::MAX_ZOOM);
+    let pinch = ui
+        .input(|i| i.multi_touch())
+        .filter(|t| rect.contains(t.start_pos));
+    if let Some(touch) = pinch {
+        viewer.zoom = (viewer.zoom * touch.zoom_delta).clamp(Viewer::MIN_ZOOM, Viewer::MAX_ZOOM);
+    } else {
+        // Not on the frame the drag starts: a pen that touches down away from where it last
+        // was would make that frame's motion a jump.
+        if response.dragged() && !response.drag_started() {
+            viewer.orbit(response.drag_delta());
+        }
+        if response.contains_pointer() {
+            let (zoom, scroll) = ui.input(|i| (i.zoom_delta(), i.smooth_scroll_delta().y));
+            let wheel = (scroll / 200.0).exp();
+            viewer.zoom = (viewer.zoom * zoom * wheel).clamp(Viewer::MIN_ZOOM, Viewer::MAX_ZOOM);
+        }
     }
     if !ui.is_rect_visible(rect) {
         return;
@@ -276,6 +297,7 @@ pub fn screen_position(viewer: &Viewer, rect: Rect, p: Vec3) -> Pos2 {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
 
@@ -289,7 +311,14 @@ mod tests {
         let inv = inverse(&s).unwrap();
         let p = Vec2::new(-2.0, 5.0);
         assert!((inv.apply(s.apply(p)) - p).length() < 1e-4);
-        assert!(inverse(&Similarity { c: 0.0, s: 0.0, t: Vec2::ZERO }).is_none());
+        assert!(
+            inverse(&Similarity {
+                c: 0.0,
+                s: 0.0,
+                t: Vec2::ZERO
+            })
+            .is_none()
+        );
     }
 
     #[test]

@@ -1,2 +1,107 @@
-//! Search on the default database (being written).
-fn main() {}
+//! Search time on the default database (`assets/default.kamae`, or the file named by
+//! `KAMAE_DB`) for realistic sketches: stored poses projected from random views
+//! ([`kamae_builder::sketches`]), with all ten joints and with the first six of the app's input
+//! order (neck, pelvis, both arms). Each iteration is one search for the next sketch of a fixed,
+//! seeded set of 256.
+//!
+//! `cargo bench -p kamae-builder --bench search_default`
+
+// criterion's macros generate undocumented items.
+#![allow(missing_docs)]
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use kamae_builder::sketches::{partial_six, realistic_sketches};
+use kamae_core::search::Threads;
+use kamae_core::{Database, Joint, QueryOptions, SearchOptions};
+use std::hint::black_box;
+use std::path::PathBuf;
+
+fn database() -> Option<Database> {
+    let path = std::env::var_os("KAMAE_DB")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/default.kamae")
+        });
+    match Database::load(&path) {
+        Ok(db) => Some(db),
+        Err(e) => {
+            eprintln!("search_default: cannot load the database: {e}");
+            None
+        }
+    }
+}
+
+fn bench(c: &mut Criterion) {
+    let Some(db) = database() else {
+        return;
+    };
+    eprintln!(
+        "search_default: {} poses, {} features",
+        db.pose_count(),
+        db.feature_count()
+    );
+    let app = SearchOptions::default();
+    let script = SearchOptions {
+        k: 20,
+        threads: Threads::Auto,
+        histogram: false,
+    };
+    let partial = partial_six();
+    let sets: [(&str, &[Joint]); 2] = [("full-10", &Joint::ALL), ("partial-6", &partial)];
+    let mut group = c.benchmark_group("default_db");
+    for (name, joints) in sets {
+        let sketches = realistic_sketches(&db, 256, joints, 2024);
+        for (options_name, options) in [("app-k100-histogram", app), ("query-k20", script)] {
+            let mut i = 0;
+            group.bench_function(format!("{name}/{options_name}"), |b| {
+                b.iter(|| {
+                    let sketch = &sketches[i % sketches.len()];
+                    i += 1;
+                    black_box(db.search_sketch(sketch, &QueryOptions::default(), &options))
+                })
+            });
+        }
+    }
+    group.finish();
+    rerank_bench(c, &db);
+}
+
+/// The product's whole query: bit search for the screening pool, then the view-fit re-ranking
+/// (`kamae_core::fit::rerank`), on sketches drawn by the evaluation's simulated artist (random
+/// camera, bone lengths changed by up to 15%, 5% jitter).
+fn rerank_bench(c: &mut Criterion, db: &Database) {
+    use kamae_builder::eval::{Drawing, random_view, simulate_sketch};
+    use kamae_core::fit::{RerankOptions, rerank};
+    use kamae_core::synthetic::SplitMix64;
+    let mut rng = SplitMix64::new(7);
+    let mut group = c.benchmark_group("default_db_rerank");
+    for placed in [10usize, 6] {
+        let sketches: Vec<_> = (0..128)
+            .filter_map(|_| {
+                let pose = db.pose(rng.below(db.pose_count() as u64) as u32)?;
+                let view = random_view(&mut rng);
+                Some(simulate_sketch(pose.joints, &Drawing { view, jitter: 0.05, placed }, &mut rng))
+            })
+            .collect();
+        for (name, options) in [
+            ("fit100", RerankOptions { screened: 100, ..RerankOptions::default() }),
+            ("screen2000-fit100", RerankOptions::default()),
+            ("screen5000-fit200", RerankOptions { screened: 5000, candidates: 200, ..RerankOptions::default() }),
+        ] {
+            let search = SearchOptions { k: options.screened, threads: Threads::Auto, histogram: false };
+            let mut i = 0;
+            group.bench_function(format!("joints-{placed}/{name}"), |b| {
+                b.iter(|| {
+                    let sketch = &sketches[i % sketches.len()];
+                    i += 1;
+                    let hits = db.search_sketch(sketch, &QueryOptions::default(), &search).hits;
+                    black_box(rerank(db, sketch, &hits, &options))
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -53,7 +53,10 @@ fn read_side_file(path: &Path) -> Result<String, SideFileError> {
     })?;
     String::from_utf8(bytes).map_err(|e| {
         let offset = e.utf8_error().valid_up_to();
-        let line = 1 + e.as_bytes()[..offset].iter().filter(|&&b| b == b'\n').count();
+        let line = 1 + e.as_bytes()[..offset]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count();
         SideFileError {
             path: path.to_owned(),
             line: Some(line),
@@ -168,7 +171,10 @@ impl Manifest {
             column(name).ok_or_else(|| {
                 err(
                     header_line,
-                    format!("the header has no `{name}` column (found: {})", columns.join(", ")),
+                    format!(
+                        "the header has no `{name}` column (found: {})",
+                        columns.join(", ")
+                    ),
                 )
             })
         };
@@ -339,6 +345,7 @@ pub fn looks_like_cmu(inputs: &[PathBuf], index_text: Option<&str>) -> bool {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
 
@@ -390,15 +397,30 @@ not an id\tignored\n05_02\t dance - pirouette \n01_01\tsecond\n";
     #[test]
     fn manifest_errors_name_the_file_and_line() {
         let e = Manifest::parse("subject\tfile\tbytes\n", Path::new("M.tsv")).unwrap_err();
-        assert!(e.to_string().starts_with("M.tsv:1: the header has no `trial`"), "{e}");
+        assert!(
+            e.to_string()
+                .starts_with("M.tsv:1: the header has no `trial`"),
+            "{e}"
+        );
         let text = format!("{MANIFEST}02\t01\tsubjects/02/02_01.amc\tlots\t\t\n");
         let e = Manifest::parse(&text, Path::new("M.tsv")).unwrap_err();
-        assert_eq!(e.to_string(), "M.tsv:4: `bytes` must be a whole number, found `lots`");
+        assert_eq!(
+            e.to_string(),
+            "M.tsv:4: `bytes` must be a whole number, found `lots`"
+        );
         let text = format!("{MANIFEST}01\t01\tagain.amc\t1\t\t\n");
         let e = Manifest::parse(&text, Path::new("M.tsv")).unwrap_err();
-        assert!(e.to_string().contains("M.tsv:4: a second row for trial 01_01"), "{e}");
+        assert!(
+            e.to_string()
+                .contains("M.tsv:4: a second row for trial 01_01"),
+            "{e}"
+        );
         let e = Manifest::read(Path::new("no/such/manifest.tsv")).unwrap_err();
-        assert!(e.to_string().starts_with("no/such/manifest.tsv: cannot read"), "{e}");
+        assert!(
+            e.to_string()
+                .starts_with("no/such/manifest.tsv: cannot read"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -109,7 +109,10 @@ pub fn greedy_dedup_reference(features: &[Feature], threshold: u32) -> Vec<bool>
         .map(|&f| {
             let best = kept
                 .iter()
-                .map(|k| Feature::ALL.count_ones() - ((k.lo ^ f.lo).count_ones() + (k.hi ^ f.hi).count_ones()))
+                .map(|k| {
+                    Feature::ALL.count_ones()
+                        - ((k.lo ^ f.lo).count_ones() + (k.hi ^ f.hi).count_ones())
+                })
                 .max();
             let keep = best.is_none_or(|b| b < threshold);
             if keep {
@@ -121,6 +124,7 @@ pub fn greedy_dedup_reference(features: &[Feature], threshold: u32) -> Vec<bool>
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
     use kamae_core::synthetic::SplitMix64;
@@ -168,7 +172,10 @@ mod tests {
     #[test]
     fn the_first_feature_is_always_kept_and_exact_copies_never_are() {
         let f = Feature { lo: 5, hi: 1 };
-        assert_eq!(greedy_dedup(&[f, f, f], 90, &|_| {}), vec![true, false, false]);
+        assert_eq!(
+            greedy_dedup(&[f, f, f], 90, &|_| {}),
+            vec![true, false, false]
+        );
         assert!(greedy_dedup(&[], 80, &|_| {}).is_empty());
     }
 }

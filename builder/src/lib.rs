@@ -8,3 +8,10 @@
 //!   errors that name the file, the line and what was expected.
 
 pub mod acclaim;
+pub mod build;
+pub mod cmu;
+pub mod dedup;
+pub mod eval;
+pub mod inspect;
+pub mod query;
+pub mod sketches;

@@ -1,1 +1,314 @@
-fn main() {}
+//! `kamae-builder`: the maintainers' command line tool. A thin layer over the
+//! [`kamae_builder`] library; see `kamae-builder --help`.
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+use kamae_builder::build::{self, BuildOptions, MetaTexts};
+use kamae_builder::{inspect, query};
+use kamae_core::{Database, View, ViewSet};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// Kamae's maintainers' tool: build the pose database from ASF/AMC motion capture, and look
+/// into one.
+#[derive(Parser, Debug)]
+#[command(name = "kamae-builder", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Build a database from folders of ASF/AMC files (SUBJECT_TRIAL.amc beside SUBJECT.asf).
+    Build(BuildArgs),
+    /// Show a database's counts, views, build parameters, sources, provenance and size.
+    Info {
+        /// The database file.
+        file: PathBuf,
+    },
+    /// Answer JSON-lines queries from standard input, one JSON line each on standard output.
+    Query {
+        /// The database file.
+        file: PathBuf,
+    },
+    /// Write every pose as a JSON line: id, source and the ten joints in metres (y up).
+    Dump {
+        /// The database file.
+        file: PathBuf,
+    },
+    /// Draw one pose with the thumbnail renderer into a PNG file.
+    Render {
+        /// The database file.
+        file: PathBuf,
+        /// The pose id.
+        #[arg(long)]
+        pose: u32,
+        /// The view: `azimuth,elevation[,roll]` in degrees (0,0 is the front).
+        #[arg(long, value_parser = parse_view, default_value = "0,0", allow_hyphen_values = true)]
+        view: View,
+        /// Image width and height, pixels.
+        #[arg(long, default_value_t = 256)]
+        size: u32,
+        /// The PNG file to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Measure retrieval quality with simulated sketches and write a Markdown report.
+    Eval(EvalArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct EvalArgs {
+    /// The database to evaluate (built from `--input`).
+    db: PathBuf,
+    /// The folders the database was built from (its source trials).
+    #[arg(long, required = true, num_args = 1..)]
+    input: Vec<PathBuf>,
+    /// Query poses per setting.
+    #[arg(long, default_value_t = 400)]
+    queries: usize,
+    /// Seed of the random queries.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Hold out every Nth trial for the held-out setting.
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(2..))]
+    held_out_every: u64,
+    /// Also evaluate a denser view set (80 views).
+    #[arg(long)]
+    dense_views: bool,
+    /// Write the report here (atomically); without it, print it.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(clap::Args, Debug)]
+struct BuildArgs {
+    /// Folders to search (recursively) for trials.
+    #[arg(long, required = true, num_args = 1..)]
+    input: Vec<PathBuf>,
+    /// The database file to write (atomically).
+    #[arg(long)]
+    output: PathBuf,
+    /// Sample every Nth frame (frames 1, 1+N, 1+2N, ...).
+    #[arg(long, default_value_t = 6, value_parser = clap::value_parser!(u32).range(1..))]
+    stride: u32,
+    /// The paper's greedy dedup: keep a feature only if its best score against the features
+    /// kept so far is below this (1 to 90). Without it every sampled feature is kept.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=90))]
+    dedup_threshold: Option<u32>,
+    /// The view set: `paper` (24 views) or `grid:AZxEL1,EL2,...` (e.g. grid:8x0,30,-30).
+    #[arg(long, default_value = "paper", value_parser = parse_view_set)]
+    views: ViewSet,
+    /// Trial descriptions, in the format of CMU's index.txt (`01_01<TAB>description`).
+    #[arg(long)]
+    index: Option<PathBuf>,
+    /// Check the input files against a manifest in the format of MANIFEST.tsv.
+    #[arg(long)]
+    manifest: Option<PathBuf>,
+    /// Fail on any broken or unusable trial and on manifest mismatches instead of skipping.
+    #[arg(long)]
+    strict: bool,
+    /// Threads to use (default: one per core). The output is the same whatever the number.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=256))]
+    threads: Option<u32>,
+    /// The database's title (default: made from the data).
+    #[arg(long)]
+    title: Option<String>,
+    /// A file with the provenance text (default: CMU's when the input looks like CMU data).
+    #[arg(long)]
+    provenance_file: Option<PathBuf>,
+    /// A file with the licence or usage terms (default: CMU's when the input looks like CMU).
+    #[arg(long)]
+    licence_file: Option<PathBuf>,
+    /// A file with the attribution line (default: CMU's when the input looks like CMU).
+    #[arg(long)]
+    attribution_file: Option<PathBuf>,
+}
+
+fn parse_view(text: &str) -> Result<View, String> {
+    inspect::parse_view(text)
+}
+
+fn parse_view_set(text: &str) -> Result<ViewSet, String> {
+    build::parse_view_set(text)
+}
+
+fn read_text(path: &Option<PathBuf>, what: &str) -> Result<Option<String>> {
+    path.as_ref()
+        .map(|p| {
+            std::fs::read_to_string(p)
+                .map(|t| t.trim().to_owned())
+                .with_context(|| format!("cannot read the {what} file {}", p.display()))
+        })
+        .transpose()
+}
+
+fn run_build(args: BuildArgs) -> Result<()> {
+    let options = BuildOptions {
+        inputs: args.input,
+        stride: args.stride,
+        dedup_threshold: args.dedup_threshold,
+        views: args.views,
+        index: args.index,
+        manifest: args.manifest,
+        strict: args.strict,
+        texts: MetaTexts {
+            title: args.title,
+            provenance: read_text(&args.provenance_file, "provenance")?,
+            licence: read_text(&args.licence_file, "licence")?,
+            attribution: read_text(&args.attribution_file, "attribution")?,
+        },
+        progress: std::io::stderr().is_terminal(),
+    };
+    let output = args.output;
+    let run = || build::build_to_file(&options, &output);
+    let (report, removed) = match args.threads {
+        Some(n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n as usize)
+            .build()
+            .context("cannot start the worker threads")?
+            .install(run),
+        None => run(),
+    }?;
+    let size = std::fs::metadata(&output).map(|m| m.len()).unwrap_or(0);
+    println!(
+        "wrote {} ({} bytes, {:.2} MB)",
+        output.display(),
+        build::thousands(size),
+        size as f64 / 1e6
+    );
+    if removed > 0 {
+        println!("removed {removed} stale temporary files of an interrupted earlier run");
+    }
+    print!("{report}");
+    Ok(())
+}
+
+fn run_eval(args: EvalArgs) -> Result<()> {
+    let (db, _) = load(&args.db)?;
+    let config = kamae_builder::eval::EvalConfig {
+        inputs: args.input.clone(),
+        queries: args.queries,
+        seed: args.seed,
+        held_out_every: args.held_out_every as usize,
+        dense_views: args.dense_views,
+    };
+    let log = |line: &str| eprintln!("eval: {line}");
+    let rows = kamae_builder::eval::run(&db, &config, &log)?;
+    let mut command = format!(
+        "kamae-builder eval {} --input {} --queries {} --seed {} --held-out-every {}",
+        args.db.display(),
+        args.input.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(" "),
+        args.queries,
+        args.seed,
+        args.held_out_every
+    );
+    if args.dense_views {
+        command.push_str(" --dense-views");
+    }
+    let report = kamae_builder::eval::report(&rows, &config, &command);
+    match &args.out {
+        Some(out) => kamae_core::fsutil::write_atomically(out, report.as_bytes())
+            .with_context(|| format!("cannot write {}", out.display()))?,
+        None => print!("{report}"),
+    }
+    Ok(())
+}
+
+fn load(file: &Path) -> Result<(Database, std::time::Duration)> {
+    let started = Instant::now();
+    let db = Database::load(file).context("cannot open the database")?;
+    Ok((db, started.elapsed()))
+}
+
+/// True when the error is the reader of our standard output going away (`| head`): not a
+/// failure of the command.
+fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|cause| {
+        cause
+            .downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+            || cause
+                .downcast_ref::<serde_json::Error>()
+                .and_then(serde_json::Error::io_error_kind)
+                == Some(std::io::ErrorKind::BrokenPipe)
+    })
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) if is_broken_pipe(&e) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {}", error_text(&e));
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// The error and its causes on one line, leaving out a cause whose text the previous message
+/// already ends with (some errors print their source as part of their own message).
+fn error_text(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in e.chain() {
+        let message = cause.to_string();
+        if text.ends_with(&message) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&message);
+    }
+    text
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Build(args) => run_build(args),
+        Command::Eval(args) => run_eval(args),
+        Command::Info { file } => {
+            let (db, took) = load(&file)?;
+            let bytes = std::fs::metadata(&file)
+                .with_context(|| format!("cannot inspect {}", file.display()))?
+                .len();
+            print!("{}", inspect::info_text(&db, &file, bytes, took));
+            Ok(())
+        }
+        Command::Query { file } => {
+            let (db, _) = load(&file)?;
+            let stdin = std::io::stdin().lock();
+            let stdout = std::io::stdout().lock();
+            query::serve(&db, stdin, std::io::BufWriter::new(stdout))
+                .context("cannot read the queries or write the answers")?;
+            Ok(())
+        }
+        Command::Dump { file } => {
+            let (db, _) = load(&file)?;
+            let stdout = std::io::stdout().lock();
+            inspect::dump(&db, std::io::BufWriter::new(stdout))
+        }
+        Command::Render {
+            file,
+            pose,
+            view,
+            size,
+            out,
+        } => {
+            if !(1..=kamae_core::render::MAX_SIDE_PX).contains(&size) {
+                bail!(
+                    "--size must be from 1 to {} pixels, not {size}",
+                    kamae_core::render::MAX_SIDE_PX
+                );
+            }
+            let (db, _) = load(&file)?;
+            let png = inspect::render_pose(&db, pose, &view, size)?;
+            kamae_core::fsutil::write_atomically(&out, &png)
+                .with_context(|| format!("cannot write {}", out.display()))?;
+            Ok(())
+        }
+    }
+}

@@ -14,6 +14,9 @@
 //! Each run takes a few minutes on two cores; `-- <filter>` runs one group, e.g.
 //! `cargo bench -p kamae-core -- kernels`.
 
+// `criterion_group!` generates an undocumented public function.
+#![allow(missing_docs)]
+
 use criterion::{
     BenchmarkId, Criterion, SamplingMode, Throughput, criterion_group, criterion_main,
 };
@@ -100,7 +103,7 @@ fn sum(data: &[u64], threads: usize) -> u64 {
             .collect();
         handles
             .into_iter()
-            .map(|h| h.join().unwrap())
+            .map(|h| h.join().unwrap_or(0))
             .fold(0, u64::wrapping_add)
     })
 }
@@ -139,7 +142,7 @@ fn kernels(c: &mut Criterion) {
 fn threads(c: &mut Criterion) {
     let [(_, full), _] = queries();
     let mut group = c.benchmark_group("threads");
-    for n in [100_000, 200_000, 400_000, 800_000] {
+    for n in [50_000, 100_000, 200_000, 400_000, 800_000] {
         let index = index(n);
         group.throughput(Throughput::Elements(n as u64));
         for t in [1, 2] {

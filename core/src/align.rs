@@ -61,7 +61,10 @@ pub fn fit_similarity(pairs: &[(Vec2, Vec2)]) -> Option<Similarity> {
         im += a.x * b.y - a.y * b.x;
         norm += a.length_squared();
     }
-    if !(norm > 1e-12) || !re.is_finite() || !im.is_finite() {
+    if norm.partial_cmp(&1e-12) != Some(std::cmp::Ordering::Greater)
+        || !re.is_finite()
+        || !im.is_finite()
+    {
         return None;
     }
     let (c, s) = (re / norm, im / norm);
@@ -187,7 +190,7 @@ pub fn procrustes_3d(source: &[glam::Vec3], target: &[glam::Vec3]) -> Option<f32
         }
         norm_a += a.iter().map(|x| x * x).sum::<f64>();
     }
-    if !(norm_a > 1e-12) {
+    if norm_a.partial_cmp(&1e-12) != Some(std::cmp::Ordering::Greater) {
         return None;
     }
     let [[sxx, sxy, sxz], [syx, syy, syz], [szx, szy, szz]] = s;
@@ -245,15 +248,15 @@ fn jacobi_eigen_4(a: &mut [[f64; 4]; 4]) -> ([f64; 4], [[f64; 4]; 4]) {
                 let t = if theta == 0.0 { 1.0 } else { t };
                 let c = 1.0 / (t * t + 1.0).sqrt();
                 let s = t * c;
-                for k in 0..4 {
-                    let (akp, akq) = (a[k][p], a[k][q]);
-                    a[k][p] = c * akp - s * akq;
-                    a[k][q] = s * akp + c * akq;
+                for row in a.iter_mut() {
+                    let (akp, akq) = (row[p], row[q]);
+                    row[p] = c * akp - s * akq;
+                    row[q] = s * akp + c * akq;
                 }
+                let (row_p, row_q) = (a[p], a[q]);
                 for k in 0..4 {
-                    let (apk, aqk) = (a[p][k], a[q][k]);
-                    a[p][k] = c * apk - s * aqk;
-                    a[q][k] = s * apk + c * aqk;
+                    a[p][k] = c * row_p[k] - s * row_q[k];
+                    a[q][k] = s * row_p[k] + c * row_q[k];
                 }
                 for row in v.iter_mut() {
                     let (vkp, vkq) = (row[p], row[q]);

@@ -74,6 +74,7 @@ pub struct BuildParams {
     #[serde(deserialize_with = "crate::db::bounded_string")]
     pub builder: String,
     /// Further facts (frames read, trials skipped, ...).
+    #[serde(deserialize_with = "crate::db::bounded_vec")]
     pub notes: Vec<Note>,
 }
 
@@ -102,6 +103,32 @@ pub fn bounded_string<'de, D: serde::Deserializer<'de>>(d: D) -> Result<String, 
         }
     }
     d.deserialize_str(StrVisitor)
+}
+
+/// Deserialises a sequence without trusting its length field: elements are pushed as they
+/// decode, so a binary decoder allocates only for elements really present in the input. (serde's
+/// own `Vec` impl pre-allocates up to 1 MiB from the claimed length, which let a 2 KB file with a
+/// length field of 2^60 allocate a megabyte before failing.)
+pub fn bounded_vec<'de, D, T>(d: D) -> Result<Vec<T>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    T: Deserialize<'de>,
+{
+    struct SeqVisitor<T>(std::marker::PhantomData<T>);
+    impl<'de, T: Deserialize<'de>> serde::de::Visitor<'de> for SeqVisitor<T> {
+        type Value = Vec<T>;
+        fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            f.write_str("a sequence")
+        }
+        fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Vec<T>, A::Error> {
+            let mut out = Vec::new();
+            while let Some(element) = seq.next_element()? {
+                out.push(element);
+            }
+            Ok(out)
+        }
+    }
+    d.deserialize_seq(SeqVisitor(std::marker::PhantomData))
 }
 
 /// One motion-capture trial.
@@ -140,19 +167,28 @@ pub struct NewPose {
 struct StoredDb {
     meta: DbMeta,
     views: ViewSet,
+    #[serde(deserialize_with = "bounded_vec")]
     skeletons: Vec<Skeleton>,
+    #[serde(deserialize_with = "bounded_vec")]
     trials: Vec<Trial>,
+    #[serde(deserialize_with = "bounded_vec")]
     pose_trial: Vec<u16>,
+    #[serde(deserialize_with = "bounded_vec")]
     pose_frame: Vec<u32>,
     /// Facing turn of each pose in 1/65536 of a turn.
+    #[serde(deserialize_with = "bounded_vec")]
     pose_yaw: Vec<u16>,
     /// 30 values a pose: joints in millimetres relative to the pelvis, figure facing +z.
+    #[serde(deserialize_with = "bounded_vec")]
     pose_joints_mm: Vec<i16>,
     /// Rotation channels of every pose, in 1/65536 of a turn.
+    #[serde(deserialize_with = "bounded_vec")]
     rotations: Vec<u16>,
     /// Translation and length channels of every pose, in micrometres.
+    #[serde(deserialize_with = "bounded_vec")]
     translations: Vec<i32>,
     /// Bit `pose * views + view` says whether that feature is kept; empty keeps every feature.
+    #[serde(deserialize_with = "bounded_vec")]
     kept: Vec<u64>,
 }
 
@@ -229,21 +265,23 @@ pub enum DbError {
 /// An error reading or writing a database file, with its path.
 #[derive(Debug, thiserror::Error)]
 pub enum FileError {
+    // The cause is part of the message and deliberately not a `source`, so that error chains
+    // do not print it twice.
     /// The file could not be read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         /// The file.
         path: PathBuf,
         /// What went wrong.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// The file's content is not a valid database.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Db {
         /// The file.
         path: PathBuf,
         /// What is wrong.
-        source: DbError,
+        error: DbError,
     },
 }
 
@@ -555,15 +593,49 @@ impl Database {
     }
 
     /// Reads and validates a database file.
+    ///
+    /// The header is checked before the rest is read, so that opening a large file that is not
+    /// a database (a video, a disk image) fails at once instead of reading it all into memory.
     pub fn load(path: &Path) -> Result<Database, FileError> {
-        let bytes = std::fs::read(path).map_err(|source| FileError::Io {
+        use std::io::Read;
+        let io = |error| FileError::Io {
             path: path.to_path_buf(),
-            source,
-        })?;
-        Database::from_bytes(&bytes).map_err(|source| FileError::Db {
+            error,
+        };
+        let db = |error| FileError::Db {
             path: path.to_path_buf(),
-            source,
-        })
+            error,
+        };
+        let mut file = std::fs::File::open(path).map_err(io)?;
+        let mut bytes = Vec::with_capacity(HEADER_LEN);
+        (&mut file)
+            .take(HEADER_LEN as u64)
+            .read_to_end(&mut bytes)
+            .map_err(io)?;
+        let payload_len = file
+            .metadata()
+            .map_err(io)?
+            .len()
+            .saturating_sub(HEADER_LEN as u64);
+        // The header alone fails with the error the whole file would give, except for the
+        // length, which is checked against the file's size here.
+        match Database::from_bytes(&bytes) {
+            Err(DbError::LengthMismatch { declared, .. }) if declared != payload_len => {
+                return Err(db(DbError::LengthMismatch {
+                    declared,
+                    actual: payload_len,
+                }));
+            }
+            Err(
+                e @ (DbError::TooShort { .. }
+                | DbError::BadMagic { .. }
+                | DbError::NewerVersion { .. }
+                | DbError::UnsupportedVersion { .. }),
+            ) => return Err(db(e)),
+            _ => {}
+        }
+        file.read_to_end(&mut bytes).map_err(io)?;
+        Database::from_bytes(&bytes).map_err(db)
     }
 
     /// The file bytes of this database.
@@ -581,9 +653,9 @@ impl Database {
 
     /// Writes the database to `path` atomically (temporary file, then rename).
     pub fn save(&self, path: &Path) -> Result<(), FileError> {
-        crate::fsutil::write_atomically(path, &self.to_bytes()).map_err(|source| FileError::Io {
+        crate::fsutil::write_atomically(path, &self.to_bytes()).map_err(|error| FileError::Io {
             path: path.to_path_buf(),
-            source,
+            error,
         })
     }
 

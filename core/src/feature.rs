@@ -95,13 +95,13 @@ impl Feature {
 
     /// The feature of ten projected joints (indexed by [`Joint::index`](crate::Joint::index)).
     pub fn from_points(points: &[Vec2; JOINT_COUNT]) -> Feature {
-        let mut f = Feature::default();
+        // Branch-free: this runs for every (pose, view) when a database loads.
+        let mut bits: u128 = 0;
         for (p, &(i, j)) in PAIRS.iter().enumerate() {
             let (a, b) = (points[i as usize], points[j as usize]);
-            f.set_bit(2 * p, a.x > b.x);
-            f.set_bit(2 * p + 1, a.y > b.y);
+            bits |= (u128::from(a.x > b.x) | u128::from(a.y > b.y) << 1) << (2 * p);
         }
-        f
+        Feature { lo: bits as u64, hi: (bits >> 64) as u32 }
     }
 
     /// The feature with left and right swapped as a mirror image would swap them: joints are

@@ -32,7 +32,10 @@ pub struct ViewFit {
 /// Settings of the re-ranking.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RerankOptions {
-    /// How many bit-score candidates to fit.
+    /// How many bit-score candidates to screen with a quick fit at their own best view (the
+    /// roll, scale and shift of that view in closed form, no search over directions).
+    pub screened: usize,
+    /// How many of the best screened candidates get the full fit.
     pub candidates: usize,
     /// Results to return.
     pub k: usize,
@@ -46,6 +49,7 @@ pub struct RerankOptions {
 impl Default for RerankOptions {
     fn default() -> Self {
         RerankOptions {
+            screened: 2000,
             candidates: 100,
             k: 20,
             min_pose_distance: 0.1,
@@ -63,29 +67,35 @@ pub struct FittedHit {
     pub fit: ViewFit,
 }
 
+/// The placed joints, normalised: `sketch = (placed - origin) / scale`, so that the fit works at
+/// unit scale whatever the sketch's units (pixels, or 1e30 from a hostile script).
 struct Placed {
     joints: [usize; JOINT_COUNT],
     sketch: [Vec2; JOINT_COUNT],
     count: usize,
+    origin: Vec2,
     scale: f32,
 }
 
 fn placed_of(sketch: &Sketch) -> Option<Placed> {
     let scale = sketch_scale(sketch)?;
+    let origin = sketch.iter().flatten().find(|p| p.is_finite()).copied()?;
     let mut placed = Placed {
         joints: [0; JOINT_COUNT],
         sketch: [Vec2::ZERO; JOINT_COUNT],
         count: 0,
+        origin,
         scale,
     };
     for (j, s) in sketch.iter().enumerate() {
         if let Some(p) = s.filter(|p| p.is_finite()) {
             placed.joints[placed.count] = j;
-            placed.sketch[placed.count] = p;
+            placed.sketch[placed.count] = (p - origin) / scale;
             placed.count += 1;
         }
     }
-    (placed.count >= 2).then_some(placed)
+    (placed.count >= 2 && placed.sketch[..placed.count].iter().all(|p| p.is_finite()))
+        .then_some(placed)
 }
 
 /// Residual (sum of squared distances) and fit of one camera direction.
@@ -116,24 +126,71 @@ pub fn fit_view(joints: &[Vec3; JOINT_COUNT], sketch: &Sketch, start: View) -> O
     fit_placed(joints, &placed, start)
 }
 
+/// The camera direction of the best affine camera (`sketch ≈ A · joint + t`, solved by linear
+/// least squares), made orthonormal: a near-closed-form start for the search. `None` when the
+/// placed joints are too few or nearly coplanar for the affine solve.
+fn affine_start(joints: &[Vec3; JOINT_COUNT], placed: &Placed) -> Option<(f32, f32)> {
+    use glam::Mat3;
+    let n = placed.count;
+    if n < 4 {
+        return None;
+    }
+    let cx = (0..n).map(|k| joints[placed.joints[k]]).sum::<Vec3>() / n as f32;
+    let cs = placed.sketch[..n].iter().copied().sum::<Vec2>() / n as f32;
+    let (mut xx, mut bx, mut by) = (Mat3::ZERO, Vec3::ZERO, Vec3::ZERO);
+    for k in 0..n {
+        let x = joints[placed.joints[k]] - cx;
+        let s = placed.sketch[k] - cs;
+        xx += Mat3::from_cols(x * x.x, x * x.y, x * x.z);
+        bx += x * s.x;
+        by += x * s.y;
+    }
+    let det = xx.determinant();
+    let scale = xx.x_axis.x + xx.y_axis.y + xx.z_axis.z;
+    if !(det.abs() > 1e-6 * scale * scale * scale) {
+        return None;
+    }
+    let inverse = xx.inverse();
+    // Rows of A: a = (X Xᵀ)⁻¹ X sᵀ (X Xᵀ is symmetric).
+    let (a1, a2) = (inverse * bx, inverse * by);
+    // Nearest orthonormal pair: P = G^(-1/2) A with G = A Aᵀ, in closed form for 2×2.
+    let (g11, g12, g22) = (a1.dot(a1), a1.dot(a2), a2.dot(a2));
+    let root_det = (g11 * g22 - g12 * g12).max(0.0).sqrt();
+    let t = (g11 + g22 + 2.0 * root_det).sqrt();
+    if !(t > 0.0) {
+        return None;
+    }
+    // sqrt(G) = (G + √det·I) / t; its inverse by the 2×2 formula.
+    let (s11, s12, s22) = ((g11 + root_det) / t, g12 / t, (g22 + root_det) / t);
+    let sdet = s11 * s22 - s12 * s12;
+    if !(sdet.abs() > 1e-12) {
+        return None;
+    }
+    let (i11, i12, i22) = (s22 / sdet, -s12 / sdet, s11 / sdet);
+    let screen_x = a1 * i11 + a2 * i12;
+    let screen_y = a1 * i12 + a2 * i22;
+    let toward = screen_y.cross(screen_x).normalize_or_zero();
+    if toward == Vec3::ZERO {
+        return None;
+    }
+    let elevation = toward.y.clamp(-1.0, 1.0).asin().to_degrees();
+    let azimuth = toward.x.atan2(toward.z).to_degrees();
+    (azimuth.is_finite() && elevation.is_finite()).then_some((azimuth, elevation))
+}
+
 fn fit_placed(joints: &[Vec3; JOINT_COUNT], placed: &Placed, start: View) -> Option<ViewFit> {
-    // Start from the better of the given view and a coarse ring of directions, so that a bit
-    // match from the wrong side of the figure does not trap the search.
+    // Start from the better of the bit search's view and the affine camera's direction.
     let mut best = (start.azimuth_deg, start.elevation_deg.clamp(-89.0, 89.0));
     let mut best_value = evaluate(joints, placed, best.0, best.1)?;
-    for el in [-30.0f32, 0.0, 30.0] {
-        for k in 0..8 {
-            let az = k as f32 * 45.0;
-            if let Some(v) = evaluate(joints, placed, az, el)
-                && v.0 < best_value.0
-            {
-                best = (az, el);
-                best_value = v;
-            }
-        }
+    if let Some(affine) = affine_start(joints, placed)
+        && let Some(v) = evaluate(joints, placed, affine.0, affine.1.clamp(-89.5, 89.5))
+        && v.0 < best_value.0
+    {
+        best = (affine.0, affine.1.clamp(-89.5, 89.5));
+        best_value = v;
     }
     // Pattern search: try the four neighbours, move to the best, halve the step when none helps.
-    let mut step = 16.0f32;
+    let mut step = 8.0f32;
     while step > 0.25 {
         let mut moved = false;
         for (daz, del) in [(step, 0.0), (-step, 0.0), (0.0, step), (0.0, -step)] {
@@ -163,13 +220,19 @@ fn fit_placed(joints: &[Vec3; JOINT_COUNT], placed: &Placed, start: View) -> Opt
     for k in 0..placed.count {
         pairs[k] = (camera.project(joints[placed.joints[k]]), placed.sketch[k]);
     }
-    let overlay = fit_similarity(&pairs[..placed.count]).unwrap_or(similarity);
+    let unit = fit_similarity(&pairs[..placed.count]).unwrap_or(similarity);
+    // Already in units of the sketch's scale.
     let error = pairs[..placed.count]
         .iter()
-        .map(|&(a, b)| overlay.apply(a).distance(b))
+        .map(|&(a, b)| unit.apply(a).distance(b))
         .sum::<f32>()
-        / placed.count as f32
-        / placed.scale;
+        / placed.count as f32;
+    // Back to the sketch's own coordinates.
+    let overlay = Similarity {
+        c: unit.c * placed.scale,
+        s: unit.s * placed.scale,
+        t: unit.t * placed.scale + placed.origin,
+    };
     Some(ViewFit {
         view,
         error,
@@ -207,18 +270,29 @@ pub fn rerank(
     let Some(placed) = placed_of(sketch) else {
         return Vec::new();
     };
-    let mut fitted: Vec<FittedHit> = hits
+    let view_of = |hit: &Hit| db.views().views.get(hit.view as usize).copied().unwrap_or_default();
+    // Screening: the bit score ranks poorly when the sketch's camera lies between the stored
+    // views, so a larger pool is ordered by a quick fit at each candidate's own best view.
+    let mut pool: Vec<(f32, Hit)> = hits
         .iter()
-        .take(options.candidates)
+        .take(options.screened.max(options.candidates))
         .filter_map(|&hit| {
             let pose = db.pose(hit.pose)?;
-            let start = db
-                .views()
-                .views
-                .get(hit.view as usize)
-                .copied()
-                .unwrap_or_default();
-            let fit = fit_placed(pose.joints, &placed, start)?;
+            let view = view_of(&hit);
+            let (residual, _) = evaluate(pose.joints, &placed, view.azimuth_deg, view.elevation_deg)?;
+            Some((residual, hit))
+        })
+        .collect();
+    if pool.len() > options.candidates {
+        pool.select_nth_unstable_by(options.candidates, |a, b| a.0.total_cmp(&b.0));
+        pool.truncate(options.candidates);
+    }
+    pool.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.feature.cmp(&b.1.feature)));
+    let mut fitted: Vec<FittedHit> = pool
+        .iter()
+        .filter_map(|&(_, hit)| {
+            let pose = db.pose(hit.pose)?;
+            let fit = fit_placed(pose.joints, &placed, view_of(&hit))?;
             Some(FittedHit { hit, fit })
         })
         .collect();
@@ -247,6 +321,26 @@ pub fn rerank(
         }
     }
     kept
+}
+
+/// The product's retrieval: the bit search for the screening pool (with the score histogram
+/// when `histogram` is set, for the app's plot), then [`rerank`]. Returns the search result (its
+/// `hits` are the bit-ranked pool) and the re-ranked results.
+pub fn search_and_rerank(
+    db: &Database,
+    sketch: &Sketch,
+    query_options: &crate::QueryOptions,
+    options: &RerankOptions,
+    histogram: bool,
+) -> (crate::SearchResult, Vec<FittedHit>) {
+    let search = crate::SearchOptions {
+        k: options.screened.max(options.candidates).max(options.k),
+        histogram,
+        ..crate::SearchOptions::default()
+    };
+    let result = db.search_sketch(sketch, query_options, &search);
+    let ranked = rerank(db, sketch, &result.hits, options);
+    (result, ranked)
 }
 
 #[cfg(test)]
@@ -296,18 +390,22 @@ mod tests {
         };
         let sketch = traced(&db, 123, &truth);
         let query = crate::Query::from_sketch(&sketch, &crate::QueryOptions::default());
+        // Every pose is a candidate, so the traced one must win on fit error alone.
         let result = db.search(
             &query,
             &crate::SearchOptions {
-                k: 100,
+                k: 400,
                 ..Default::default()
             },
         );
-        let ranked = rerank(&db, &sketch, &result.hits, &RerankOptions::default());
-        if result.hits.iter().any(|h| h.pose == 123) {
-            assert_eq!(ranked[0].hit.pose, 123);
-            assert!(ranked[0].fit.error < 0.01);
-        }
+        let options = RerankOptions {
+            screened: 400,
+            candidates: 400,
+            ..RerankOptions::default()
+        };
+        let ranked = rerank(&db, &sketch, &result.hits, &options);
+        assert_eq!(ranked[0].hit.pose, 123);
+        assert!(ranked[0].fit.error < 0.01);
         for pair in ranked.windows(2) {
             assert!(pair[0].fit.error <= pair[1].fit.error);
         }

@@ -45,7 +45,8 @@ pub struct Query {
 pub fn sketch_scale(sketch: &Sketch) -> Option<f32> {
     if let (Some(neck), Some(pelvis)) = (sketch[Joint::Neck.index()], sketch[Joint::Pelvis.index()])
     {
-        let torso = neck.distance(pelvis);
+        // hypot, not sqrt of a sum of squares: coordinates near f32's range must not overflow.
+        let torso = (neck - pelvis).x.hypot((neck - pelvis).y);
         if torso.is_finite() && torso > 0.0 {
             return Some(torso);
         }
@@ -53,7 +54,7 @@ pub fn sketch_scale(sketch: &Sketch) -> Option<f32> {
     let mut placed = sketch.iter().flatten().filter(|p| p.is_finite());
     let first = *placed.next()?;
     let (lo, hi) = placed.fold((first, first), |(lo, hi), &p| (lo.min(p), hi.max(p)));
-    let diagonal = lo.distance(hi);
+    let diagonal = (hi - lo).x.hypot((hi - lo).y);
     (diagonal.is_finite() && diagonal > 0.0).then_some(diagonal)
 }
 

@@ -3,16 +3,23 @@
 //!
 //! # How it is fast
 //! * Features are two parallel arrays (the low 64 bits and the high 26 bits), stored pose by
-//!   pose, so a scan reads 12 bytes per feature and a pose's views are contiguous.
-//! * The scan scores a block of poses at once into a byte buffer with the best
-//!   [`Kernel`](crate::Kernel) for this CPU, then takes each pose's best view from the buffer.
-//! * Scores are small integers (0 to 90), so the top k is kept with a running threshold over a
-//!   histogram of admitted scores instead of a heap: a pose below the threshold costs one compare.
+//!   pose, so a scan reads 12 bytes per feature (8 when the query leaves out the legs: see
+//!   [`kernels`](crate::kernels)) and a pose's views are contiguous.
+//! * The scan scores a block of whole poses (about 4096 features, which stays in L1) into a
+//!   byte buffer with the best [`Kernel`](crate::Kernel) for this CPU, counts the histogram from
+//!   the buffer, then picks the poses that can still enter the top k.
+//! * Scores are small integers (0 to 90), so the top k is a running bar over counts of admitted
+//!   scores instead of a heap. Once k poses are in, the buffer is searched eight scores at a time
+//!   (one add and one mask per word) for a score that reaches the bar; almost every pose costs
+//!   nothing more, and only the few that reach it are looked at one by one.
 //! * Large indexes are split in two halves scanned on two threads and merged; small ones stay on
-//!   one thread, where a hand-off would cost more than it saves.
+//!   one thread, where a hand-off would cost more than it saves ([`PARALLEL_MIN_FEATURES`]).
 //!
 //! Ties are broken deterministically: equal scores rank by lower feature index, and a pose's best
-//! view is its first view with the best score.
+//! view is its first view with the best score. The results equal [`reference_search`]'s exactly
+//! (a property test checks it for every kernel and thread count).
+//!
+//! Measured numbers are in `BENCHMARKS.md` (`cargo bench -p kamae-core`).
 
 use crate::feature::{BIT_COUNT, Feature};
 use crate::kernels::{Kernel, KernelQuery};
@@ -133,6 +140,9 @@ pub struct FeatureIndex {
     /// `pose_start[p]..pose_start[p + 1]` are pose `p`'s features; one more entry than poses.
     pose_start: Vec<u32>,
     max_pose_features: usize,
+    /// The number of features of every pose when all poses have the same number (the usual
+    /// case: one per view), else 0.
+    uniform_pose_features: usize,
 }
 
 impl FeatureIndex {
@@ -168,7 +178,11 @@ impl FeatureIndex {
         let end = u32::try_from(self.lo.len()).map_err(|_| IndexError::TooLarge)?;
         let pose = u32::try_from(self.pose_start.len() - 1).map_err(|_| IndexError::TooLarge)?;
         self.pose_start.push(end);
-        self.max_pose_features = self.max_pose_features.max(self.lo.len() - before);
+        let n = self.lo.len() - before;
+        self.max_pose_features = self.max_pose_features.max(n);
+        if pose == 0 || self.uniform_pose_features != n {
+            self.uniform_pose_features = if pose == 0 { n } else { 0 };
+        }
         Ok(pose)
     }
 
@@ -192,6 +206,7 @@ impl FeatureIndex {
             return Err(IndexError::BadPoseOffsets { features, at: 0 });
         }
         let mut max_pose_features = 0;
+        let mut uniform_pose_features = pose_start.get(1).map_or(0, |&e| e as usize);
         for (at, w) in pose_start.windows(2).enumerate() {
             if w[1] < w[0] {
                 return Err(IndexError::BadPoseOffsets {
@@ -199,7 +214,11 @@ impl FeatureIndex {
                     at: at + 1,
                 });
             }
-            max_pose_features = max_pose_features.max((w[1] - w[0]) as usize);
+            let n = (w[1] - w[0]) as usize;
+            max_pose_features = max_pose_features.max(n);
+            if n != uniform_pose_features {
+                uniform_pose_features = 0;
+            }
         }
         if pose_start.last().map(|&e| e as usize) != Some(features) {
             return Err(IndexError::BadPoseOffsets {
@@ -217,6 +236,7 @@ impl FeatureIndex {
             view,
             pose_start,
             max_pose_features,
+            uniform_pose_features,
         })
     }
 
@@ -375,17 +395,16 @@ impl Scan<'_> {
         let index = self.index;
         let mut partial = Partial::new(self.k);
         let mut scores = vec![0u8; BLOCK_FEATURES.max(index.max_pose_features)];
-        let mut sub_histograms = [[0u32; 256]; HISTOGRAM_LANES];
+        let mut counter = self.histogram.then(ScoreCounter::new);
         let mut pose = poses.start;
         while pose < poses.end {
             let first = index.pose_start[pose] as usize;
             // Whole poses, as many as fit in a block (at least one).
-            let mut end_pose = pose + 1;
-            while end_pose < poses.end
-                && index.pose_start[end_pose + 1] as usize - first <= BLOCK_FEATURES
-            {
-                end_pose += 1;
-            }
+            let limit = (first + BLOCK_FEATURES) as u64;
+            let end_pose = pose
+                + 1
+                + index.pose_start[pose + 2..=poses.end]
+                    .partition_point(|&s| u64::from(s) <= limit);
             let last = index.pose_start[end_pose] as usize;
             let block = &mut scores[..last - first];
             self.kernel.score_unchecked_dispatch(
@@ -394,91 +413,226 @@ impl Scan<'_> {
                 self.query,
                 block,
             );
-            if self.histogram {
-                count_scores(block, &mut sub_histograms);
+            if let Some(counter) = &mut counter {
+                counter.add(block);
             }
             if self.k > 0 && partial.top.min_score <= self.max_score {
-                self.select(pose, first, block, &mut partial.top);
+                self.select(pose..end_pose, first, block, &mut partial.top);
             }
             pose = end_pose;
         }
-        for sub in &sub_histograms {
-            for (h, s) in partial.histogram.iter_mut().zip(sub) {
-                *h += s;
-            }
+        if let Some(counter) = counter {
+            partial.histogram = counter.finish();
         }
         partial
     }
 
-    /// Admits every pose of a scored block (poses from `pose` on, features from `first` on)
+    /// Admits every pose of a scored block (`poses`, whose features start at `first`)
     /// whose best view reaches the top k's current bar. Only views at or above the bar are
     /// looked at one by one; the rest are skipped eight at a time.
-    fn select(&self, mut pose: usize, first: usize, block: &[u8], top: &mut TopK) {
-        let pose_start = &self.index.pose_start;
+    fn select(&self, poses: std::ops::Range<usize>, first: usize, block: &[u8], top: &mut TopK) {
+        let pose_start = &self.index.pose_start[..=poses.end];
+        let mut pose = poses.start;
         let mut from = 0;
+        // Until k poses are in, every pose is: take each one's best view without searching.
+        while top.min_score == 0 && pose < poses.end {
+            let start = pose_start[pose] as usize - first;
+            let end = pose_start[pose + 1] as usize - first;
+            if start < end {
+                let (best, offset) = best_view(&block[start..end]);
+                let feature = first + start + offset;
+                top.admit(Hit {
+                    pose: pose as u32,
+                    feature: feature as u32,
+                    view: self.index.view[feature],
+                    score: u32::from(best),
+                });
+            }
+            from = end;
+            pose += 1;
+        }
         while top.min_score <= self.max_score {
-            let Some(at) = find_at_least(block, from, top.min_score) else {
+            let Some(found) = block
+                .get(from..)
+                .and_then(|rest| find_at_least(rest, top.min_score))
+            else {
                 return;
             };
-            // The pose holding that view: poses are contiguous and blocks hold whole poses, so
-            // walking forward from the last one finds it.
-            let feature = first + at;
-            while pose_start[pose + 1] as usize <= feature {
-                pose += 1;
+            let at = from + found;
+            // The pose holding that view: blocks start at a pose, so with equal poses it is a
+            // division; else poses are contiguous, so it is at or after the last one: often
+            // the next, else found by bisection.
+            // (Both fit 32 bits, and a 32-bit division is the quicker one.)
+            let uniform = self.index.uniform_pose_features as u32;
+            if let Some(offset) = (at as u32).checked_div(uniform) {
+                pose = poses.start + offset as usize;
+            } else {
+                let feature = (first + at) as u32;
+                if pose_start[pose + 1] <= feature {
+                    pose += 1 + pose_start[pose + 2..].partition_point(|&s| s <= feature);
+                }
             }
-            let a = pose_start[pose] as usize - first;
-            let b = pose_start[pose + 1] as usize - first;
-            let views = &block[a..b];
-            let best = views.iter().fold(0u8, |m, &s| m.max(s));
-            // The first view with the best score; `at` is inside `views`, so one exists.
-            let offset = views.iter().position(|&s| s == best).unwrap_or(0);
-            let feature = first + a + offset;
+            let end = pose_start[pose + 1] as usize - first;
+            // Its best view: jump to each later view that beats the best so far. The last jump
+            // lands on the first view with the pose's best score (views before `at` score lower).
+            let mut at = at;
+            let mut best = block[at];
+            while let Some(next) = block
+                .get(at + 1..end)
+                .and_then(|rest| find_at_least(rest, u32::from(best) + 1))
+            {
+                at += 1 + next;
+                best = block[at];
+            }
+            let feature = first + at;
             top.admit(Hit {
                 pose: pose as u32,
                 feature: feature as u32,
                 view: self.index.view[feature],
                 score: u32::from(best),
             });
-            from = b;
+            from = end;
             pose += 1;
         }
     }
 }
 
-/// Per-lane histograms: consecutive scores go to different tables, so increments of equal scores
-/// do not wait on each other.
-const HISTOGRAM_LANES: usize = 4;
+const ONES: u64 = 0x0101_0101_0101_0101;
+const TOPS: u64 = 0x8080_8080_8080_8080;
 
-/// Adds each score of `block` to the lane histograms.
+/// Bytewise maximum of two words of bytes below 128.
+#[inline(always)]
+fn bytes_max(a: u64, b: u64) -> u64 {
+    // `(a | 0x80) - b` keeps each byte's top bit exactly where `a >= b`, without borrows; then
+    // each such top bit is spread over its byte.
+    let top = ((a | TOPS) - b) & TOPS;
+    let a_wins = top | (top - (top >> 7));
+    (a & a_wins) | (b & !a_wins)
+}
+
+/// A pose's best score and the position of its first view with that score (`(0, 0)` for no
+/// views), eight views at a time and without branches on the scores.
 #[inline]
-fn count_scores(block: &[u8], lanes: &mut [[u32; 256]; HISTOGRAM_LANES]) {
-    let (words, rest) = block.as_chunks::<8>();
+fn best_view(views: &[u8]) -> (u8, usize) {
+    let (words, rest) = views.as_chunks::<8>();
+    let mut m = 0;
     for w in words {
-        let [a, b, c, d, e, f, g, h] = *w;
-        lanes[0][a as usize] += 1;
-        lanes[1][b as usize] += 1;
-        lanes[2][c as usize] += 1;
-        lanes[3][d as usize] += 1;
-        lanes[0][e as usize] += 1;
-        lanes[1][f as usize] += 1;
-        lanes[2][g as usize] += 1;
-        lanes[3][h as usize] += 1;
+        m = bytes_max(m, u64::from_le_bytes(*w));
     }
-    for &s in rest {
-        lanes[0][s as usize] += 1;
+    m = bytes_max(m, m >> 32);
+    m = bytes_max(m, m >> 16);
+    m = bytes_max(m, m >> 8);
+    let best = rest.iter().fold((m & 0xff) as u8, |b, &s| b.max(s));
+    let pattern = u64::from(best) * ONES;
+    let mut at = 8 * words.len() + rest.iter().position(|&s| s == best).unwrap_or(0);
+    for (i, w) in words.iter().enumerate().rev() {
+        // Zero bytes of `x` are views scoring `best`; the lowest flagged byte is exact.
+        let x = u64::from_le_bytes(*w) ^ pattern;
+        let zero = x.wrapping_sub(ONES) & !x & TOPS;
+        let here = 8 * i + (zero.trailing_zeros() / 8) as usize;
+        at = if zero != 0 { here } else { at };
+    }
+    (best, at)
+}
+
+/// Counters of score pairs, indexed by two neighbouring scores read as one little-endian `u16`
+/// (second × 256 + first; scores are at most 90, so below 2^15).
+const PAIR_COUNTERS: usize = 1 << 15;
+/// First scores folded per row: 0..=90, rounded up to whole vectors.
+const PAIR_ROW: usize = 96;
+
+/// The histogram of a scan, counted two scores at a time.
+///
+/// A histogram costs one memory increment per count, which is most of its price; counting each
+/// pair of neighbouring scores in one 16-bit counter halves them. The pair counters are folded
+/// into the plain histogram at the end, and before any can overflow. Their table (64 KiB, of
+/// which about 17 KiB is ever touched) is kept per thread and left zeroed by each fold, so a
+/// search neither allocates nor clears it.
+struct ScoreCounter {
+    pairs: Box<[u16; PAIR_COUNTERS]>,
+    /// Pairs counted since the last fold (at most `u16::MAX`, so no counter can overflow).
+    pending: usize,
+    /// Scores that had no partner (odd block lengths), and everything already folded.
+    counts: [u32; 256],
+}
+
+thread_local! {
+    /// The pair table of this thread's last scan (`None` while a scan is using it).
+    static PAIR_TABLE: std::cell::Cell<Option<Box<[u16; PAIR_COUNTERS]>>> =
+        const { std::cell::Cell::new(None) };
+}
+
+impl ScoreCounter {
+    fn new() -> ScoreCounter {
+        let pairs = PAIR_TABLE
+            .with(|t| t.take())
+            .unwrap_or_else(|| Box::new([0; PAIR_COUNTERS]));
+        ScoreCounter {
+            pairs,
+            pending: 0,
+            counts: [0; 256],
+        }
+    }
+
+    /// Counts every score of `block`.
+    #[inline]
+    fn add(&mut self, block: &[u8]) {
+        let (pairs, rest) = block.as_chunks::<2>();
+        if self.pending + pairs.len() > usize::from(u16::MAX) {
+            self.fold();
+        }
+        self.pending += pairs.len();
+        for p in pairs {
+            self.pairs[usize::from(u16::from_le_bytes(*p)) & (PAIR_COUNTERS - 1)] += 1;
+        }
+        for &s in rest {
+            self.counts[usize::from(s)] += 1;
+        }
+    }
+
+    /// Moves the pair counts into `counts` and zeroes them.
+    fn fold(&mut self) {
+        let mut firsts = [0u32; PAIR_ROW];
+        for (second, row) in self
+            .pairs
+            .chunks_exact_mut(256)
+            .take(HISTOGRAM_BINS)
+            .enumerate()
+        {
+            let Some(row) = row.first_chunk_mut::<PAIR_ROW>() else {
+                continue;
+            };
+            let mut sum = 0;
+            for (f, &c) in firsts.iter_mut().zip(row.iter()) {
+                *f += u32::from(c);
+                sum += u32::from(c);
+            }
+            *row = [0; PAIR_ROW];
+            self.counts[second] += sum;
+        }
+        for (c, f) in self.counts.iter_mut().zip(firsts) {
+            *c += f;
+        }
+        self.pending = 0;
+    }
+
+    /// The histogram; gives the (zeroed) pair table back to this thread.
+    fn finish(mut self) -> [u32; HISTOGRAM_BINS] {
+        self.fold();
+        let mut histogram = [0; HISTOGRAM_BINS];
+        histogram.copy_from_slice(&self.counts[..HISTOGRAM_BINS]);
+        PAIR_TABLE.with(|t| t.set(Some(self.pairs)));
+        histogram
     }
 }
 
-/// The position of the first score at or above `min` in `scores[from..]`.
+/// The position of the first score at or above `min` (at most 128) in `scores`.
 ///
 /// Scores are at most 90, so adding `128 - min` to every byte of a word at once sets a byte's
 /// top bit exactly when that score is at least `min`, with no carry into the next byte.
 #[inline]
-fn find_at_least(scores: &[u8], from: usize, min: u32) -> Option<usize> {
+fn find_at_least(scores: &[u8], min: u32) -> Option<usize> {
     debug_assert!(min <= 128);
-    const ONES: u64 = 0x0101_0101_0101_0101;
-    const TOPS: u64 = 0x8080_8080_8080_8080;
-    let scores = scores.get(from..)?;
     let add = u64::from(128 - min.min(128)) * ONES;
     let (words, rest) = scores.as_chunks::<8>();
     // Four words at a time while nothing is found (the usual case once the top k has filled).
@@ -495,12 +649,12 @@ fn find_at_least(scores: &[u8], from: usize, min: u32) -> Option<usize> {
     for (i, w) in words.iter().enumerate().skip(skip * 4) {
         let hit = u64::from_le_bytes(*w).wrapping_add(add) & TOPS;
         if hit != 0 {
-            return Some(from + 8 * i + (hit.trailing_zeros() / 8) as usize);
+            return Some(8 * i + (hit.trailing_zeros() / 8) as usize);
         }
     }
     rest.iter()
         .position(|&s| u32::from(s) >= min)
-        .map(|i| from + 8 * words.len() + i)
+        .map(|i| 8 * words.len() + i)
 }
 
 struct Partial {
@@ -721,6 +875,57 @@ mod tests {
         assert!(FeatureIndex::from_parts(vec![1], vec![1], vec![0], vec![0, 1]).is_ok());
     }
 
+    #[test]
+    fn large_indexes_match_the_reference_across_blocks_and_threads() {
+        let mut rng = crate::synthetic::SplitMix64::new(5);
+        for (n, views) in [(20_000, 1), (30_011, 24), (9_000, 7)] {
+            let index = crate::synthetic::random_index(n, views, n as u64);
+            for bits in [90, 30, 8, 1] {
+                let mut mask = Feature::default();
+                while mask.count_ones() < bits {
+                    mask.set_bit(rng.below(90) as usize, true);
+                }
+                let query = Query {
+                    code: Feature {
+                        lo: rng.next_u64(),
+                        hi: rng.next_u64() as u32 & crate::feature::HI_MASK,
+                    },
+                    mask,
+                };
+                for (k, threads) in [(100, 1), (100, 2), (1, 2), (5000, 1), (0, 2)] {
+                    let options = SearchOptions {
+                        k,
+                        threads: Threads::Fixed(threads),
+                        histogram: true,
+                    };
+                    let slow = reference_search(&index, &query, k);
+                    for kernel in Kernel::available() {
+                        let fast = index.search_with_kernel(&query, &options, kernel);
+                        assert_eq!(fast, slow, "n={n} bits={bits} k={k} t={threads} {kernel:?}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn histogram_off_keeps_the_hits() {
+        let index = crate::synthetic::random_index(10_000, 24, 1);
+        let query = Query::exact(index.feature(777).unwrap_or_default());
+        let on = index.search(&query, &SearchOptions::default());
+        let off = index.search(
+            &query,
+            &SearchOptions {
+                histogram: false,
+                ..SearchOptions::default()
+            },
+        );
+        assert_eq!(on.hits, off.hits);
+        assert_eq!(on.hits[0].feature, 777);
+        assert_eq!(off.histogram, [0; HISTOGRAM_BINS]);
+        assert_eq!(on.histogram.iter().sum::<u32>(), 10_000);
+    }
+
     proptest! {
         #[test]
         fn fast_search_equals_reference(
@@ -731,6 +936,34 @@ mod tests {
             threads in 1usize..4,
         ) {
             let index = index_from(&poses);
+            let query = Query { code, mask };
+            let options = SearchOptions { k, threads: Threads::Fixed(threads), histogram: true };
+            for kernel in Kernel::available() {
+                let fast = index.search_with_kernel(&query, &options, kernel);
+                let slow = reference_search(&index, &query, k);
+                prop_assert_eq!(&fast, &slow);
+            }
+        }
+
+        #[test]
+        fn fast_search_equals_reference_with_many_ties(
+            pool in proptest::collection::vec(feature_strategy(), 1..5),
+            shape in proptest::collection::vec(proptest::collection::vec(0usize..5, 0..30), 0..300),
+            code in feature_strategy(),
+            mask_bits in proptest::collection::vec(0usize..90, 1..12),
+            lo_only in any::<bool>(),
+            k in 0usize..120,
+            threads in 1usize..4,
+        ) {
+            let poses: Vec<Vec<Feature>> = shape
+                .iter()
+                .map(|p| p.iter().map(|&i| pool[i % pool.len()]).collect())
+                .collect();
+            let index = index_from(&poses);
+            let mut mask = Feature::default();
+            for b in mask_bits {
+                mask.set_bit(if lo_only { b % 64 } else { b }, true);
+            }
             let query = Query { code, mask };
             let options = SearchOptions { k, threads: Threads::Fixed(threads), histogram: true };
             for kernel in Kernel::available() {

@@ -86,6 +86,7 @@ impl Axis {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Root {
     /// The root's channels, in the order of the AMC values.
+    #[serde(deserialize_with = "crate::db::bounded_vec")]
     pub order: Vec<Dof>,
     /// Order of the `orientation` angles.
     pub axis: AxisOrder,
@@ -112,6 +113,7 @@ pub struct Bone {
     /// Order of the `axis` angles.
     pub axis_order: AxisOrder,
     /// Degrees of freedom, in the order of the AMC values.
+    #[serde(deserialize_with = "crate::db::bounded_vec")]
     pub dofs: Vec<Dof>,
     /// Which side of the figure the bone is on (for colouring).
     pub side: Side,
@@ -137,6 +139,7 @@ pub struct Skeleton {
     /// The root.
     pub root: Root,
     /// The bones, parents first.
+    #[serde(deserialize_with = "crate::db::bounded_vec")]
     pub bones: Vec<Bone>,
     /// Where each major joint is, by joint index.
     pub major: [JointSite; JOINT_COUNT],

@@ -155,7 +155,9 @@ pub fn random_database(poses: usize, seed: u64) -> Database {
     let new_poses: Vec<NewPose> = (0..poses)
         .map(|i| NewPose {
             trial: 0,
-            frame: i as u32 + 1,
+            // Independent random poses: frame numbers far apart, so that the diversity rule
+            // (neighbouring frames of one trial collapse) treats them as the unrelated poses they are.
+            frame: i as u32 * 1000 + 1,
             channels: random_channels(&skeleton, &mut rng),
         })
         .collect();
@@ -164,7 +166,7 @@ pub fn random_database(poses: usize, seed: u64) -> Database {
         trial: "01".into(),
         description: "random stick-figure poses".into(),
         skeleton: 0,
-        frame_count: poses as u32,
+        frame_count: (poses as u32).saturating_mul(1000),
         file: String::new(),
     };
     let meta = DbMeta {

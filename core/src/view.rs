@@ -101,6 +101,7 @@ pub struct ViewSet {
     #[serde(deserialize_with = "crate::db::bounded_string")]
     pub name: String,
     /// The views, in feature order.
+    #[serde(deserialize_with = "crate::db::bounded_vec")]
     pub views: Vec<View>,
 }
 

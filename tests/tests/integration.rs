@@ -1,4 +1,7 @@
 //! Kamae's cross-crate integration tests: one binary, one module per concern.
 
+mod alloc_count;
+mod broken_db;
 mod database_file;
+mod hostile;
 mod retrieval;

@@ -12,7 +12,7 @@
 //! (falling back to the standard library for anything unusual) and writes the converted values
 //! straight into the output.
 
-use super::{AcclaimError, Asf, ErrorKind, last_line};
+use super::{AcclaimError, Asf, ErrorKind, last_line, strip_bom};
 use kamae_core::skeleton::Dof;
 use std::borrow::Cow;
 use std::collections::HashMap;
@@ -36,6 +36,18 @@ pub struct Motion {
 }
 
 impl Motion {
+    /// A motion from its parts: `values` holds `channel_count` values per frame number, and the
+    /// frame numbers increase. `None` when they do not fit together.
+    pub fn new(channel_count: usize, frame_numbers: Vec<u32>, values: Vec<f32>) -> Option<Motion> {
+        let fits = frame_numbers.len().checked_mul(channel_count) == Some(values.len());
+        let increasing = frame_numbers.windows(2).all(|w| w[0] < w[1]);
+        (fits && increasing).then_some(Motion {
+            channel_count,
+            frame_numbers,
+            values,
+        })
+    }
+
     /// Channel values per frame.
     pub fn channel_count(&self) -> usize {
         self.channel_count
@@ -97,7 +109,7 @@ struct Entry<'s> {
 /// Parses an AMC file's text for the skeleton of `asf` (whose units convert the translations).
 /// `path` is only used to name the file in errors.
 pub fn parse_amc(text: &str, path: &Path, asf: &Asf) -> Result<Motion, AcclaimError> {
-    Parser::new(text, asf)
+    Parser::new(strip_bom(text), asf)
         .run()
         .map_err(|(line, kind)| AcclaimError::new(path, line, kind))
 }
@@ -464,7 +476,8 @@ impl<'t> Parser<'t> {
                         // k < count, so the channel is within this entry's run and the frame.
                         let channel = offset + k;
                         let max = limits[channel];
-                        if !(raw.abs() <= max) {
+                        // `raw` is finite (see `number`).
+                        if raw.abs() > max {
                             let what = format!("value {} of `{}`", k + 1, lossy(name));
                             return Err((
                                 line,
@@ -646,6 +659,7 @@ fn fast_number(b: &[u8], mut pos: usize) -> Option<(f64, usize)> {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::super::fixtures::{MINI_AMC, MINI_ASF, mini};
     use super::super::parse_asf;
@@ -680,10 +694,13 @@ mod tests {
         first[19] = FRAC_PI_2;
         assert_eq!(m.frame(0).unwrap(), first);
         assert_eq!(m.frame(3), None);
-        let numbers: Vec<u32> = m.frames().map(|(n, v)| {
-            assert_eq!(v.len(), 24);
-            n
-        }).collect();
+        let numbers: Vec<u32> = m
+            .frames()
+            .map(|(n, v)| {
+                assert_eq!(v.len(), 24);
+                n
+            })
+            .collect();
         assert_eq!(numbers, [1, 2, 3]);
     }
 
@@ -696,8 +713,15 @@ mod tests {
         let m = mini_motion();
         let j = s.major_joints(&s.pose(m.frame(0).unwrap()));
         assert!(close(j[Joint::LeftElbow.index()], Vec3::new(0.3, 1.5, 0.0)));
-        assert!(close(j[Joint::LeftWrist.index()], Vec3::new(0.3, 1.75, 0.0)), "{}", j[Joint::LeftWrist.index()]);
-        assert!(close(j[Joint::RightWrist.index()], Vec3::new(-0.55, 1.5, 0.0)));
+        assert!(
+            close(j[Joint::LeftWrist.index()], Vec3::new(0.3, 1.75, 0.0)),
+            "{}",
+            j[Joint::LeftWrist.index()]
+        );
+        assert!(close(
+            j[Joint::RightWrist.index()],
+            Vec3::new(-0.55, 1.5, 0.0)
+        ));
     }
 
     #[test]
@@ -711,7 +735,11 @@ mod tests {
         let s = &asf.skeleton;
         let m = mini_motion();
         let j = s.major_joints(&s.pose(m.frame(1).unwrap()));
-        assert!(close(j[Joint::LeftKnee.index()], Vec3::new(0.1, 1.0, 0.4)), "{}", j[Joint::LeftKnee.index()]);
+        assert!(
+            close(j[Joint::LeftKnee.index()], Vec3::new(0.1, 1.0, 0.4)),
+            "{}",
+            j[Joint::LeftKnee.index()]
+        );
         assert!(close(j[Joint::LeftAnkle.index()], Vec3::new(0.1, 1.0, 0.8)));
     }
 
@@ -725,8 +753,15 @@ mod tests {
         let s = &asf.skeleton;
         let m = mini_motion();
         let j = s.major_joints(&s.pose(m.frame(1).unwrap()));
-        assert!(close(j[Joint::RightKnee.index()], Vec3::new(0.3, 1.0, 0.0)), "{}", j[Joint::RightKnee.index()]);
-        assert!(close(j[Joint::RightAnkle.index()], Vec3::new(0.7, 1.0, 0.0)));
+        assert!(
+            close(j[Joint::RightKnee.index()], Vec3::new(0.3, 1.0, 0.0)),
+            "{}",
+            j[Joint::RightKnee.index()]
+        );
+        assert!(close(
+            j[Joint::RightAnkle.index()],
+            Vec3::new(0.7, 1.0, 0.0)
+        ));
     }
 
     #[test]
@@ -737,13 +772,22 @@ mod tests {
         let s = &asf.skeleton;
         let posed = s.pose(mini_motion().frame(2).unwrap());
         assert!(close(posed.root, Vec3::new(1.0, 1.0, 2.0)));
-        assert!(close(posed.bone_end[0], Vec3::new(1.0, 1.0, 1.9)), "{}", posed.bone_end[0]);
+        assert!(
+            close(posed.bone_end[0], Vec3::new(1.0, 1.0, 1.9)),
+            "{}",
+            posed.bone_end[0]
+        );
     }
 
     #[test]
     fn radians_and_degrees_give_the_same_motion() {
         let asf = mini();
-        let rad = parse_amc(include_str!("../../tests/fixtures/mini_rad.amc"), Path::new("r.amc"), &asf).unwrap();
+        let rad = parse_amc(
+            include_str!("../../tests/fixtures/mini_rad.amc"),
+            Path::new("r.amc"),
+            &asf,
+        )
+        .unwrap();
         let deg = mini_motion();
         assert_eq!(rad.frame_numbers(), deg.frame_numbers());
         for (a, b) in rad.values().iter().zip(deg.values()) {
@@ -756,7 +800,10 @@ mod tests {
         let asf = mini();
         let path = super::super::fixtures::dir().join("mini_crlf.amc");
         let bytes = std::fs::read(&path).unwrap();
-        assert!(bytes.windows(2).filter(|w| w == b"\r\n").count() >= 38, "the fixture must keep its CRLF");
+        assert!(
+            bytes.windows(2).filter(|w| w == b"\r\n").count() >= 38,
+            "the fixture must keep its CRLF"
+        );
         assert!(bytes.contains(&b'\t'));
         assert_eq!(super::super::read_amc(&path, &asf).unwrap(), mini_motion());
         // And the same text converted here, in case a checkout rewrote the file's endings.
@@ -768,12 +815,20 @@ mod tests {
     fn root_translation_is_in_the_skeleton_length_unit() {
         // `length 0.45`: a root translation of 45 is 45 / 0.45 * 0.0254 = 2.54 m, on top of the
         // rest position 1 / 0.45 * 0.0254 = 0.056444 m.
-        let asf = parse_asf(&MINI_ASF.replace("  length 0.0254", "  length 0.45"), Path::new("a.asf")).unwrap();
+        let asf = parse_asf(
+            &MINI_ASF.replace("  length 0.0254", "  length 0.45"),
+            Path::new("a.asf"),
+        )
+        .unwrap();
         let amc = MINI_AMC.replacen("root 0 0 0 0 0 0", "root 0 45 0 0 0 0", 1);
         let m = parse_amc(&amc, Path::new("a.amc"), &asf).unwrap();
         assert!((m.frame(0).unwrap()[1] - 2.54).abs() < 1e-6);
         let posed = asf.skeleton.pose(m.frame(0).unwrap());
-        assert!((posed.root.y - (2.54 + 0.056_444_44)).abs() < 1e-6, "{}", posed.root);
+        assert!(
+            (posed.root.y - (2.54 + 0.056_444_44)).abs() < 1e-6,
+            "{}",
+            posed.root
+        );
         // Rotations do not scale.
         assert_eq!(m.frame(0).unwrap()[19], FRAC_PI_2);
     }
@@ -781,21 +836,55 @@ mod tests {
     #[test]
     fn gaps_in_frame_numbers_and_listed_bones_without_channels_are_accepted() {
         let asf = mini();
-        let amc = MINI_AMC.replacen("\n2\n", "\n20\nlhipjoint\n", 1).replacen("\n3\n", "\n31\n", 1);
+        let amc = MINI_AMC
+            .replacen("\n2\n", "\n20\nlhipjoint\n", 1)
+            .replacen("\n3\n", "\n31\n", 1);
         let m = parse_amc(&amc, Path::new("a.amc"), &asf).unwrap();
         assert_eq!(m.frame_numbers(), [1, 20, 31]);
         let amc = MINI_AMC.replacen("\n2\n", "\n2\nlhipjoint 0\n", 1);
         let e = parse_amc(&amc, Path::new("a.amc"), &asf).unwrap_err();
-        assert!(matches!(e.kind, ErrorKind::WrongValueCount { expected: 0, found: 1, .. }), "{e}");
+        assert!(
+            matches!(
+                e.kind,
+                ErrorKind::WrongValueCount {
+                    expected: 0,
+                    found: 1,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         assert_eq!(e.line, Some(16));
     }
 
     #[test]
     fn fast_numbers_match_the_standard_library() {
         let mut cases: Vec<String> = [
-            "0", "-0", "1", "+1", "12.5", "-12.5", ".5", "5.", "-0.000123", "3.64024e-015", "-7.62852e-016",
-            "1e22", "1e-22", "1E5", "2.5e+3", "123456789012345678", "0.1", "0.2", "0.3", "179.999",
-            "-1.53601e-011", "9007199254740993", "1e23", "1e-30", "00012.50",
+            "0",
+            "-0",
+            "1",
+            "+1",
+            "12.5",
+            "-12.5",
+            ".5",
+            "5.",
+            "-0.000123",
+            "3.64024e-015",
+            "-7.62852e-016",
+            "1e22",
+            "1e-22",
+            "1E5",
+            "2.5e+3",
+            "123456789012345678",
+            "0.1",
+            "0.2",
+            "0.3",
+            "179.999",
+            "-1.53601e-011",
+            "9007199254740993",
+            "1e23",
+            "1e-30",
+            "00012.50",
         ]
         .iter()
         .map(|s| s.to_string())
@@ -822,12 +911,34 @@ mod tests {
                     assert_eq!(v.to_bits(), expected.to_bits(), "{s}: {v} vs {expected}");
                 }
                 // Declined: the caller falls back on the standard library.
-                None => assert!(s.len() > 15 || s.contains("e23") || s.contains("e-30"), "{s} declined"),
+                None => assert!(
+                    s.len() > 15 || s.contains("e23") || s.contains("e-30"),
+                    "{s} declined"
+                ),
             }
         }
         for bad in ["-", ".", "e5", "-.e1", "1e", "1e+"] {
             assert!(fast_number(bad.as_bytes(), 0).is_none(), "{bad}");
         }
+    }
+
+    #[test]
+    fn motions_can_be_made_from_parts_that_fit() {
+        let m = Motion::new(2, vec![1, 2], vec![0.0, 1.0, 2.0, 3.0]).unwrap();
+        assert_eq!(m.frame(1).unwrap(), [2.0, 3.0]);
+        assert!(Motion::new(2, vec![1, 2], vec![0.0; 3]).is_none());
+        assert!(Motion::new(1, vec![2, 1], vec![0.0; 2]).is_none());
+        let empty = Motion::new(0, vec![5], vec![]).unwrap();
+        assert_eq!(empty.frames().collect::<Vec<_>>(), [(5, &[][..])]);
+    }
+
+    #[test]
+    fn a_byte_order_mark_is_ignored() {
+        let text = format!("\u{feff}{MINI_AMC}");
+        assert_eq!(
+            parse_amc(&text, Path::new("a.amc"), &mini()).unwrap(),
+            mini_motion()
+        );
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! ASF skeleton files.
 //!
 //! Sections read: `:version`, `:name`, `:units` (`mass`, `length`, `angle deg|rad`; without the
-//! section Acclaim's defaults hold: length 1, degrees), `:documentation` and `:skin` (skipped),
+//! section Acclaim's defaults hold: length 1, degrees), `:documentation` and `:skin` (skipped up to the next line that starts with `:`),
 //! `:root` (`order`, `axis`, `position`, `orientation`; `order` is required), `:bonedata`
 //! (`begin` … `end` blocks with `id`, `name`, `direction`, `length`, `axis a b c XYZ`, `dof`,
 //! `limits`, whose pairs may continue on the following lines; `bodymass` and `cofmass` are
@@ -43,7 +43,7 @@
 //! | wrists, hands, fingers, thumbs, feet, toes | 0.025 |
 //! | any other bone | 0.03 |
 
-use super::{AcclaimError, ErrorKind, METRES_PER_INCH, last_line};
+use super::{AcclaimError, ErrorKind, METRES_PER_INCH, last_line, strip_bom};
 use glam::Vec3;
 use kamae_core::joints::{JOINT_COUNT, Joint, Side};
 use kamae_core::skeleton::{Axis, AxisOrder, Bone, Dof, JointSite, Root, Skeleton};
@@ -69,7 +69,7 @@ impl AngleUnit {
     }
 
     /// `radians` in this unit.
-    fn from_radians(self, radians: f64) -> f64 {
+    fn radians_in_unit(self, radians: f64) -> f64 {
         match self {
             AngleUnit::Degrees => radians.to_degrees(),
             AngleUnit::Radians => radians,
@@ -335,6 +335,7 @@ struct State<'a> {
 /// Parses an ASF file's text. `path` is only used to name the file in errors and, by its stem,
 /// the skeleton.
 pub fn parse_asf(text: &str, path: &Path) -> Result<Asf, AcclaimError> {
+    let text = strip_bom(text);
     let mut state = State::default();
     let mut section = Section::Start;
     let mut tokens: Vec<&str> = Vec::new();
@@ -348,7 +349,7 @@ pub fn parse_asf(text: &str, path: &Path) -> Result<Asf, AcclaimError> {
         };
         let at = |kind| AcclaimError::new(path, line, kind);
         if first.starts_with(':') {
-            state.close_open_blocks(&first).map_err(at)?;
+            state.close_open_blocks(first).map_err(at)?;
             section = state.start_section(first, &tokens[1..], line).map_err(at)?;
             continue;
         }
@@ -531,13 +532,17 @@ impl<'a> State<'a> {
         if tokens[0] == "end" && self.block.is_some() {
             self.in_limits = false;
             if let Some(&extra) = tokens.get(1) {
-                let kind = ErrorKind::Expected { expected: "the end of the line", found: extra.into() };
+                let kind = ErrorKind::Expected {
+                    expected: "the end of the line",
+                    found: extra.into(),
+                };
                 return Err((line, kind));
             }
             let block = self.block.take().unwrap_or_default();
             return self.end_block(block, line);
         }
-        self.bonedata_keyword(tokens, line).map_err(|kind| (line, kind))
+        self.bonedata_keyword(tokens, line)
+            .map_err(|kind| (line, kind))
     }
 
     fn bonedata_keyword(&mut self, tokens: &[&'a str], line: usize) -> Result<(), ErrorKind> {
@@ -631,9 +636,17 @@ impl<'a> State<'a> {
             "dof" => {
                 let dofs = dof_list(rest)?;
                 // Kamae's forward kinematics moves bones only by rotation (and length).
-                if let Some(bad) = dofs.iter().position(|d| matches!(d, Dof::Tx | Dof::Ty | Dof::Tz)) {
-                    let owner = block.name.map_or("a bone".into(), |n| format!("bone `{}`", n.value));
-                    return Err(ErrorKind::UnsupportedDof { dof: rest[bad].into(), owner });
+                if let Some(bad) = dofs
+                    .iter()
+                    .position(|d| matches!(d, Dof::Tx | Dof::Ty | Dof::Tz))
+                {
+                    let owner = block
+                        .name
+                        .map_or("a bone".into(), |n| format!("bone `{}`", n.value));
+                    return Err(ErrorKind::UnsupportedDof {
+                        dof: rest[bad].into(),
+                        owner,
+                    });
                 }
                 set_once(&mut block.dofs, At { value: dofs, line }, keyword)
             }
@@ -765,7 +778,7 @@ impl<'a> State<'a> {
         let mpu = units.metres_per_unit();
         let err = |line: usize, kind| AcclaimError::new(path, line, kind);
         let angles = |what: String, at: At<[f64; 3]>| -> Result<[f32; 3], AcclaimError> {
-            let max = units.angle.from_radians(MAX_AXIS_RADIANS);
+            let max = units.angle.radians_in_unit(MAX_AXIS_RADIANS);
             let mut out = [0.0; 3];
             for (slot, &v) in out.iter_mut().zip(&at.value) {
                 if v.abs() > max {
@@ -883,13 +896,11 @@ impl<'a> State<'a> {
             };
             let dofs = raw.dofs.as_ref().map_or_else(Vec::new, |d| d.value.clone());
             let norm = direction.value.iter().map(|v| v * v).sum::<f64>().sqrt();
-            if !(norm > 1e-9) {
-                let kind = out_of_range(
-                    format!("the length of the direction of `{}`", name.value),
-                    norm,
-                    1e-9,
-                    f64::INFINITY,
-                );
+            // Zero cannot be normalised; past 1e12 the squares may overflow to infinity.
+            let (min, max) = (1e-9, 1e12);
+            if !(min..=max).contains(&norm) {
+                let what = format!("the length of the direction of `{}`", name.value);
+                let kind = out_of_range(what, norm, min, max);
                 return Err(err(direction.line, kind));
             }
             let max = MAX_BONE_METRES / mpu;
@@ -1035,6 +1046,7 @@ fn strip_comment(line: &str) -> &str {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::super::fixtures::{MINI_ASF, mini};
     use super::*;
@@ -1051,13 +1063,35 @@ mod tests {
         let names: Vec<&str> = s.bones.iter().map(|b| b.name.as_str()).collect();
         // The file lists lradius before lhumerus and the `lhumerus lradius` link first.
         let expected = [
-            "lhipjoint", "lfemur", "ltibia", "rhipjoint", "rfemur", "rtibia", "thorax", "head",
-            "lhumerus", "lradius", "rhumerus", "rradius",
+            "lhipjoint",
+            "lfemur",
+            "ltibia",
+            "rhipjoint",
+            "rfemur",
+            "rtibia",
+            "thorax",
+            "head",
+            "lhumerus",
+            "lradius",
+            "rhumerus",
+            "rradius",
         ];
         assert_eq!(names, expected);
         let parents: Vec<Option<u16>> = s.bones.iter().map(|b| b.parent).collect();
-        let expected =
-            [None, Some(0), Some(1), None, Some(3), Some(4), None, Some(6), Some(6), Some(8), Some(6), Some(10)];
+        let expected = [
+            None,
+            Some(0),
+            Some(1),
+            None,
+            Some(3),
+            Some(4),
+            None,
+            Some(6),
+            Some(6),
+            Some(8),
+            Some(6),
+            Some(10),
+        ];
         assert_eq!(parents, expected);
         assert_eq!(s.channel_count(), 24);
     }
@@ -1069,8 +1103,18 @@ mod tests {
         assert_eq!(s.name, "mini");
         assert_eq!(asf.name.as_deref(), Some("MINI"));
         assert_eq!(asf.version.as_deref(), Some("1.10"));
-        assert_eq!(asf.units, Units { mass: 1.0, length: 0.0254, angle: AngleUnit::Degrees });
-        assert_eq!(s.root.order, [Dof::Tx, Dof::Ty, Dof::Tz, Dof::Rx, Dof::Ry, Dof::Rz]);
+        assert_eq!(
+            asf.units,
+            Units {
+                mass: 1.0,
+                length: 0.0254,
+                angle: AngleUnit::Degrees
+            }
+        );
+        assert_eq!(
+            s.root.order,
+            [Dof::Tx, Dof::Ty, Dof::Tz, Dof::Rx, Dof::Ry, Dof::Rz]
+        );
         assert!(close(s.root.position, Vec3::new(0.0, 1.0, 0.0)));
         let bone = |name: &str| s.bones.iter().find(|b| b.name == name).unwrap();
         let lfemur = bone("lfemur");
@@ -1085,8 +1129,14 @@ mod tests {
         assert_eq!(head.direction, Vec3::Y);
         assert_eq!(head.axis_order, AxisOrder([Axis::Z, Axis::Y, Axis::X]));
         assert_eq!((head.side, head.radius), (Side::Centre, 0.09));
-        assert_eq!((bone("thorax").side, bone("thorax").radius), (Side::Centre, 0.07));
-        assert_eq!((bone("rradius").side, bone("rradius").radius), (Side::Right, 0.04));
+        assert_eq!(
+            (bone("thorax").side, bone("thorax").radius),
+            (Side::Centre, 0.07)
+        );
+        assert_eq!(
+            (bone("rradius").side, bone("rradius").radius),
+            (Side::Right, 0.04)
+        );
         assert_eq!(bone("rhipjoint").radius, 0.04);
         // Sites: the ends of thorax, the arm and leg bones; hips and head by name.
         let index = |name: &str| s.bones.iter().position(|b| b.name == name).unwrap() as u16;
@@ -1111,7 +1161,10 @@ mod tests {
         // Limits in radians, continuation lines included; none for a bone without `limits`.
         let l = &asf.limits[index("rfemur") as usize];
         assert_eq!(l.len(), 3);
-        assert!((l[2].min - (-60f32).to_radians()).abs() < 1e-6 && (l[2].max - 70f32.to_radians()).abs() < 1e-6);
+        assert!(
+            (l[2].min - (-60f32).to_radians()).abs() < 1e-6
+                && (l[2].max - 70f32.to_radians()).abs() < 1e-6
+        );
         assert!(asf.limits[index("rtibia") as usize].is_empty());
     }
 
@@ -1135,7 +1188,11 @@ mod tests {
     #[test]
     fn radians_file_gives_the_same_skeleton_as_degrees() {
         let deg = mini();
-        let rad = parse_asf(include_str!("../../tests/fixtures/mini_rad.asf"), Path::new("mini.asf")).unwrap();
+        let rad = parse_asf(
+            include_str!("../../tests/fixtures/mini_rad.asf"),
+            Path::new("mini.asf"),
+        )
+        .unwrap();
         assert_eq!(rad.units.angle, AngleUnit::Radians);
         for (a, b) in deg.skeleton.bones.iter().zip(&rad.skeleton.bones) {
             for k in 0..3 {
@@ -1145,14 +1202,19 @@ mod tests {
         for (a, b) in deg.limits.iter().flatten().zip(rad.limits.iter().flatten()) {
             assert!((a.min - b.min).abs() < 1e-6 && (a.max - b.max).abs() < 1e-6);
         }
-        assert_eq!(deg.limits.iter().flatten().count(), rad.limits.iter().flatten().count());
+        assert_eq!(
+            deg.limits.iter().flatten().count(),
+            rad.limits.iter().flatten().count()
+        );
     }
 
     #[test]
-    fn crlf_tabs_and_runs_of_blanks_change_nothing() {
+    fn crlf_tabs_runs_of_blanks_and_a_byte_order_mark_change_nothing() {
         let lf = mini();
         let crlf = MINI_ASF.replace('\n', "\r\n").replace("     ", "\t  \t");
         assert_eq!(parse_asf(&crlf, Path::new("mini.asf")).unwrap(), lf);
+        let bom = format!("\u{feff}{MINI_ASF}");
+        assert_eq!(parse_asf(&bom, Path::new("mini.asf")).unwrap(), lf);
     }
 
     #[test]
@@ -1160,9 +1222,18 @@ mod tests {
         // CMU's `length 0.45`: metres = value / 0.45 * 0.0254.
         let text = MINI_ASF.replace("  length 0.0254", "  length 0.45");
         let asf = parse_asf(&text, Path::new("mini.asf")).unwrap();
-        let thorax = asf.skeleton.bones.iter().find(|b| b.name == "thorax").unwrap();
+        let thorax = asf
+            .skeleton
+            .bones
+            .iter()
+            .find(|b| b.name == "thorax")
+            .unwrap();
         // 0.5 / 0.45 * 0.0254 = 0.028222…
-        assert!((thorax.length - 0.028_222_22).abs() < 1e-7, "{}", thorax.length);
+        assert!(
+            (thorax.length - 0.028_222_22).abs() < 1e-7,
+            "{}",
+            thorax.length
+        );
         // Root position y = 1 / 0.45 * 0.0254 = 0.056444…
         assert!((asf.skeleton.root.position.y - 0.056_444_44).abs() < 1e-7);
         assert!((asf.units.metres_per_unit() - 0.0254 / 0.45).abs() < 1e-12);
@@ -1175,7 +1246,12 @@ mod tests {
         let text = format!("{}{}", &MINI_ASF[..i], &MINI_ASF[j..]);
         let asf = parse_asf(&text, Path::new("mini.asf")).unwrap();
         assert_eq!(asf.units, Units::default());
-        let thorax = asf.skeleton.bones.iter().find(|b| b.name == "thorax").unwrap();
+        let thorax = asf
+            .skeleton
+            .bones
+            .iter()
+            .find(|b| b.name == "thorax")
+            .unwrap();
         assert!((thorax.length - 0.5 * 0.0254).abs() < 1e-7);
     }
 

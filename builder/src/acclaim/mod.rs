@@ -233,7 +233,6 @@ pub enum ErrorKind {
 }
 
 /// Reads a file into memory as text: an unreadable file or invalid UTF-8 is an error naming it.
-/// A UTF-8 byte order mark is dropped.
 pub(crate) fn read_text(path: &Path) -> Result<String, AcclaimError> {
     let bytes = std::fs::read(path).map_err(|e| AcclaimError {
         path: path.to_owned(),
@@ -244,10 +243,7 @@ pub(crate) fn read_text(path: &Path) -> Result<String, AcclaimError> {
 }
 
 /// UTF-8 text from raw bytes, or an error with the byte offset and line of the first bad byte.
-pub(crate) fn text_from_bytes(mut bytes: Vec<u8>, path: &Path) -> Result<String, AcclaimError> {
-    if bytes.starts_with(b"\xEF\xBB\xBF") {
-        bytes.drain(..3);
-    }
+pub(crate) fn text_from_bytes(bytes: Vec<u8>, path: &Path) -> Result<String, AcclaimError> {
     String::from_utf8(bytes).map_err(|e| {
         let offset = e.utf8_error().valid_up_to();
         let bytes = e.as_bytes();
@@ -274,6 +270,11 @@ pub fn read_amc(path: &Path, asf: &Asf) -> Result<Motion, AcclaimError> {
 /// Metres per inch: Acclaim lengths are inches divided by `:units length`.
 pub(crate) const METRES_PER_INCH: f64 = 0.0254;
 
+/// `text` without a UTF-8 byte order mark, which some Windows tools write.
+pub(crate) fn strip_bom(text: &str) -> &str {
+    text.strip_prefix('\u{feff}').unwrap_or(text)
+}
+
 /// Number of the last line of `text` (1 for an empty text): where "missing" errors point.
 pub(crate) fn last_line(text: &str) -> usize {
     let newlines = text.bytes().filter(|&b| b == b'\n').count();
@@ -286,6 +287,7 @@ pub(crate) fn last_line(text: &str) -> usize {
 
 /// The hand-written fixtures, for the unit tests of every module.
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 pub(crate) mod fixtures {
     use super::*;
 
@@ -305,6 +307,7 @@ pub(crate) mod fixtures {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
 
@@ -324,7 +327,10 @@ mod tests {
         for path in &paths {
             let bytes = std::fs::read(path).unwrap();
             let header = String::from_utf8_lossy(bytes.split(|&b| b == b'\n').next().unwrap());
-            let mut words = header.strip_prefix("# expect: ").expect("an expectation line").split_whitespace();
+            let mut words = header
+                .strip_prefix("# expect: ")
+                .expect("an expectation line")
+                .split_whitespace();
             let kind = words.next().unwrap();
             let line: usize = words.next().unwrap().parse().unwrap();
             let result = match path.extension().and_then(|e| e.to_str()) {
@@ -338,7 +344,10 @@ mod tests {
                     let got = format!("{:?}", e.kind);
                     let got = got.split(['(', ' ', '{']).next().unwrap();
                     if got != kind || e.line != Some(line) || e.path != *path {
-                        failures.push(format!("{}: expected {kind} at line {line}, got {e}", path.display()));
+                        failures.push(format!(
+                            "{}: expected {kind} at line {line}, got {e}",
+                            path.display()
+                        ));
                     }
                 }
             }
@@ -369,10 +378,6 @@ mod tests {
         let e = text_from_bytes(b"ab\ncd\n\xFFx".to_vec(), Path::new("x.asf")).unwrap_err();
         assert_eq!(e.line, Some(3));
         assert!(matches!(e.kind, ErrorKind::NotUtf8 { offset: 6 }), "{e}");
-        assert_eq!(
-            text_from_bytes(b"\xEF\xBB\xBFok".to_vec(), Path::new("x")).unwrap(),
-            "ok"
-        );
     }
 
     #[test]

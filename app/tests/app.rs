@@ -1,0 +1,697 @@
+//! UI tests of the Kamae app with egui_kittest: simulated pointer and key events drive the real
+//! app state, and the accessibility tree is queried by label. The snapshot tests render the main
+//! screen with wgpu (on a software Vulkan or GL driver, e.g. Mesa's lavapipe or llvmpipe, on CI).
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use egui::accesskit::Role;
+use egui::{Event, Key, Modifiers, PointerButton, Pos2, vec2};
+use egui_kittest::kittest::{NodeT, Queryable};
+use egui_kittest::{Harness, SnapshotOptions};
+use glam::Vec2;
+use kamae_app::app::{AppConfig, Severity};
+use kamae_app::template::template_label;
+use kamae_app::{KamaeApp, tokens};
+use kamae_core::{INPUT_ORDER, JOINT_COUNT, Joint};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// A stick figure in canvas space (y down), in input order, reaching up with its left arm.
+const FIGURE: [(f32, f32); JOINT_COUNT] = [
+    (0.0, -150.0),
+    (6.0, 20.0),
+    (-62.0, -92.0),
+    (-92.0, -18.0),
+    (58.0, -200.0),
+    (84.0, -270.0),
+    (-38.0, 120.0),
+    (-52.0, 236.0),
+    (44.0, 112.0),
+    (86.0, 224.0),
+];
+
+/// The built-in database, decoded once for all tests.
+fn default_db() -> Arc<kamae_core::Database> {
+    static DB: std::sync::OnceLock<Arc<kamae_core::Database>> = std::sync::OnceLock::new();
+    Arc::clone(DB.get_or_init(|| {
+        Arc::new(kamae_app::default_database().expect("the built-in database loads"))
+    }))
+}
+
+fn config() -> AppConfig {
+    let mut config = AppConfig::new(default_db(), "built-in");
+    config.show_timings = false;
+    config
+}
+
+fn app_with(config: AppConfig) -> KamaeApp {
+    KamaeApp::new(config)
+}
+
+/// The app in a 1280 × 800 window, run through its `eframe::App` implementation as in the
+/// real binary.
+fn harness_of(app: KamaeApp) -> Harness<'static, KamaeApp> {
+    Harness::builder()
+        .with_size(vec2(1280.0, 800.0))
+        .with_max_steps(40)
+        .build_eframe(|cc| {
+            tokens::apply_style(&cc.egui_ctx);
+            app
+        })
+}
+
+fn harness() -> Harness<'static, KamaeApp> {
+    harness_of(app_with(config()))
+}
+
+/// Snapshots use a synthetic database, so that rebuilding the default database does not change
+/// them.
+fn snapshot_harness() -> Harness<'static, KamaeApp> {
+    let db = kamae_core::synthetic::random_database(3000, 7);
+    let mut config = AppConfig::new(Arc::new(db), "synthetic");
+    config.show_timings = false;
+    let app = app_with(config);
+    Harness::builder()
+        .with_size(vec2(1280.0, 800.0))
+        .with_max_steps(40)
+        .wgpu()
+        .build_eframe(|cc| {
+            tokens::apply_style(&cc.egui_ctx);
+            app
+        })
+}
+
+/// Steps until the thumbnails and loaders are done, then until the UI settles.
+fn settle(harness: &mut Harness<'_, KamaeApp>) {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        harness.step();
+        let state = harness.state();
+        if state.thumbnails_pending() == 0 && !state.is_loading() {
+            break;
+        }
+        assert!(Instant::now() < deadline, "thumbnails did not finish");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    harness.run_ok();
+    harness.step();
+}
+
+fn screen(harness: &Harness<'_, KamaeApp>, p: (f32, f32)) -> Pos2 {
+    harness.state().canvas_to_screen(Vec2::new(p.0, p.1))
+}
+
+fn press(harness: &mut Harness<'_, KamaeApp>, pos: Pos2, pressed: bool) {
+    harness.event(Event::PointerMoved(pos));
+    harness.event(Event::PointerButton {
+        pos,
+        button: PointerButton::Primary,
+        pressed,
+        modifiers: Modifiers::NONE,
+    });
+}
+
+/// A tap: press and release at one point, a frame apart (like a pen).
+fn tap(harness: &mut Harness<'_, KamaeApp>, pos: Pos2) {
+    press(harness, pos, true);
+    harness.step();
+    press(harness, pos, false);
+    harness.step();
+    harness.event(Event::PointerGone);
+    harness.step();
+}
+
+/// A drag in `steps` moves from `from` to `to`, one frame per move.
+fn drag(harness: &mut Harness<'_, KamaeApp>, from: Pos2, to: Pos2, steps: usize) {
+    press(harness, from, true);
+    harness.step();
+    for i in 1..=steps {
+        let t = i as f32 / steps as f32;
+        harness.event(Event::PointerMoved(from + (to - from) * t));
+        harness.step();
+    }
+    press(harness, to, false);
+    harness.step();
+    harness.event(Event::PointerGone);
+    harness.step();
+}
+
+fn place_figure(harness: &mut Harness<'_, KamaeApp>) {
+    for p in FIGURE {
+        let pos = screen(harness, p);
+        tap(harness, pos);
+    }
+}
+
+#[test]
+fn placing_all_ten_joints_shows_results() {
+    let mut harness = harness();
+    harness.run_ok();
+    assert!(harness.state().search_result().hits.is_empty());
+    for (i, p) in FIGURE.into_iter().enumerate() {
+        let pos = screen(&harness, p);
+        tap(&mut harness, pos);
+        assert_eq!(harness.state().model().placed_count(), i + 1);
+        let joint = INPUT_ORDER[i];
+        let placed = harness.state().model().position(joint).expect("placed");
+        assert!(
+            placed.distance(Vec2::new(p.0, p.1)) < 0.5,
+            "{joint:?} at {placed}"
+        );
+    }
+    settle(&mut harness);
+    let app = harness.state();
+    assert_eq!(app.search_result().max_score, 90);
+    assert_eq!(
+        app.search_result().hits.len(),
+        app.settings().search.result_count
+    );
+    // The grid shows them, best first.
+    let first = harness.get_by_label_contains("Result 1: score");
+    assert!(first.rect().width() >= tokens::MIN_TARGET_PX);
+    // Every pose appears once.
+    let mut poses: Vec<u32> = app.search_result().hits.iter().map(|h| h.pose).collect();
+    poses.sort_unstable();
+    poses.dedup();
+    assert_eq!(poses.len(), app.search_result().hits.len());
+}
+
+#[test]
+fn dragging_a_joint_changes_the_results_and_is_one_undo_step() {
+    let mut harness = harness();
+    harness.run_ok();
+    place_figure(&mut harness);
+    settle(&mut harness);
+    let before_hits = harness.state().search_result().hits.clone();
+    let before_sketch = *harness.state().model().joints();
+    // Drag the right wrist up over the head, through many frames: the results follow.
+    let from = screen(&harness, FIGURE[3]);
+    let to = screen(&harness, (-70.0, -260.0));
+    drag(&mut harness, from, to, 12);
+    settle(&mut harness);
+    let wrist = harness
+        .state()
+        .model()
+        .position(Joint::RightWrist)
+        .expect("still placed");
+    assert!(wrist.distance(Vec2::new(-70.0, -260.0)) < 1.0, "{wrist}");
+    assert_eq!(harness.state().model().placed_count(), JOINT_COUNT);
+    assert_ne!(harness.state().search_result().hits, before_hits);
+    // The whole drag is one step.
+    harness.get_by_label("Undo").click();
+    harness.run_ok();
+    assert_eq!(harness.state().model().joints(), &before_sketch);
+}
+
+#[test]
+fn undo_restores_the_previous_sketch_by_button_and_keys() {
+    let mut harness = harness();
+    harness.run_ok();
+    for p in &FIGURE[..3] {
+        let pos = screen(&harness, *p);
+        tap(&mut harness, pos);
+    }
+    let three = *harness.state().model().joints();
+    harness.get_by_label("Undo").click();
+    harness.run_ok();
+    assert_eq!(harness.state().model().placed_count(), 2);
+    assert_eq!(
+        harness.state().model().position(Joint::Neck),
+        three[Joint::Neck.index()]
+    );
+    harness.key_press_modifiers(Modifiers::COMMAND, Key::Z);
+    harness.run_ok();
+    assert_eq!(harness.state().model().placed_count(), 1);
+    harness.key_press_modifiers(Modifiers::COMMAND | Modifiers::SHIFT, Key::Z);
+    harness.run_ok();
+    assert_eq!(harness.state().model().placed_count(), 2);
+    harness.key_press_modifiers(Modifiers::COMMAND, Key::Y);
+    harness.run_ok();
+    assert_eq!(harness.state().model().joints(), &three);
+    harness.get_by_label("Redo").click();
+    harness.run_ok();
+    assert_eq!(harness.state().model().joints(), &three);
+    // Clear and mirror are undoable too.
+    harness.get_by_label("Clear").click();
+    harness.run_ok();
+    assert!(harness.state().model().is_empty());
+    harness.get_by_label("Undo").click();
+    harness.run_ok();
+    assert_eq!(harness.state().model().joints(), &three);
+    harness.get_by_label("Mirror").click();
+    harness.run_ok();
+    let mirrored = *harness.state().model().joints();
+    assert_ne!(mirrored, three);
+    assert!(mirrored[Joint::LeftElbow.index()].is_some());
+    assert!(mirrored[Joint::RightElbow.index()].is_none());
+    harness.get_by_label("Undo").click();
+    harness.run_ok();
+    assert_eq!(harness.state().model().joints(), &three);
+}
+
+#[test]
+fn the_template_chooses_the_next_joint() {
+    let mut harness = harness();
+    harness.run_ok();
+    assert_eq!(harness.state().model().next_joint(), Some(Joint::Neck));
+    harness
+        .get_by_label(&template_label(Joint::LeftKnee))
+        .click();
+    harness.run_ok();
+    assert_eq!(harness.state().model().next_joint(), Some(Joint::LeftKnee));
+    let pos = screen(&harness, (40.0, 100.0));
+    tap(&mut harness, pos);
+    let app = harness.state();
+    assert_eq!(app.model().placed_count(), 1);
+    assert_eq!(
+        app.model().position(Joint::LeftKnee),
+        Some(Vec2::new(40.0, 100.0))
+    );
+    // The next one continues after it in input order.
+    assert_eq!(app.model().next_joint(), Some(Joint::LeftAnkle));
+    // A placed joint can be removed.
+    harness.get_by_label("Remove left knee").click();
+    harness.run_ok();
+    assert!(harness.state().model().is_empty());
+}
+
+/// Every node a user can act on, with its role, label and size.
+fn controls(harness: &Harness<'_, KamaeApp>) -> Vec<(Role, String, egui::Rect)> {
+    harness
+        .root()
+        .children_recursive()
+        .filter(|node| {
+            let n = node.accesskit_node();
+            egui::accessibility::is_input(n.role()) && !n.is_hidden() && !n.is_disabled()
+        })
+        .map(|node| {
+            let n = node.accesskit_node();
+            (n.role(), n.label().unwrap_or_default(), node.rect())
+        })
+        .collect()
+}
+
+fn assert_labelled_and_large(harness: &Harness<'_, KamaeApp>, screen: &str) {
+    let controls = controls(harness);
+    assert!(controls.len() > 5, "{screen}: {controls:?}");
+    for (role, label, rect) in &controls {
+        assert!(
+            !label.trim().is_empty(),
+            "{screen}: unlabelled {role:?} at {rect:?}"
+        );
+        assert!(
+            rect.height() >= tokens::MIN_TARGET_PX - 0.5
+                && rect.width() >= tokens::MIN_TARGET_PX - 0.5,
+            "{screen}: {role:?} {label:?} is {:?}, smaller than {} px",
+            rect.size(),
+            tokens::MIN_TARGET_PX
+        );
+    }
+}
+
+#[test]
+fn every_control_has_an_accessible_label_and_a_large_target() {
+    let mut harness = harness();
+    harness.run_ok();
+    for label in [
+        "Undo",
+        "Redo",
+        "Clear",
+        "Mirror",
+        "Image…",
+        "Database…",
+        "About",
+        "Remove joint",
+        "Zoom in",
+        "Zoom out",
+        "Reset zoom",
+    ] {
+        harness.get_by_label(label);
+    }
+    for slider in ["Results", "Tie tolerance"] {
+        harness.get_by_role_and_label(Role::Slider, slider);
+    }
+    for joint in Joint::ALL {
+        let label = template_label(joint);
+        let rect = harness.get_by_label(&label).rect();
+        assert!(rect.width() >= tokens::MIN_TARGET_PX);
+        assert!(rect.height() >= tokens::MIN_TARGET_PX);
+    }
+    harness.get_by_label_contains("Sketch canvas");
+    assert_labelled_and_large(&harness, "empty");
+
+    // With results and the 3D view open.
+    place_figure(&mut harness);
+    settle(&mut harness);
+    harness.get_by_label_contains("Result 1: score").click();
+    settle(&mut harness);
+    assert!(harness.state().viewer().is_some());
+    for label in [
+        "Close view",
+        "Reset view",
+        "Sketch on 3D",
+        "Match on sketch",
+        "Export",
+    ] {
+        harness.get_by_label(label);
+    }
+    harness.get_by_label_contains("3D view");
+    assert_labelled_and_large(&harness, "results and 3D view");
+    assert!(harness.unnamed_widgets().is_empty());
+    harness.get_by_label("Export").click();
+    harness.run_ok();
+    for label in [
+        "Save PNG…",
+        "Copy image",
+        "Save joints as JSON…",
+        "1024",
+        "4096",
+    ] {
+        harness.get_by_label(label);
+    }
+    assert_labelled_and_large(&harness, "export menu");
+    harness.key_press(Key::Escape);
+    harness.run_ok();
+
+    // The About box names the data's source.
+    harness.get_by_label("About").click();
+    harness.run_ok();
+    assert!(
+        harness
+            .query_all_by_label(kamae_app::app::CMU_ATTRIBUTION)
+            .next()
+            .is_some()
+    );
+    assert_labelled_and_large(&harness, "about");
+    harness.get_by_label("Close").click();
+    harness.run_ok();
+    assert!(
+        harness
+            .query_by_label_contains("mocap.cs.cmu.edu")
+            .is_none()
+    );
+
+    // The file dialog.
+    harness.get_by_label("Image…").click();
+    harness.run_ok();
+    for label in [
+        "Up",
+        "Home",
+        "All files",
+        "Go",
+        "Cancel",
+        "Folder or file path",
+    ] {
+        harness.get_by_label(label);
+    }
+    assert_labelled_and_large(&harness, "file dialog");
+    harness.get_by_label("Cancel").click();
+    harness.run_ok();
+    assert!(harness.query_by_label("Folder or file path").is_none());
+}
+
+#[test]
+fn the_3d_view_orbits_and_resets() {
+    let mut harness = harness();
+    harness.run_ok();
+    place_figure(&mut harness);
+    settle(&mut harness);
+    let best = harness.state().search_result().hits[0];
+    harness.get_by_label_contains("Result 1: score").click();
+    settle(&mut harness);
+    let viewer = harness.state().viewer().expect("open").clone();
+    assert_eq!(viewer.pose, best.pose);
+    let matched = harness.state().database().views().views[best.view as usize];
+    assert_eq!(viewer.view, matched, "starts at the matched view");
+    let rect = harness.get_by_label_contains("3D view").rect();
+    drag(
+        &mut harness,
+        rect.center(),
+        rect.center() + vec2(80.0, 30.0),
+        6,
+    );
+    let turned = harness.state().viewer().expect("open").view;
+    assert_ne!(turned, matched);
+    // The drag orbited the 3D view, and left the sketch alone.
+    assert_eq!(harness.state().model().placed_count(), JOINT_COUNT);
+    harness.get_by_label("Reset view").click();
+    harness.run_ok();
+    assert_eq!(harness.state().viewer().expect("open").view, matched);
+    harness.get_by_label("Close view").click();
+    harness.run_ok();
+    assert!(harness.state().viewer().is_none());
+}
+
+#[test]
+fn sketch_and_settings_survive_a_restart_and_bad_state_starts_clean() {
+    let dir = std::env::temp_dir().join(format!("kamae-app-test-{}", std::process::id()));
+    let path = dir.join("state.json");
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut first = config();
+    first.state_path = Some(path.clone());
+    let mut harness = harness_of(app_with(first));
+    harness.run_ok();
+    place_figure(&mut harness);
+    harness.state_mut().save_state_now();
+    let sketch = *harness.state().model().joints();
+    drop(harness);
+
+    let mut second = config();
+    second.state_path = Some(path.clone());
+    let app = app_with(second);
+    assert_eq!(app.model().joints(), &sketch);
+    assert!(app.notices().iter().all(|n| n.severity != Severity::Error));
+
+    std::fs::write(&path, b"{ this is not json").expect("write");
+    let mut third = config();
+    third.state_path = Some(path.clone());
+    let app = app_with(third);
+    assert!(app.model().is_empty());
+    assert!(app.notices().iter().any(|n| n.severity == Severity::Error));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_bad_database_file_keeps_the_current_one() {
+    let dir = std::env::temp_dir().join(format!("kamae-app-db-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let bad = dir.join("bad.kamae");
+    std::fs::write(&bad, b"KAMAEDB\0 but not really a database").expect("write");
+    let mut harness = harness();
+    harness.run_ok();
+    let poses = harness.state().database().pose_count();
+    harness.state_mut().open_database(bad);
+    settle(&mut harness);
+    let app = harness.state();
+    assert_eq!(app.database().pose_count(), poses);
+    let last = app.notices().last().expect("a notice");
+    assert_eq!(last.severity, Severity::Error, "{last:?}");
+    // A good one replaces it.
+    let good = dir.join("good.kamae");
+    kamae_core::synthetic::random_database(50, 3)
+        .save(&good)
+        .expect("save");
+    harness.state_mut().open_database(good);
+    settle(&mut harness);
+    assert_eq!(harness.state().database().pose_count(), 50);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn snapshot_options() -> SnapshotOptions {
+    // Software rasterisers (lavapipe, llvmpipe, WARP) differ in antialiasing by a few pixels.
+    SnapshotOptions::new()
+        .threshold(1.2)
+        .max_failed_pixels(2500)
+}
+
+#[test]
+fn snapshot_main_screen_with_sketch_and_results() {
+    let mut harness = snapshot_harness();
+    harness.run_ok();
+    place_figure(&mut harness);
+    settle(&mut harness);
+    harness.snapshot_options("main_screen_results", &snapshot_options());
+}
+
+#[test]
+fn snapshot_main_screen_with_3d_view() {
+    let mut harness = snapshot_harness();
+    harness.run_ok();
+    place_figure(&mut harness);
+    settle(&mut harness);
+    harness.get_by_label_contains("Result 1: score").click();
+    settle(&mut harness);
+    harness.event(Event::PointerGone);
+    settle(&mut harness);
+    harness.snapshot_options("main_screen_3d_view", &snapshot_options());
+}
+
+fn temp_dir(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("kamae-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
+#[test]
+fn exports_write_a_png_and_the_joints_through_the_file_dialog() {
+    let dir = temp_dir("export");
+    let mut harness = harness();
+    harness.state_mut().settings_mut().last_folder = Some(dir.clone());
+    harness.run_ok();
+    place_figure(&mut harness);
+    settle(&mut harness);
+    harness.get_by_label_contains("Result 1: score").click();
+    settle(&mut harness);
+    let pose = harness.state().viewer().expect("open").pose;
+
+    harness.get_by_label("Export").click();
+    harness.run_ok();
+    harness.get_by_label("512").click();
+    harness.run_ok();
+    harness.get_by_label("Save PNG…").click();
+    harness.run_ok();
+    harness.get_by_label("Save").click();
+    settle(&mut harness);
+    let pngs: Vec<_> = std::fs::read_dir(&dir)
+        .expect("listing")
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|e| e == "png"))
+        .collect();
+    assert_eq!(pngs.len(), 1, "{pngs:?}");
+    let image = image::open(&pngs[0]).expect("a PNG");
+    assert_eq!(image.width().max(image.height()), 512);
+
+    harness.get_by_label("Export").click();
+    harness.run_ok();
+    harness.get_by_label("Save joints as JSON…").click();
+    harness.run_ok();
+    harness.get_by_label("Save").click();
+    settle(&mut harness);
+    let json_path = std::fs::read_dir(&dir)
+        .expect("listing")
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .find(|p| p.extension().is_some_and(|e| e == "json"))
+        .expect("a JSON file");
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&json_path).expect("read")).expect("JSON");
+    assert_eq!(json["pose"], pose);
+    for joint in Joint::ALL {
+        assert_eq!(
+            json["joints"][joint.name()].as_array().map(Vec::len),
+            Some(3)
+        );
+    }
+    // Copying puts an image on the clipboard (as an output command) and says so.
+    harness.get_by_label("Export").click();
+    harness.run_ok();
+    harness.get_by_label("Copy image").click();
+    harness.run_ok();
+    assert!(
+        harness
+            .state()
+            .notices()
+            .iter()
+            .any(|n| n.text.starts_with("Copied")),
+        "{:?}",
+        harness.state().notices()
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_reference_image_loads_and_a_broken_one_is_an_error() {
+    let dir = temp_dir("reference");
+    let good = dir.join("photo.png");
+    image::RgbaImage::from_pixel(300, 200, image::Rgba([200, 120, 80, 255]))
+        .save(&good)
+        .expect("save");
+    let bad = dir.join("broken.jpg");
+    std::fs::write(&bad, b"\xff\xd8\xff\xe0 definitely not a whole JPEG").expect("write");
+
+    let mut harness = harness();
+    harness.run_ok();
+    harness.state_mut().open_reference_image(bad, 4096);
+    settle(&mut harness);
+    assert!(harness.state().reference_image().is_none());
+    assert_eq!(
+        harness.state().notices().last().map(|n| n.severity),
+        Some(Severity::Error)
+    );
+
+    harness.state_mut().open_reference_image(good.clone(), 4096);
+    settle(&mut harness);
+    assert_eq!(harness.state().reference_image(), Some(good.as_path()));
+    harness.get_by_role_and_label(Role::Slider, "Opacity");
+    harness.get_by_label("Hide image").click();
+    harness.run_ok();
+    assert!(harness.state().reference_image().is_none());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn wheel_and_pinch_zoom_and_pan_the_canvas_without_placing_joints() {
+    let mut harness = harness();
+    harness.run_ok();
+    let centre = harness.state().canvas_rect().center();
+    harness.hover_at(centre);
+    harness.run_ok();
+    // The wheel pans.
+    harness.event(Event::MouseWheel {
+        unit: egui::MouseWheelUnit::Point,
+        delta: vec2(0.0, -60.0),
+        phase: egui::TouchPhase::Move,
+        source: egui::MouseWheelSource::Wheel,
+        modifiers: Modifiers::NONE,
+    });
+    harness.run_ok();
+    let panned = harness.state().canvas_transform();
+    assert!(panned.pan.y < -1.0, "{panned:?}");
+    assert_eq!(panned.zoom, 1.0);
+    // Ctrl + wheel zooms.
+    harness.event(Event::Zoom(1.5));
+    harness.run_ok();
+    assert!(harness.state().canvas_transform().zoom > 1.2);
+    // Two fingers pinch outwards: zoom in, and no joint is placed.
+    let before = harness.state().canvas_transform().zoom;
+    let touch = |id: u64, phase: egui::TouchPhase, pos: Pos2| Event::Touch {
+        device_id: egui::TouchDeviceId(1),
+        id: egui::TouchId(id),
+        phase,
+        pos,
+        force: None,
+    };
+    harness.event(touch(0, egui::TouchPhase::Start, centre - vec2(40.0, 0.0)));
+    harness.event(touch(1, egui::TouchPhase::Start, centre + vec2(40.0, 0.0)));
+    harness.step();
+    for i in 1..=5 {
+        let spread = 40.0 + 16.0 * i as f32;
+        harness.event(touch(0, egui::TouchPhase::Move, centre - vec2(spread, 0.0)));
+        harness.event(touch(1, egui::TouchPhase::Move, centre + vec2(spread, 0.0)));
+        harness.step();
+    }
+    harness.event(touch(0, egui::TouchPhase::End, centre - vec2(120.0, 0.0)));
+    harness.event(touch(1, egui::TouchPhase::End, centre + vec2(120.0, 0.0)));
+    harness.run_ok();
+    assert!(
+        harness.state().canvas_transform().zoom > before * 1.5,
+        "{:?}",
+        harness.state().canvas_transform()
+    );
+    assert!(harness.state().model().is_empty());
+    // Joints placed after zooming land where they were tapped, in canvas space.
+    let target = centre + vec2(30.0, -40.0);
+    tap(&mut harness, target);
+    let expected = harness
+        .state()
+        .canvas_transform()
+        .to_canvas(harness.state().canvas_rect(), target);
+    let placed = harness
+        .state()
+        .model()
+        .position(Joint::Neck)
+        .expect("placed");
+    assert!(placed.distance(expected) < 0.5, "{placed} vs {expected}");
+}

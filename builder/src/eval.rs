@@ -1,0 +1,784 @@
+//! Retrieval quality, measured the way an artist draws: `kamae-builder eval`.
+//!
+//! # The protocol
+//! * A query starts from a pose of a source trial at **any** frame (not only the sampled ones),
+//!   turned to face +z like the database's poses.
+//! * It is drawn from a random camera: azimuth uniform over 360 degrees, elevation uniform in
+//!   ±30, roll uniform in ±10.
+//! * Each bone of the stick figure is lengthened or shortened by a factor uniform in
+//!   [0.85, 1.15] (children move with their parent joint), then the figure is projected and
+//!   scaled to about 200 pixels of torso.
+//! * Each joint is jittered by a Gaussian offset with a standard deviation of 0, 2 or 5 % of the
+//!   sketch's torso length per axis.
+//! * Partial input keeps the first 4, 6, 8 or 10 joints of the app's input order.
+//!
+//! A **3D hit at k**: one of the top k distinct poses is within 0.1 of the query's 3D pose (mean
+//! distance over the ten joints after the best rotation, uniform scale and translation, no
+//! reflection; the query's neck-pelvis length is the unit). A **2D hit at k**: one of the top k,
+//! drawn from its returned view and laid over the sketch by the best similarity transform, is
+//! within 0.1 of the sketch (mean over the placed joints, the sketch's torso as the unit). The
+//! **oracle** is the share of queries for which some stored pose is within 0.1 in 3D.
+//!
+//! *In-database* queries come from the trials the database was built from; *held-out* queries
+//! come from trials left out of a database built without them.
+
+use glam::{Vec2, Vec3};
+use kamae_core::align::{overlay_error, procrustes_3d};
+use kamae_core::db::{Database, NewPose};
+use kamae_core::fit::{RerankOptions, rerank};
+use kamae_core::joints::{INPUT_ORDER, JOINT_COUNT, Joint, STICK_BONES};
+use kamae_core::query::{Query, QueryOptions, Sketch};
+use kamae_core::search::SearchOptions;
+use kamae_core::skeleton::{Skeleton, unturn};
+use kamae_core::synthetic::SplitMix64;
+use kamae_core::view::View;
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// The threshold of a hit, in torso lengths.
+pub const HIT_THRESHOLD: f32 = 0.1;
+/// The k of the reported Hit@k.
+pub const KS: [usize; 3] = [1, 10, 20];
+/// Jitter levels, as fractions of the torso length.
+pub const JITTERS: [f32; 3] = [0.0, 0.02, 0.05];
+/// Joint counts of partial input.
+pub const JOINT_COUNTS: [usize; 4] = [4, 6, 8, 10];
+/// Largest relative change of a drawn bone's length.
+pub const BONE_CHANGE: f32 = 0.15;
+/// Torso length of a simulated sketch, pixels.
+pub const SKETCH_TORSO_PX: f32 = 200.0;
+
+/// One pose of a source trial, ready to be drawn.
+#[derive(Clone, Debug, PartialEq)]
+pub struct QueryPose {
+    /// Index of the trial in the database the query is meant for.
+    pub trial: u16,
+    /// AMC frame number.
+    pub frame: u32,
+    /// Ten joints, metres, pelvis at the origin, facing +z.
+    pub joints: [Vec3; JOINT_COUNT],
+}
+
+/// Ten joints of one frame of a skeleton, normalised like the database's poses.
+pub fn normalised_joints(skeleton: &Skeleton, channels: &[f32]) -> [Vec3; JOINT_COUNT] {
+    let posed = skeleton.pose(channels);
+    let yaw = skeleton.facing_yaw(&posed);
+    let joints = skeleton.major_joints(&posed);
+    let pelvis = joints[Joint::Pelvis.index()];
+    let turn = unturn(yaw);
+    joints.map(|j| turn * (j - pelvis))
+}
+
+/// How a simulated artist drew one query.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Drawing {
+    /// The camera.
+    pub view: View,
+    /// Jitter, fraction of the torso length.
+    pub jitter: f32,
+    /// Joints placed (first n of the input order).
+    pub placed: usize,
+}
+
+/// Draws a pose as the protocol says; `rng` supplies the bone changes and the jitter.
+pub fn simulate_sketch(
+    joints: &[Vec3; JOINT_COUNT],
+    drawing: &Drawing,
+    rng: &mut SplitMix64,
+) -> Sketch {
+    // Change bone lengths along the stick tree, rooted at the neck; STICK_BONES lists parents
+    // before children, so each child follows its already-moved parent.
+    let mut drawn = *joints;
+    for &(parent, child) in &STICK_BONES {
+        let factor = 1.0 + rng.range(-BONE_CHANGE, BONE_CHANGE);
+        let bone = joints[child.index()] - joints[parent.index()];
+        drawn[child.index()] = drawn[parent.index()] + bone * factor;
+    }
+    let camera = drawing.view.camera();
+    let mut points: [Vec2; JOINT_COUNT] = drawn.map(|j| camera.project(j));
+    let torso = points[Joint::Neck.index()]
+        .distance(points[Joint::Pelvis.index()])
+        .max(1e-4);
+    let scale = SKETCH_TORSO_PX / torso;
+    for p in &mut points {
+        *p = *p * scale + Vec2::new(400.0, 300.0);
+    }
+    let sigma = drawing.jitter * SKETCH_TORSO_PX;
+    let mut sketch: Sketch = [None; JOINT_COUNT];
+    for joint in INPUT_ORDER.iter().take(drawing.placed) {
+        let noise = Vec2::new(gaussian(rng), gaussian(rng)) * sigma;
+        sketch[joint.index()] = Some(points[joint.index()] + noise);
+    }
+    sketch
+}
+
+fn gaussian(rng: &mut SplitMix64) -> f32 {
+    // Box-Muller.
+    let u1 = rng.next_f32().max(1e-7);
+    let u2 = rng.next_f32();
+    (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
+}
+
+/// A random camera by the protocol.
+pub fn random_view(rng: &mut SplitMix64) -> View {
+    View {
+        azimuth_deg: rng.range(0.0, 360.0),
+        elevation_deg: rng.range(-30.0, 30.0),
+        roll_deg: rng.range(-10.0, 10.0),
+    }
+}
+
+/// 3D error between a result's joints and the query's: mean joint distance after the best
+/// similarity, in units of the query's torso.
+pub fn error_3d(result: &[Vec3; JOINT_COUNT], query: &[Vec3; JOINT_COUNT]) -> f32 {
+    let torso = query[Joint::Neck.index()]
+        .distance(query[Joint::Pelvis.index()])
+        .max(1e-4);
+    procrustes_3d(result, query).map_or(f32::INFINITY, |e| e / torso)
+}
+
+/// 2D error of a result drawn from `view` against the sketch, in units of the sketch's torso.
+pub fn error_2d(result: &[Vec3; JOINT_COUNT], view: &View, sketch: &Sketch) -> f32 {
+    let camera = view.camera();
+    let points = result.map(|j| camera.project(j));
+    let unit = kamae_core::query::sketch_scale(sketch).unwrap_or(1.0);
+    overlay_error(&points, sketch, unit).unwrap_or(f32::INFINITY)
+}
+
+/// How one method retrieves: search settings and optional re-ranking.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Method {
+    /// Row label.
+    pub name: String,
+    /// Near-tie tolerance.
+    pub tolerance: f32,
+    /// Re-ranking by view fit, or `None` for the bit score alone.
+    pub rerank: Option<RerankOptions>,
+}
+
+/// One ranked result: pose and the view it is drawn from.
+pub type Ranked = (u32, View);
+
+/// Runs a method on one sketch, returning up to `k` results.
+pub fn retrieve(db: &Database, sketch: &Sketch, method: &Method, k: usize) -> Vec<Ranked> {
+    let query = Query::from_sketch(
+        sketch,
+        &QueryOptions {
+            tolerance: method.tolerance,
+        },
+    );
+    match &method.rerank {
+        None => {
+            let result = db.search(
+                &query,
+                &SearchOptions {
+                    k,
+                    histogram: false,
+                    ..SearchOptions::default()
+                },
+            );
+            result
+                .hits
+                .iter()
+                .map(|h| {
+                    (
+                        h.pose,
+                        db.views()
+                            .views
+                            .get(h.view as usize)
+                            .copied()
+                            .unwrap_or_default(),
+                    )
+                })
+                .collect()
+        }
+        Some(options) => {
+            let pool = options.screened.max(options.candidates).max(k);
+            let result = db.search(
+                &query,
+                &SearchOptions {
+                    k: pool,
+                    histogram: false,
+                    ..SearchOptions::default()
+                },
+            );
+            let options = RerankOptions { k, ..*options };
+            rerank(db, sketch, &result.hits, &options)
+                .iter()
+                .map(|f| (f.hit.pose, f.fit.view))
+                .collect()
+        }
+    }
+}
+
+/// Hit counts of one cell of the table.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Cell {
+    /// Queries run.
+    pub queries: usize,
+    /// 3D hits at each k of [`KS`].
+    pub hits_3d: [usize; 3],
+    /// 2D hits at each k of [`KS`].
+    pub hits_2d: [usize; 3],
+    /// Queries whose pose has an oracle match.
+    pub oracle: usize,
+    /// Queries whose own 3D pose, at its best-fitting view, is within the threshold of the
+    /// sketch in 2D: the ceiling of the 2D hit rate that bone changes and jitter leave.
+    pub ceiling_2d: usize,
+    /// Total retrieval time, microseconds.
+    pub total_micros: f64,
+}
+
+impl Cell {
+    /// A rate.
+    pub fn rate(&self, hits: usize) -> f64 {
+        if self.queries == 0 {
+            0.0
+        } else {
+            hits as f64 / self.queries as f64
+        }
+    }
+
+    /// Mean time per query, microseconds.
+    pub fn micros_per_query(&self) -> f64 {
+        if self.queries == 0 {
+            0.0
+        } else {
+            self.total_micros / self.queries as f64
+        }
+    }
+}
+
+/// Whether some pose of `db` is within the hit threshold of `query` in 3D.
+pub fn oracle_hit(db: &Database, query: &[Vec3; JOINT_COUNT]) -> bool {
+    (0..db.pose_count() as u32).into_par_iter().any(|p| {
+        db.pose(p)
+            .is_some_and(|pose| error_3d(pose.joints, query) < HIT_THRESHOLD)
+    })
+}
+
+/// Evaluates one method on a set of query poses: one cell per (jitter, joint count).
+pub fn evaluate(
+    db: &Database,
+    poses: &[QueryPose],
+    oracle: &[bool],
+    method: &Method,
+    seed: u64,
+) -> Vec<((f32, usize), Cell)> {
+    let max_k = KS[KS.len() - 1];
+    let mut cells = Vec::new();
+    for (ji, &jitter) in JITTERS.iter().enumerate() {
+        for &placed in &JOINT_COUNTS {
+            let per_query: Vec<(bool, bool, [bool; 3], [bool; 3], f64)> = poses
+                .par_iter()
+                .enumerate()
+                .map(|(q, pose)| {
+                    // The same camera and bone changes for every joint count of a query.
+                    let mut rng = SplitMix64::new(
+                        seed ^ (q as u64).wrapping_mul(0x9e37_79b9) ^ ((ji as u64) << 40),
+                    );
+                    let view = random_view(&mut rng);
+                    let sketch = simulate_sketch(
+                        &pose.joints,
+                        &Drawing {
+                            view,
+                            jitter,
+                            placed,
+                        },
+                        &mut rng,
+                    );
+                    let start = Instant::now();
+                    let ranked = retrieve(db, &sketch, method, max_k);
+                    let micros = start.elapsed().as_secs_f64() * 1e6;
+                    let mut h3 = [false; 3];
+                    let mut h2 = [false; 3];
+                    for (rank, &(id, view)) in ranked.iter().enumerate() {
+                        let Some(result) = db.pose(id) else { continue };
+                        let hit3 = error_3d(result.joints, &pose.joints) < HIT_THRESHOLD;
+                        let hit2 = error_2d(result.joints, &view, &sketch) < HIT_THRESHOLD;
+                        for (i, &k) in KS.iter().enumerate() {
+                            if rank < k {
+                                h3[i] |= hit3;
+                                h2[i] |= hit2;
+                            }
+                        }
+                    }
+                    let ceiling = kamae_core::fit::fit_view(&pose.joints, &sketch, view)
+                        .is_some_and(|f| f.error < HIT_THRESHOLD);
+                    (oracle.get(q).copied().unwrap_or(false), ceiling, h3, h2, micros)
+                })
+                .collect();
+            let mut cell = Cell {
+                queries: per_query.len(),
+                ..Cell::default()
+            };
+            for (o, ceiling, h3, h2, micros) in per_query {
+                cell.oracle += usize::from(o);
+                cell.ceiling_2d += usize::from(ceiling);
+                for i in 0..3 {
+                    cell.hits_3d[i] += usize::from(h3[i]);
+                    cell.hits_2d[i] += usize::from(h2[i]);
+                }
+                cell.total_micros += micros;
+            }
+            cells.push(((jitter, placed), cell));
+        }
+    }
+    cells
+}
+
+/// Samples `count` query poses uniformly over every frame of `trials` (trial index in the
+/// database, skeleton, frames of channel values).
+pub fn sample_query_poses(
+    sources: &[(u16, &Skeleton, &crate::acclaim::Motion)],
+    count: usize,
+    seed: u64,
+) -> Vec<QueryPose> {
+    let total: u64 = sources.iter().map(|(_, _, m)| m.len() as u64).sum();
+    if total == 0 {
+        return Vec::new();
+    }
+    let mut rng = SplitMix64::new(seed);
+    (0..count)
+        .filter_map(|_| {
+            let mut pick = rng.below(total);
+            for &(trial, skeleton, motion) in sources {
+                let n = motion.len() as u64;
+                if pick < n {
+                    let frame = motion.frame_numbers().get(pick as usize).copied()?;
+                    let channels = motion.frame(pick as usize)?;
+                    return Some(QueryPose {
+                        trial,
+                        frame,
+                        joints: normalised_joints(skeleton, channels),
+                    });
+                }
+                pick -= n;
+            }
+            None
+        })
+        .collect()
+}
+
+/// A database with only the poses of trials for which `keep` is true (trial ids stay the same,
+/// so query poses keep naming their trials), optionally with the paper's dedup applied.
+pub fn subset_database(
+    db: &Database,
+    keep: &dyn Fn(u16) -> bool,
+    dedup_threshold: Option<u32>,
+) -> Result<Database, kamae_core::db::DbError> {
+    let mut poses = Vec::new();
+    for id in 0..db.pose_count() as u32 {
+        let Some(pose) = db.pose(id) else { continue };
+        let trial = db
+            .trials()
+            .iter()
+            .position(|t| std::ptr::eq(t, pose.trial))
+            .unwrap_or(0) as u16;
+        if !keep(trial) {
+            continue;
+        }
+        let Some(channels) = db.channels(id) else {
+            continue;
+        };
+        poses.push(NewPose {
+            trial,
+            frame: pose.frame,
+            channels,
+        });
+    }
+    let mut meta = db.meta().clone();
+    meta.build.dedup_threshold = dedup_threshold;
+    let full = Database::new(
+        meta.clone(),
+        db.views().clone(),
+        db.skeletons().to_vec(),
+        db.trials().to_vec(),
+        &poses,
+        None,
+    )?;
+    let Some(threshold) = dedup_threshold else {
+        return Ok(full);
+    };
+    let features: Vec<kamae_core::Feature> = (0..full.feature_count())
+        .filter_map(|i| full.index().feature(i))
+        .collect();
+    let kept = crate::dedup::greedy_dedup(&features, threshold, &|_| {});
+    Database::new(
+        meta,
+        db.views().clone(),
+        db.skeletons().to_vec(),
+        db.trials().to_vec(),
+        &poses,
+        Some(&kept),
+    )
+}
+
+/// The same database with another view set.
+pub fn with_views(
+    db: &Database,
+    views: kamae_core::ViewSet,
+) -> Result<Database, kamae_core::db::DbError> {
+    let mut poses = Vec::with_capacity(db.pose_count());
+    for id in 0..db.pose_count() as u32 {
+        let (Some(pose), Some(channels)) = (db.pose(id), db.channels(id)) else {
+            continue;
+        };
+        let trial = db
+            .trials()
+            .iter()
+            .position(|t| std::ptr::eq(t, pose.trial))
+            .unwrap_or(0) as u16;
+        poses.push(NewPose {
+            trial,
+            frame: pose.frame,
+            channels,
+        });
+    }
+    Database::new(
+        db.meta().clone(),
+        views,
+        db.skeletons().to_vec(),
+        db.trials().to_vec(),
+        &poses,
+        None,
+    )
+}
+
+/// Settings of a whole evaluation run.
+#[derive(Clone, Debug)]
+pub struct EvalConfig {
+    /// Folders with the source trials (as given to `build`).
+    pub inputs: Vec<std::path::PathBuf>,
+    /// Query poses per setting.
+    pub queries: usize,
+    /// Seed of everything random.
+    pub seed: u64,
+    /// Every n-th trial (in sorted order) is held out for the held-out setting.
+    pub held_out_every: usize,
+    /// Also evaluate a denser view set (slower).
+    pub dense_views: bool,
+}
+
+/// One row of the report.
+#[derive(Clone, Debug)]
+pub struct Row {
+    /// Method label.
+    pub method: String,
+    /// "in-database" or "held-out".
+    pub setting: &'static str,
+    /// Poses and features of the database used.
+    pub db_size: (usize, usize),
+    /// Cells by (jitter, joints).
+    pub cells: Vec<((f32, usize), Cell)>,
+}
+
+/// The methods compared, first the paper's.
+pub fn methods() -> Vec<(Method, bool)> {
+    let plain = RerankOptions { screened: 100, candidates: 100, k: 20, min_pose_distance: 0.0, min_frame_gap: 0 };
+    let diverse = RerankOptions { screened: 100, ..RerankOptions::default() };
+    let screened = RerankOptions::default();
+    vec![
+        (Method { name: "paper: dedup 80, bit score".into(), tolerance: 0.0, rerank: None }, true),
+        (Method { name: "all poses, bit score".into(), tolerance: 0.0, rerank: None }, false),
+        (Method { name: "all poses, fit 100".into(), tolerance: 0.0, rerank: Some(plain) }, false),
+        (Method { name: "all poses, fit 100, diverse".into(), tolerance: 0.0, rerank: Some(diverse) }, false),
+        (Method { name: "all poses, screen 2000, fit 100, diverse".into(), tolerance: 0.0, rerank: Some(screened) }, false),
+        (Method { name: "all poses, screen 2000, fit 100, diverse, tolerance 0.05".into(), tolerance: 0.05, rerank: Some(screened) }, false),
+        (Method { name: "all poses, screen 5000, fit 200, diverse".into(), tolerance: 0.0, rerank: Some(RerankOptions { screened: 5000, candidates: 200, ..screened }) }, false),
+    ]
+}
+
+/// Runs the evaluation on `db` (built from `config.inputs`) and returns the rows.
+pub fn run(db: &Database, config: &EvalConfig, log: &dyn Fn(&str)) -> anyhow::Result<Vec<Row>> {
+    use anyhow::Context;
+    let (files, _) = crate::build::discover(&config.inputs)?;
+    // Source motions of the database's trials, parsed in parallel.
+    let by_key: std::collections::HashMap<(String, String), &crate::build::TrialFile> = files
+        .iter()
+        .map(|f| ((f.subject.clone(), f.trial.clone()), f))
+        .collect();
+    let sources: Vec<(u16, Skeleton, crate::acclaim::Motion)> = db
+        .trials()
+        .par_iter()
+        .enumerate()
+        .map(|(i, t)| -> anyhow::Result<_> {
+            let file = by_key
+                .get(&(t.subject.clone(), t.trial.clone()))
+                .with_context(|| {
+                    format!(
+                        "trial {}_{} of the database is not in the input",
+                        t.subject, t.trial
+                    )
+                })?;
+            let asf = crate::acclaim::read_asf(&file.asf)?;
+            let motion = crate::acclaim::read_amc(&file.amc, &asf)?;
+            Ok((i as u16, asf.skeleton, motion))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    log(&format!("read {} source trials", sources.len()));
+    let every = config.held_out_every.max(2);
+    let held_out = |t: u16| (t as usize) % every == every - 1;
+    let refs = |filter: &dyn Fn(u16) -> bool| -> Vec<(u16, &Skeleton, &crate::acclaim::Motion)> {
+        sources
+            .iter()
+            .filter(|(t, _, _)| filter(*t))
+            .map(|(t, s, m)| (*t, s, m))
+            .collect()
+    };
+    let in_db_poses = sample_query_poses(&refs(&|_| true), config.queries, config.seed);
+    let held_poses = sample_query_poses(&refs(&held_out), config.queries, config.seed ^ 0xface);
+
+    let start = Instant::now();
+    let paper_db = subset_database(db, &|_| true, Some(80))?;
+    let held_db = subset_database(db, &|t| !held_out(t), None)?;
+    let held_paper_db = subset_database(db, &|t| !held_out(t), Some(80))?;
+    log(&format!(
+        "derived databases in {:.1} s: paper {} features; held-out {} poses",
+        start.elapsed().as_secs_f64(),
+        paper_db.feature_count(),
+        held_db.pose_count()
+    ));
+    let oracle = |db: &Database, poses: &[QueryPose]| -> Vec<bool> {
+        poses.iter().map(|p| oracle_hit(db, &p.joints)).collect()
+    };
+    let start = Instant::now();
+    let oracle_full = oracle(db, &in_db_poses);
+    let oracle_paper = oracle(&paper_db, &in_db_poses);
+    let oracle_held = oracle(&held_db, &held_poses);
+    let oracle_held_paper = oracle(&held_paper_db, &held_poses);
+    log(&format!("oracle in {:.1} s", start.elapsed().as_secs_f64()));
+
+    let mut rows = Vec::new();
+    for (method, paper) in methods() {
+        for (setting, database, poses, oracle) in [
+            (
+                "in-database",
+                if paper { &paper_db } else { db },
+                &in_db_poses,
+                if paper { &oracle_paper } else { &oracle_full },
+            ),
+            (
+                "held-out",
+                if paper { &held_paper_db } else { &held_db },
+                &held_poses,
+                if paper {
+                    &oracle_held_paper
+                } else {
+                    &oracle_held
+                },
+            ),
+        ] {
+            let start = Instant::now();
+            let cells = evaluate(database, poses, oracle, &method, config.seed);
+            log(&format!(
+                "{} / {setting}: {:.1} s",
+                method.name,
+                start.elapsed().as_secs_f64()
+            ));
+            rows.push(Row {
+                method: method.name.clone(),
+                setting,
+                db_size: (database.pose_count(), database.feature_count()),
+                cells,
+            });
+        }
+    }
+    if config.dense_views {
+        let dense = with_views(
+            db,
+            kamae_core::ViewSet::grid(16, &[-45.0, -22.5, 0.0, 22.5, 45.0]),
+        )?;
+        let oracle_dense = oracle(&dense, &in_db_poses);
+        let method = Method {
+            name: "80 views (16 x 5), screen 2000, fit 100, diverse".into(),
+            tolerance: 0.0,
+            rerank: Some(RerankOptions::default()),
+        };
+        let cells = evaluate(&dense, &in_db_poses, &oracle_dense, &method, config.seed);
+        rows.push(Row {
+            method: method.name,
+            setting: "in-database",
+            db_size: (dense.pose_count(), dense.feature_count()),
+            cells,
+        });
+    }
+    Ok(rows)
+}
+
+/// The report as Markdown: a headline table for the issue's goals, then every cell.
+pub fn report(rows: &[Row], config: &EvalConfig, command: &str) -> String {
+    use std::fmt::Write;
+    let mut out = String::new();
+    let pct = |c: &Cell, h: usize| format!("{:.3}", c.rate(h));
+    let _ = writeln!(out, "# Retrieval quality\n");
+    let _ = writeln!(
+        out,
+        "Measured by `kamae-builder eval` (protocol in `builder/src/eval.rs`): {} query poses per setting, seed {}; every {}th trial held out for the held-out setting.\n",
+        config.queries, config.seed, config.held_out_every
+    );
+    let _ = writeln!(out, "Command:\n\n```sh\n{command}\n```\n");
+    let _ = writeln!(out, "## Headline: 5% jitter\n");
+    let _ = writeln!(
+        out,
+        "| method | setting | joints | 3D Hit@1 | 3D Hit@10 | 3D Hit@20 | 2D Hit@1 | 2D Hit@10 | 2D Hit@20 | 3D oracle | 2D ceiling | us/query |"
+    );
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for row in rows {
+        for ((jitter, joints), cell) in &row.cells {
+            if (*jitter - 0.05).abs() > 1e-6 || !(*joints == 10 || *joints == 6) {
+                continue;
+            }
+            let _ = writeln!(
+                out,
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.0} |",
+                row.method,
+                row.setting,
+                joints,
+                pct(cell, cell.hits_3d[0]),
+                pct(cell, cell.hits_3d[1]),
+                pct(cell, cell.hits_3d[2]),
+                pct(cell, cell.hits_2d[0]),
+                pct(cell, cell.hits_2d[1]),
+                pct(cell, cell.hits_2d[2]),
+                pct(cell, cell.oracle),
+                pct(cell, cell.ceiling_2d),
+                cell.micros_per_query()
+            );
+        }
+    }
+    let _ = writeln!(out, "\n## Every cell\n");
+    let _ = writeln!(
+        out,
+        "| method | setting | poses / features | jitter | joints | 3D @1 | 3D @10 | 3D @20 | 2D @1 | 2D @10 | 2D @20 | 3D oracle | 2D ceiling | us/query |"
+    );
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for row in rows {
+        for ((jitter, joints), cell) in &row.cells {
+            let _ = writeln!(
+                out,
+                "| {} | {} | {} / {} | {:.0}% | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.0} |",
+                row.method,
+                row.setting,
+                row.db_size.0,
+                row.db_size.1,
+                jitter * 100.0,
+                joints,
+                pct(cell, cell.hits_3d[0]),
+                pct(cell, cell.hits_3d[1]),
+                pct(cell, cell.hits_3d[2]),
+                pct(cell, cell.hits_2d[0]),
+                pct(cell, cell.hits_2d[1]),
+                pct(cell, cell.hits_2d[2]),
+                pct(cell, cell.oracle),
+                pct(cell, cell.ceiling_2d),
+                cell.micros_per_query()
+            );
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use kamae_core::synthetic::random_database;
+
+    #[test]
+    fn an_undisturbed_full_sketch_of_a_stored_pose_is_a_3d_and_2d_hit() {
+        let db = random_database(300, 4);
+        let pose = db
+            .pose(42)
+            .map(|p| *p.joints)
+            .unwrap_or([Vec3::ZERO; JOINT_COUNT]);
+        let mut rng = SplitMix64::new(1);
+        let view = View {
+            azimuth_deg: 33.0,
+            elevation_deg: 12.0,
+            roll_deg: 4.0,
+        };
+        let sketch = simulate_sketch(
+            &pose,
+            &Drawing {
+                view,
+                jitter: 0.0,
+                placed: 10,
+            },
+            &mut rng,
+        );
+        let method = Method {
+            name: "rerank".into(),
+            tolerance: 0.0,
+            rerank: Some(RerankOptions {
+                screened: 300,
+                candidates: 300,
+                ..RerankOptions::default()
+            }),
+        };
+        let ranked = retrieve(&db, &sketch, &method, 10);
+        let found = ranked.iter().any(|&(id, view)| {
+            let joints = db
+                .pose(id)
+                .map(|p| *p.joints)
+                .unwrap_or([Vec3::ZERO; JOINT_COUNT]);
+            error_3d(&joints, &pose) < HIT_THRESHOLD
+                && error_2d(&joints, &view, &sketch) < HIT_THRESHOLD
+        });
+        assert!(found, "{ranked:?}");
+        assert!(oracle_hit(&db, &pose));
+    }
+
+    #[test]
+    fn sketches_are_scaled_to_the_torso_and_partial_input_keeps_the_first_joints() {
+        let db = random_database(3, 2);
+        let pose = db
+            .pose(1)
+            .map(|p| *p.joints)
+            .unwrap_or([Vec3::ZERO; JOINT_COUNT]);
+        let mut rng = SplitMix64::new(9);
+        let view = View::new(0.0, 0.0);
+        // Front view without jitter: 2D bone lengths are the 3D ones scaled, times the change.
+        let sketch = simulate_sketch(
+            &pose,
+            &Drawing {
+                view,
+                jitter: 0.0,
+                placed: 10,
+            },
+            &mut rng,
+        );
+        let s: [Vec2; JOINT_COUNT] = std::array::from_fn(|j| sketch[j].unwrap_or_default());
+        assert_eq!(
+            s[Joint::Neck.index()]
+                .distance(s[Joint::Pelvis.index()])
+                .round(),
+            SKETCH_TORSO_PX
+        );
+        let partial = simulate_sketch(
+            &pose,
+            &Drawing {
+                view,
+                jitter: 0.05,
+                placed: 6,
+            },
+            &mut rng,
+        );
+        assert_eq!(partial.iter().flatten().count(), 6);
+        assert!(partial[Joint::LeftKnee.index()].is_none());
+    }
+
+    #[test]
+    fn errors_are_zero_for_identical_poses_and_positive_otherwise() {
+        let db = random_database(2, 5);
+        let a = db
+            .pose(0)
+            .map(|p| *p.joints)
+            .unwrap_or([Vec3::ZERO; JOINT_COUNT]);
+        let b = db
+            .pose(1)
+            .map(|p| *p.joints)
+            .unwrap_or([Vec3::ZERO; JOINT_COUNT]);
+        assert!(error_3d(&a, &a) < 1e-4);
+        assert!(error_3d(&a, &b) > HIT_THRESHOLD);
+    }
+}
