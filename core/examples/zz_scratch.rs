@@ -32,7 +32,13 @@ fn main() {
         let index = random_index(n, views, 42);
         for (name, q) in &qs {
             for t in [1, 2] {
-                for (k, hist) in [(100, true), (100, false), (10, false), (1, false), (0, false)] {
+                for (k, hist) in [
+                    (100, true),
+                    (100, false),
+                    (10, false),
+                    (1, false),
+                    (0, false),
+                ] {
                     let o = SearchOptions {
                         k,
                         threads: Threads::Fixed(t),

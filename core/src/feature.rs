@@ -101,7 +101,10 @@ impl Feature {
             let (a, b) = (points[i as usize], points[j as usize]);
             bits |= (u128::from(a.x > b.x) | u128::from(a.y > b.y) << 1) << (2 * p);
         }
-        Feature { lo: bits as u64, hi: (bits >> 64) as u32 }
+        Feature {
+            lo: bits as u64,
+            hi: (bits >> 64) as u32,
+        }
     }
 
     /// The feature with left and right swapped as a mirror image would swap them: joints are

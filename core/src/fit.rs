@@ -270,7 +270,13 @@ pub fn rerank(
     let Some(placed) = placed_of(sketch) else {
         return Vec::new();
     };
-    let view_of = |hit: &Hit| db.views().views.get(hit.view as usize).copied().unwrap_or_default();
+    let view_of = |hit: &Hit| {
+        db.views()
+            .views
+            .get(hit.view as usize)
+            .copied()
+            .unwrap_or_default()
+    };
     // Screening: the bit score ranks poorly when the sketch's camera lies between the stored
     // views, so a larger pool is ordered by a quick fit at each candidate's own best view.
     let mut pool: Vec<(f32, Hit)> = hits
@@ -279,7 +285,8 @@ pub fn rerank(
         .filter_map(|&hit| {
             let pose = db.pose(hit.pose)?;
             let view = view_of(&hit);
-            let (residual, _) = evaluate(pose.joints, &placed, view.azimuth_deg, view.elevation_deg)?;
+            let (residual, _) =
+                evaluate(pose.joints, &placed, view.azimuth_deg, view.elevation_deg)?;
             Some((residual, hit))
         })
         .collect();
