@@ -103,7 +103,10 @@ enum DialogPurpose {
 
 /// The last search.
 struct SearchState {
+    /// The search; with re-ranking its `hits` are the re-ranked results, best first.
     result: SearchResult,
+    /// The fitted view of each hit when re-ranked, aligned with `result.hits`.
+    fitted_views: Vec<Option<kamae_core::View>>,
     elapsed: Duration,
     key: Option<(u64, SearchSettings, u64)>,
     count: u64,
@@ -187,6 +190,7 @@ impl KamaeApp {
                     max_score: 0,
                     features_scanned: 0,
                 },
+                fitted_views: Vec::new(),
                 elapsed: Duration::ZERO,
                 key: None,
                 count: 0,
@@ -232,6 +236,11 @@ impl KamaeApp {
     /// The last search's result.
     pub fn search_result(&self) -> &SearchResult {
         &self.search.result
+    }
+
+    /// The fitted view of each result when re-ranked (aligned with the result's hits).
+    pub fn fitted_views(&self) -> &[Option<kamae_core::View>] {
+        &self.search.fitted_views
     }
 
     /// The settings.
@@ -297,7 +306,14 @@ impl KamaeApp {
         if self.viewer.as_ref().is_some_and(|v| v.pose == hit.pose) {
             return;
         }
-        self.viewer = Viewer::new(&self.db, hit.pose, hit.view);
+        let fitted = self
+            .search
+            .result
+            .hits
+            .iter()
+            .position(|h| h.pose == hit.pose)
+            .and_then(|i| self.search.fitted_views.get(i).copied().flatten());
+        self.viewer = Viewer::new(&self.db, hit.pose, hit.view, fitted);
     }
 
     /// Starts loading a database file in the background; on failure the current one stays.
@@ -385,16 +401,45 @@ impl KamaeApp {
             self.notices.retain(|n| n.severity == Severity::Error);
         }
         let started = Instant::now();
-        let result = self.db.search_sketch(
-            self.model.joints(),
-            &QueryOptions {
-                tolerance: self.settings.search.tolerance,
-            },
-            &SearchOptions {
-                k: self.settings.search.result_count,
+        let query_options = QueryOptions {
+            tolerance: self.settings.search.tolerance,
+        };
+        let k = self.settings.search.result_count;
+        let (mut result, fitted) = if self.settings.search.rerank {
+            let options = kamae_core::fit::RerankOptions {
+                k,
+                // Diversity drops near-duplicates, so fit more candidates than results wanted.
+                candidates: kamae_core::fit::RerankOptions::default()
+                    .candidates
+                    .max(2 * k),
+                ..kamae_core::fit::RerankOptions::default()
+            };
+            kamae_core::fit::search_and_rerank(
+                &self.db,
+                self.model.joints(),
+                &query_options,
+                &options,
+                true,
+            )
+        } else {
+            let options = SearchOptions {
+                k,
                 ..SearchOptions::default()
-            },
-        );
+            };
+            (
+                self.db
+                    .search_sketch(self.model.joints(), &query_options, &options),
+                Vec::new(),
+            )
+        };
+        // A sketch too degenerate to fit a camera to keeps the bit ranking.
+        if fitted.is_empty() {
+            result.hits.truncate(k);
+            self.search.fitted_views = vec![None; result.hits.len()];
+        } else {
+            result.hits = fitted.iter().map(|f| f.hit).collect();
+            self.search.fitted_views = fitted.iter().map(|f| Some(f.fit.view)).collect();
+        }
         self.search.elapsed = started.elapsed();
         self.search.result = result;
         self.search.key = Some(key);
@@ -804,6 +849,10 @@ impl KamaeApp {
                 "Ignore joint pairs closer than this fraction of the torso length along an axis \
                  (0 is the paper's method)",
             );
+            toggle_button(ui, &mut self.settings.search.rerank, "Fit view").on_hover_text(
+                "Re-rank the matches by fitting each one's camera to the sketch, and show them \
+                 from the fitted angle (off: the paper's ranking at 24 fixed views)",
+            );
         });
         egui::Panel::bottom("score-plot")
             .resizable(false)
@@ -856,6 +905,12 @@ impl KamaeApp {
 
     fn results_grid_ui(&mut self, ui: &mut egui::Ui) {
         let hits = self.search.result.hits.clone();
+        let fitted_cdeg: Vec<Option<[i32; 3]>> = self
+            .search
+            .fitted_views
+            .iter()
+            .map(|v| v.as_ref().map(ThumbKey::centidegrees))
+            .collect();
         let max_score = self.search.result.max_score;
         if hits.is_empty() {
             ui.add_space(20.0);
@@ -892,6 +947,7 @@ impl KamaeApp {
                             let key = ThumbKey {
                                 pose: hit.pose,
                                 view: hit.view,
+                                fitted_cdeg: fitted_cdeg.get(rank).copied().flatten(),
                                 side_px,
                             };
                             let texture = thumbnails.get(key).map(|t| t.id());
@@ -913,10 +969,11 @@ impl KamaeApp {
                     });
                 }
             });
-        for hit in &hits {
+        for (rank, hit) in hits.iter().enumerate() {
             thumbnails.prefetch(ThumbKey {
                 pose: hit.pose,
                 view: hit.view,
+                fitted_cdeg: fitted_cdeg.get(rank).copied().flatten(),
                 side_px,
             });
         }
@@ -1214,46 +1271,57 @@ impl KamaeApp {
             ui.label(
                 "Kamae is a pose finder for artists: sketch a stick figure with a pen, and it finds \
                  real human poses from motion capture that match it, each seen from the angle you \
-                 drew. It compares the left-right and up-down order of every pair of joints \
-                 (Choi et al., \"Retrieval and Visualization of Human Motion Data via Stick \
-                 Figures\", 2012).",
+                 drew. It compares which of the ten major joints is left of or above which, after \
+                 \"A 3D pose retrieval system using joint-order relationships\" (Ihara, \
+                 Kanamori, Sasaki, Tokunaga).",
             );
             ui.add_space(6.0);
             ui.label(RichText::new(CMU_ATTRIBUTION).strong());
             ui.add_space(6.0);
             ui.separator();
             ui.label(RichText::new("Database in use").strong());
-            egui::Grid::new("about-db").num_columns(2).spacing([12.0, 4.0]).show(ui, |ui| {
-                let mut row = |k: &str, v: String| {
-                    ui.label(RichText::new(k).weak());
-                    ui.add(egui::Label::new(v).wrap());
-                    ui.end_row();
-                };
-                row("Title", meta.title.clone());
-                row("Source", self.db_source.clone());
-                row("Provenance", meta.provenance.clone());
-                row("Licence", meta.licence.clone());
-                if !meta.attribution.is_empty() && meta.attribution != CMU_ATTRIBUTION {
-                    row("Attribution", meta.attribution.clone());
-                }
-                row("Poses", thousands(db.pose_count()));
-                row("Features", thousands(db.feature_count()));
-                row(
-                    "Views",
+            let table_height = (ctx.content_rect().height() - 420.0).clamp(120.0, 420.0);
+            let mut rows: Vec<(String, String)> = vec![
+                ("Title".into(), meta.title.clone()),
+                ("Source".into(), self.db_source.clone()),
+                ("Provenance".into(), meta.provenance.clone()),
+                ("Licence".into(), meta.licence.clone()),
+            ];
+            if !meta.attribution.is_empty() && meta.attribution != CMU_ATTRIBUTION {
+                rows.push(("Attribution".into(), meta.attribution.clone()));
+            }
+            rows.extend([
+                ("Poses".into(), thousands(db.pose_count())),
+                ("Features".into(), thousands(db.feature_count())),
+                (
+                    "Views".into(),
                     format!("{} ({})", db.views().len(), db.views().name),
-                );
-                row("Sampling", format!("every {} frames", meta.build.stride));
-                row(
-                    "Dedup",
+                ),
+                (
+                    "Sampling".into(),
+                    format!("every {} frames", meta.build.stride),
+                ),
+                (
+                    "Dedup".into(),
                     meta.build
                         .dedup_threshold
                         .map_or_else(|| "none".to_owned(), |t| format!("threshold {t}")),
-                );
-                row("Built by", meta.build.builder.clone());
-                for note in meta.build.notes.iter().take(12) {
-                    row(&note.key, note.value.clone());
-                }
-            });
+                ),
+                ("Built by".into(), meta.build.builder.clone()),
+            ]);
+            rows.extend(
+                meta.build
+                    .notes
+                    .iter()
+                    .take(40)
+                    .map(|n| (n.key.clone(), n.value.clone())),
+            );
+            // A fixed height: the modal then keeps one size, and its buttons stay put.
+            egui::ScrollArea::vertical()
+                .min_scrolled_height(table_height)
+                .max_height(table_height)
+                .auto_shrink([false, false])
+                .show(ui, |ui| about_rows_ui(ui, &rows));
             ui.add_space(8.0);
             ui.with_layout(Layout::right_to_left(Align::Center), |ui| ui.button("Close").clicked())
                 .inner
@@ -1261,6 +1329,16 @@ impl KamaeApp {
         if modal.inner || modal.should_close() {
             self.show_about = false;
         }
+    }
+}
+
+/// Key/value rows: each key small above its value.
+fn about_rows_ui(ui: &mut egui::Ui, rows: &[(String, String)]) {
+    ui.spacing_mut().item_spacing.y = 2.0;
+    for (key, value) in rows {
+        ui.label(RichText::new(key).weak().size(12.5));
+        ui.add(egui::Label::new(value.as_str()).wrap());
+        ui.add_space(6.0);
     }
 }
 

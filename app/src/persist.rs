@@ -27,6 +27,9 @@ pub struct SearchSettings {
     pub result_count: usize,
     /// The near-tie tolerance, as a fraction of the sketch's torso length.
     pub tolerance: f32,
+    /// Re-rank the bit search's candidates by a continuous fit of the camera (measured best:
+    /// EVALUATION.md); off gives the paper's ranking at the stored views.
+    pub rerank: bool,
 }
 
 impl Default for SearchSettings {
@@ -34,6 +37,7 @@ impl Default for SearchSettings {
         SearchSettings {
             result_count: 60,
             tolerance: 0.0,
+            rerank: true,
         }
     }
 }
@@ -57,6 +61,7 @@ impl SearchSettings {
             } else {
                 0.0
             },
+            rerank: self.rerank,
         }
     }
 }

@@ -22,8 +22,19 @@ pub struct ThumbKey {
     pub pose: u32,
     /// View index.
     pub view: u16,
+    /// The fitted view instead, in hundredths of a degree (azimuth, elevation, roll), when the
+    /// result was re-ranked.
+    pub fitted_cdeg: Option<[i32; 3]>,
     /// Side of the square image, physical pixels.
     pub side_px: u32,
+}
+
+impl ThumbKey {
+    /// The hundredths of a degree of a view, for [`ThumbKey::fitted_cdeg`].
+    pub fn centidegrees(view: &kamae_core::View) -> [i32; 3] {
+        let c = |deg: f32| (deg * 100.0).round() as i32;
+        [c(view.azimuth_deg), c(view.elevation_deg), c(view.roll_deg)]
+    }
 }
 
 #[derive(Default)]
@@ -223,13 +234,20 @@ pub fn render_thumbnail(
     style: &RenderStyle,
 ) -> Result<ColorImage, String> {
     let figure = Figure::of_pose(db, key.pose).ok_or_else(|| format!("no pose {}", key.pose))?;
-    let view = db
-        .views()
-        .views
-        .get(usize::from(key.view))
-        .ok_or_else(|| format!("no view {}", key.view))?;
-    let pixmap =
-        render_figure(&figure, view, key.side_px, key.side_px, style).map_err(|e| e.to_string())?;
+    let view = match key.fitted_cdeg {
+        Some([az, el, roll]) => kamae_core::View {
+            azimuth_deg: az as f32 / 100.0,
+            elevation_deg: el as f32 / 100.0,
+            roll_deg: roll as f32 / 100.0,
+        },
+        None => *db
+            .views()
+            .views
+            .get(usize::from(key.view))
+            .ok_or_else(|| format!("no view {}", key.view))?,
+    };
+    let pixmap = render_figure(&figure, &view, key.side_px, key.side_px, style)
+        .map_err(|e| e.to_string())?;
     Ok(ColorImage::from_rgba_premultiplied(
         [pixmap.width() as usize, pixmap.height() as usize],
         pixmap.data(),

@@ -77,11 +77,13 @@ pub fn side_colour(side: kamae_core::joints::Side) -> Color32 {
     }
 }
 
-/// Applies the app's look to an egui context: a light, paper-like theme with every interactive
-/// widget at least [`MIN_TARGET_PX`] tall.
+/// Applies the app's look to an egui context: a light, paper-like theme (also when the system
+/// prefers dark) with every interactive widget at least [`MIN_TARGET_PX`] tall.
 pub fn apply_style(ctx: &egui::Context) {
     ctx.set_theme(egui::Theme::Light);
+    // Paper-like in both themes: the app draws on light paper whatever the system prefers.
     ctx.all_styles_mut(|style| {
+        style.visuals = egui::Visuals::light();
         let spacing = &mut style.spacing;
         spacing.interact_size = Vec2::new(MIN_TARGET_PX, MIN_TARGET_PX);
         spacing.button_padding = Vec2::new(14.0, 6.0);

@@ -41,16 +41,18 @@ impl Viewer {
     /// Degrees of orbit per logical pixel dragged.
     pub const DEGREES_PER_PX: f32 = 0.5;
 
-    /// The viewer for pose `pose`, starting at view index `view` of the database's view set.
-    pub fn new(db: &Database, pose: u32, view: u16) -> Option<Viewer> {
+    /// The viewer for pose `pose`, starting at `fitted` (the re-ranking's fitted view) when
+    /// given, else at view index `view` of the database's view set.
+    pub fn new(db: &Database, pose: u32, view: u16, fitted: Option<View>) -> Option<Viewer> {
         let figure = Figure::of_pose(db, pose)?;
         let joints = *db.pose(pose)?.joints;
-        let start = db
-            .views()
-            .views
-            .get(usize::from(view))
-            .copied()
-            .unwrap_or_default();
+        let start = fitted.unwrap_or_else(|| {
+            db.views()
+                .views
+                .get(usize::from(view))
+                .copied()
+                .unwrap_or_default()
+        });
         let points: Vec<(Vec3, f32)> = figure
             .limbs
             .iter()
@@ -324,7 +326,7 @@ mod tests {
     #[test]
     fn orbit_keeps_the_figure_centred_and_exports_render() {
         let db = kamae_core::synthetic::random_database(4, 7);
-        let mut viewer = Viewer::new(&db, 1, 3).unwrap();
+        let mut viewer = Viewer::new(&db, 1, 3, None).unwrap();
         let rect = Rect::from_min_size(Pos2::ZERO, vec2(300.0, 400.0));
         let centre = screen_position(&viewer, rect, viewer.centre);
         viewer.orbit(vec2(90.0, 40.0));

@@ -162,10 +162,16 @@ fn placing_all_ten_joints_shows_results() {
     settle(&mut harness);
     let app = harness.state();
     assert_eq!(app.search_result().max_score, 90);
-    assert_eq!(
-        app.search_result().hits.len(),
-        app.settings().search.result_count
-    );
+    // Re-ranked and diverse: at most the number asked for, each pose once, each with the
+    // fitted view it is drawn from.
+    let hits = &app.search_result().hits;
+    assert!(!hits.is_empty() && hits.len() <= app.settings().search.result_count);
+    let mut poses: Vec<u32> = hits.iter().map(|h| h.pose).collect();
+    poses.sort_unstable();
+    poses.dedup();
+    assert_eq!(poses.len(), hits.len());
+    assert!(app.fitted_views().iter().all(|v| v.is_some()));
+    assert_eq!(app.fitted_views().len(), hits.len());
     // The grid shows them, best first.
     let first = harness.get_by_label_contains("Result 1: score");
     assert!(first.rect().width() >= tokens::MIN_TARGET_PX);
@@ -372,6 +378,7 @@ fn every_control_has_an_accessible_label_and_a_large_target() {
     assert_labelled_and_large(&harness, "export menu");
     harness.key_press(Key::Escape);
     harness.run_ok();
+    assert!(harness.query_by_label("Save PNG…").is_none());
 
     // The About box names the data's source.
     harness.get_by_label("About").click();
@@ -387,7 +394,8 @@ fn every_control_has_an_accessible_label_and_a_large_target() {
     harness.run_ok();
     assert!(
         harness
-            .query_by_label_contains("mocap.cs.cmu.edu")
+            .query_all_by_label(kamae_app::app::CMU_ATTRIBUTION)
+            .next()
             .is_none()
     );
 
@@ -421,8 +429,9 @@ fn the_3d_view_orbits_and_resets() {
     settle(&mut harness);
     let viewer = harness.state().viewer().expect("open").clone();
     assert_eq!(viewer.pose, best.pose);
-    let matched = harness.state().database().views().views[best.view as usize];
-    assert_eq!(viewer.view, matched, "starts at the matched view");
+    // With re-ranking on (the default) the 3D view opens at the fitted view.
+    let matched = harness.state().fitted_views()[0].expect("fitted");
+    assert_eq!(viewer.view, matched, "starts at the fitted view");
     let rect = harness.get_by_label_contains("3D view").rect();
     drag(
         &mut harness,
@@ -694,4 +703,32 @@ fn wheel_and_pinch_zoom_and_pan_the_canvas_without_placing_joints() {
         .position(Joint::Neck)
         .expect("placed");
     assert!(placed.distance(expected) < 0.5, "{placed} vs {expected}");
+}
+
+#[test]
+fn escape_closes_the_about_box_and_the_file_dialog_still_opens() {
+    let mut harness = harness();
+    harness.run_ok();
+    harness.get_by_label("About").click();
+    harness.run_ok();
+    assert!(
+        harness
+            .query_all_by_label(kamae_app::app::CMU_ATTRIBUTION)
+            .next()
+            .is_some()
+    );
+    harness.key_press(Key::Escape);
+    harness.run_ok();
+    assert!(
+        harness
+            .query_all_by_label(kamae_app::app::CMU_ATTRIBUTION)
+            .next()
+            .is_none()
+    );
+    harness.get_by_label("Image…").click();
+    harness.run_ok();
+    harness.get_by_label("Folder or file path");
+    harness.key_press(Key::Escape);
+    harness.run_ok();
+    assert!(harness.query_by_label("Folder or file path").is_none());
 }

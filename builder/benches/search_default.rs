@@ -80,21 +80,48 @@ fn rerank_bench(c: &mut Criterion, db: &Database) {
             .filter_map(|_| {
                 let pose = db.pose(rng.below(db.pose_count() as u64) as u32)?;
                 let view = random_view(&mut rng);
-                Some(simulate_sketch(pose.joints, &Drawing { view, jitter: 0.05, placed }, &mut rng))
+                Some(simulate_sketch(
+                    pose.joints,
+                    &Drawing {
+                        view,
+                        jitter: 0.05,
+                        placed,
+                    },
+                    &mut rng,
+                ))
             })
             .collect();
         for (name, options) in [
-            ("fit100", RerankOptions { screened: 100, ..RerankOptions::default() }),
+            (
+                "fit100",
+                RerankOptions {
+                    screened: 100,
+                    ..RerankOptions::default()
+                },
+            ),
             ("screen2000-fit100", RerankOptions::default()),
-            ("screen5000-fit200", RerankOptions { screened: 5000, candidates: 200, ..RerankOptions::default() }),
+            (
+                "screen5000-fit200",
+                RerankOptions {
+                    screened: 5000,
+                    candidates: 200,
+                    ..RerankOptions::default()
+                },
+            ),
         ] {
-            let search = SearchOptions { k: options.screened, threads: Threads::Auto, histogram: false };
+            let search = SearchOptions {
+                k: options.screened,
+                threads: Threads::Auto,
+                histogram: false,
+            };
             let mut i = 0;
             group.bench_function(format!("joints-{placed}/{name}"), |b| {
                 b.iter(|| {
                     let sketch = &sketches[i % sketches.len()];
                     i += 1;
-                    let hits = db.search_sketch(sketch, &QueryOptions::default(), &search).hits;
+                    let hits = db
+                        .search_sketch(sketch, &QueryOptions::default(), &search)
+                        .hits;
                     black_box(rerank(db, sketch, &hits, &options))
                 })
             });

@@ -257,6 +257,10 @@ pub fn oracle_hit(db: &Database, query: &[Vec3; JOINT_COUNT]) -> bool {
     })
 }
 
+/// What one query scored: (oracle hit, within the 2D ceiling, 3D hits at [`KS`], 2D hits at
+/// [`KS`], microseconds).
+type QueryOutcome = (bool, bool, [bool; 3], [bool; 3], f64);
+
 /// Evaluates one method on a set of query poses: one cell per (jitter, joint count).
 pub fn evaluate(
     db: &Database,
@@ -269,7 +273,7 @@ pub fn evaluate(
     let mut cells = Vec::new();
     for (ji, &jitter) in JITTERS.iter().enumerate() {
         for &placed in &JOINT_COUNTS {
-            let per_query: Vec<(bool, bool, [bool; 3], [bool; 3], f64)> = poses
+            let per_query: Vec<QueryOutcome> = poses
                 .par_iter()
                 .enumerate()
                 .map(|(q, pose)| {
@@ -305,7 +309,13 @@ pub fn evaluate(
                     }
                     let ceiling = kamae_core::fit::fit_view(&pose.joints, &sketch, view)
                         .is_some_and(|f| f.error < HIT_THRESHOLD);
-                    (oracle.get(q).copied().unwrap_or(false), ceiling, h3, h2, micros)
+                    (
+                        oracle.get(q).copied().unwrap_or(false),
+                        ceiling,
+                        h3,
+                        h2,
+                        micros,
+                    )
                 })
                 .collect();
             let mut cell = Cell {
@@ -475,17 +485,79 @@ pub struct Row {
 
 /// The methods compared, first the paper's.
 pub fn methods() -> Vec<(Method, bool)> {
-    let plain = RerankOptions { screened: 100, candidates: 100, k: 20, min_pose_distance: 0.0, min_frame_gap: 0 };
-    let diverse = RerankOptions { screened: 100, ..RerankOptions::default() };
+    let plain = RerankOptions {
+        screened: 100,
+        candidates: 100,
+        k: 20,
+        min_pose_distance: 0.0,
+        min_frame_gap: 0,
+    };
+    let diverse = RerankOptions {
+        screened: 100,
+        ..RerankOptions::default()
+    };
     let screened = RerankOptions::default();
     vec![
-        (Method { name: "paper: dedup 80, bit score".into(), tolerance: 0.0, rerank: None }, true),
-        (Method { name: "all poses, bit score".into(), tolerance: 0.0, rerank: None }, false),
-        (Method { name: "all poses, fit 100".into(), tolerance: 0.0, rerank: Some(plain) }, false),
-        (Method { name: "all poses, fit 100, diverse".into(), tolerance: 0.0, rerank: Some(diverse) }, false),
-        (Method { name: "all poses, screen 2000, fit 100, diverse".into(), tolerance: 0.0, rerank: Some(screened) }, false),
-        (Method { name: "all poses, screen 2000, fit 100, diverse, tolerance 0.05".into(), tolerance: 0.05, rerank: Some(screened) }, false),
-        (Method { name: "all poses, screen 5000, fit 200, diverse".into(), tolerance: 0.0, rerank: Some(RerankOptions { screened: 5000, candidates: 200, ..screened }) }, false),
+        (
+            Method {
+                name: "paper: dedup 80, bit score".into(),
+                tolerance: 0.0,
+                rerank: None,
+            },
+            true,
+        ),
+        (
+            Method {
+                name: "all poses, bit score".into(),
+                tolerance: 0.0,
+                rerank: None,
+            },
+            false,
+        ),
+        (
+            Method {
+                name: "all poses, fit 100".into(),
+                tolerance: 0.0,
+                rerank: Some(plain),
+            },
+            false,
+        ),
+        (
+            Method {
+                name: "all poses, fit 100, diverse".into(),
+                tolerance: 0.0,
+                rerank: Some(diverse),
+            },
+            false,
+        ),
+        (
+            Method {
+                name: "all poses, screen 2000, fit 100, diverse".into(),
+                tolerance: 0.0,
+                rerank: Some(screened),
+            },
+            false,
+        ),
+        (
+            Method {
+                name: "all poses, screen 2000, fit 100, diverse, tolerance 0.05".into(),
+                tolerance: 0.05,
+                rerank: Some(screened),
+            },
+            false,
+        ),
+        (
+            Method {
+                name: "all poses, screen 5000, fit 200, diverse".into(),
+                tolerance: 0.0,
+                rerank: Some(RerankOptions {
+                    screened: 5000,
+                    candidates: 200,
+                    ..screened
+                }),
+            },
+            false,
+        ),
     ]
 }
 
@@ -652,7 +724,10 @@ pub fn report(rows: &[Row], config: &EvalConfig, command: &str) -> String {
         out,
         "| method | setting | poses / features | jitter | joints | 3D @1 | 3D @10 | 3D @20 | 2D @1 | 2D @10 | 2D @20 | 3D oracle | 2D ceiling | us/query |"
     );
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(
+        out,
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    );
     for row in rows {
         for ((jitter, joints), cell) in &row.cells {
             let _ = writeln!(

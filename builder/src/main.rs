@@ -201,7 +201,11 @@ fn run_eval(args: EvalArgs) -> Result<()> {
     let mut command = format!(
         "kamae-builder eval {} --input {} --queries {} --seed {} --held-out-every {}",
         args.db.display(),
-        args.input.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(" "),
+        args.input
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(" "),
         args.queries,
         args.seed,
         args.held_out_every

@@ -27,10 +27,10 @@
 //! and wait for its answer.
 
 use glam::Vec2;
-use kamae_core::align::overlay_on_sketch;
-use kamae_core::search::Threads;
 use kamae_core::align::Similarity;
+use kamae_core::align::overlay_on_sketch;
 use kamae_core::fit::{RerankOptions, search_and_rerank};
+use kamae_core::search::Threads;
 use kamae_core::{Database, JOINT_COUNT, Joint, QueryOptions, SearchOptions, Sketch, View};
 use serde::Serialize;
 use serde::ser::SerializeMap;
@@ -235,6 +235,10 @@ pub fn parse_request(line: &str) -> Result<Request, String> {
     Ok(request)
 }
 
+/// One ranked result before it becomes JSON: pose, score, fit error, view, and the overlay of
+/// that view's projection onto the sketch (when fitted).
+type Ranked = (u32, u32, Option<f32>, View, Option<Similarity>);
+
 /// Answers a parsed query.
 pub fn answer(db: &Database, request: &Request) -> Answer {
     let query_options = QueryOptions {
@@ -253,10 +257,18 @@ pub fn answer(db: &Database, request: &Request) -> Answer {
         Vec::new()
     };
     // A sketch too degenerate to fit a camera to (all joints at one point) keeps the bit ranking.
-    let ranked: Vec<(u32, u32, Option<f32>, View, Option<Similarity>)> = if !fitted.is_empty() {
+    let ranked: Vec<Ranked> = if !fitted.is_empty() {
         fitted
             .iter()
-            .map(|f| (f.hit.pose, f.hit.score, Some(f.fit.error), f.fit.view, Some(f.fit.overlay)))
+            .map(|f| {
+                (
+                    f.hit.pose,
+                    f.hit.score,
+                    Some(f.fit.error),
+                    f.fit.view,
+                    Some(f.fit.overlay),
+                )
+            })
             .collect()
     } else {
         let options = SearchOptions {
@@ -456,8 +468,16 @@ mod tests {
             .map(|r| r["fit_error"].as_f64().unwrap())
             .collect();
         assert!(errors.windows(2).all(|w| w[0] <= w[1]), "{errors:?}");
-        assert!(errors[0] < 0.01, "the traced pose fits almost exactly: {errors:?}");
-        let plain = answer_line(&db, &line.replace("\"k\": 5", "\"k\": 5, \"rerank\": false"), 1).unwrap();
+        assert!(
+            errors[0] < 0.01,
+            "the traced pose fits almost exactly: {errors:?}"
+        );
+        let plain = answer_line(
+            &db,
+            &line.replace("\"k\": 5", "\"k\": 5, \"rerank\": false"),
+            1,
+        )
+        .unwrap();
         let plain: Value = serde_json::from_str(&plain).unwrap();
         let scores: Vec<u64> = plain["results"]
             .as_array()

@@ -147,7 +147,8 @@ fn affine_start(joints: &[Vec3; JOINT_COUNT], placed: &Placed) -> Option<(f32, f
     }
     let det = xx.determinant();
     let scale = xx.x_axis.x + xx.y_axis.y + xx.z_axis.z;
-    if !(det.abs() > 1e-6 * scale * scale * scale) {
+    // Written so that NaN also fails the test.
+    if det.abs().partial_cmp(&(1e-6 * scale * scale * scale)) != Some(std::cmp::Ordering::Greater) {
         return None;
     }
     let inverse = xx.inverse();
@@ -157,13 +158,13 @@ fn affine_start(joints: &[Vec3; JOINT_COUNT], placed: &Placed) -> Option<(f32, f
     let (g11, g12, g22) = (a1.dot(a1), a1.dot(a2), a2.dot(a2));
     let root_det = (g11 * g22 - g12 * g12).max(0.0).sqrt();
     let t = (g11 + g22 + 2.0 * root_det).sqrt();
-    if !(t > 0.0) {
+    if t.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
         return None;
     }
     // sqrt(G) = (G + √det·I) / t; its inverse by the 2×2 formula.
     let (s11, s12, s22) = ((g11 + root_det) / t, g12 / t, (g22 + root_det) / t);
     let sdet = s11 * s22 - s12 * s12;
-    if !(sdet.abs() > 1e-12) {
+    if sdet.abs().partial_cmp(&1e-12) != Some(std::cmp::Ordering::Greater) {
         return None;
     }
     let (i11, i12, i22) = (s22 / sdet, -s12 / sdet, s11 / sdet);

@@ -262,6 +262,54 @@ pub fn render_figure(
     render_framed(figure, &framing, width_px, height_px, style)
 }
 
+/// The part of a stroke from `a` to `b` of `width` pixels that can touch an image of `size`,
+/// with the width capped at twice the image's longer side (wider covers it all anyway); `None`
+/// when nothing of it can show or a number is not finite. tiny-skia panics on huge coordinates
+/// and stroke widths (found by fuzzing with a damaged database's bone radius of 1.5e37), and a
+/// figure fitted to the image never needs them.
+fn safe_segment(a: Vec2, b: Vec2, width: f32, size: Vec2) -> Option<(Vec2, Vec2, f32)> {
+    if !(a.is_finite() && b.is_finite() && width.is_finite()) {
+        return None;
+    }
+    let width = width.min(2.0 * size.max_element() + 2.0);
+    let pad = width * 0.5 + 2.0;
+    let (lo, hi) = (Vec2::splat(-pad), size + Vec2::splat(pad));
+    // Liang-Barsky clipping of the segment to [lo, hi].
+    let d = b - a;
+    let (mut t0, mut t1) = (0.0f32, 1.0f32);
+    for (p, q) in [
+        (-d.x, a.x - lo.x),
+        (d.x, hi.x - a.x),
+        (-d.y, a.y - lo.y),
+        (d.y, hi.y - a.y),
+    ] {
+        if p == 0.0 {
+            if q < 0.0 {
+                return None;
+            }
+        } else {
+            let r = q / p;
+            if p < 0.0 {
+                t0 = t0.max(r);
+            } else {
+                t1 = t1.min(r);
+            }
+        }
+    }
+    (t0 <= t1).then(|| (a + d * t0, a + d * t1, width))
+}
+
+/// A disc at `c` of radius `r` pixels, with the radius capped as in [`safe_segment`]; `None`
+/// when it cannot touch an image of `size` or a number is not finite.
+fn safe_disc(c: Vec2, r: f32, size: Vec2) -> Option<(Vec2, f32)> {
+    if !(c.is_finite() && r.is_finite()) {
+        return None;
+    }
+    let r = r.min(size.max_element() + 1.0);
+    let pad = Vec2::splat(r + 2.0);
+    (c.cmpge(-pad).all() && c.cmple(size + pad).all()).then_some((c, r))
+}
+
 /// Renders with a given framing (the app uses it to keep a figure still while orbiting).
 pub fn render_framed(
     figure: &Figure,
@@ -282,6 +330,7 @@ pub fn render_framed(
     pixmap.fill(Color::from_rgba8(r, g, b, a));
 
     let camera = framing.camera;
+    let size = Vec2::new(width_px as f32, height_px as f32);
     let mut items: Vec<(f32, Drawable)> = Vec::with_capacity(figure.limbs.len() + JOINT_COUNT + 1);
     for limb in &figure.limbs {
         let depth = (camera.depth(limb.start) + camera.depth(limb.end)) * 0.5;
@@ -316,11 +365,15 @@ pub fn render_framed(
         match item {
             Drawable::Limb(limb) => {
                 let (a, b) = (framing.to_pixels(limb.start), framing.to_pixels(limb.end));
+                let width = (2.0 * limb.radius * framing.scale).max(1.0);
+                let Some((a, b, width)) = safe_segment(a, b, width + 2.0 * outline_px, size) else {
+                    continue;
+                };
+                let width = (width - 2.0 * outline_px).max(1.0);
                 let mut pb = PathBuilder::new();
                 pb.move_to(a.x, a.y);
                 pb.line_to(b.x, b.y);
                 let Some(path) = pb.finish() else { continue };
-                let width = (2.0 * limb.radius * framing.scale).max(1.0);
                 let mut stroke = Stroke {
                     width: width + 2.0 * outline_px,
                     line_cap: LineCap::Round,
@@ -344,7 +397,9 @@ pub fn render_framed(
             }
             Drawable::Head(centre, radius) => {
                 let c = framing.to_pixels(*centre);
-                let r = (radius * framing.scale).max(1.0);
+                let Some((c, r)) = safe_disc(c, (radius * framing.scale).max(1.0), size) else {
+                    continue;
+                };
                 if let Some(path) = PathBuilder::from_circle(c.x, c.y, r + outline_px) {
                     pixmap.fill_path(
                         &path,
@@ -367,6 +422,9 @@ pub fn render_framed(
             Drawable::Joint(p) => {
                 let c = framing.to_pixels(*p);
                 let r = (0.022 * framing.scale).clamp(1.5, 12.0);
+                let Some((c, r)) = safe_disc(c, r, size) else {
+                    continue;
+                };
                 if let Some(path) = PathBuilder::from_circle(c.x, c.y, r + outline_px * 0.75) {
                     pixmap.fill_path(
                         &path,

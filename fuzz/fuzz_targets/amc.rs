@@ -31,6 +31,7 @@ fuzz_target!(|data: &[u8]| {
     let skeletons = skeletons();
     let _run = kamae_fuzz::Run::start(data.len());
     let text = String::from_utf8_lossy(data);
+    let mut accepted = 0;
     for asf in skeletons {
         let motion = match parse_amc(&text, Path::new("fuzz.amc"), asf) {
             Ok(m) => m,
@@ -39,6 +40,7 @@ fuzz_target!(|data: &[u8]| {
                 continue;
             }
         };
+        accepted += 1;
         let channels = asf.skeleton.channel_count();
         assert_eq!(motion.channel_count(), channels);
         assert_eq!(motion.values().len(), motion.len() * channels);
@@ -53,4 +55,6 @@ fuzz_target!(|data: &[u8]| {
             let _ = asf.skeleton.major_joints(&posed);
         }
     }
+    // Per (input, skeleton) parse.
+    kamae_fuzz::tally(accepted, skeletons.len() as u64 - accepted);
 });

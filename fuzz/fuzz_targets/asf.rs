@@ -15,9 +15,11 @@ fuzz_target!(|data: &[u8]| {
         Ok(asf) => asf,
         Err(e) => {
             let _ = e.to_string();
+            kamae_fuzz::tally(0, 1);
             return;
         }
     };
+    kamae_fuzz::tally(1, 0);
     let s = &asf.skeleton;
     assert_eq!(
         s.validate(),

@@ -36,12 +36,12 @@ fn exercise(db: &Database) {
     }
 }
 
-fn check(bytes: &[u8]) {
+fn check(bytes: &[u8]) -> bool {
     let db = match Database::from_bytes(bytes) {
         Ok(db) => db,
         Err(e) => {
             let _ = e.to_string();
-            return;
+            return false;
         }
     };
     assert_eq!(
@@ -50,14 +50,16 @@ fn check(bytes: &[u8]) {
         "a loaded database saves to different bytes"
     );
     exercise(&db);
+    true
 }
 
 fuzz_target!(|data: &[u8]| {
     let _run = kamae_fuzz::Run::start(data.len());
-    check(data);
-    match Database::from_payload(data) {
+    let file_loaded = check(data);
+    let payload_loaded = match Database::from_payload(data) {
         Err(e) => {
             let _ = e.to_string();
+            false
         }
         Ok(db) => {
             let bytes = db.to_bytes();
@@ -67,6 +69,10 @@ fuzz_target!(|data: &[u8]| {
                 "a decoded payload encodes differently"
             );
             exercise(&db);
+            true
         }
-    }
+    };
+    // Per loader call: two a run.
+    let accepted = u64::from(file_loaded) + u64::from(payload_loaded);
+    kamae_fuzz::tally(accepted, 2 - accepted);
 });

@@ -54,4 +54,6 @@ fuzz_target!(|data: &[u8]| {
         }
     }
     assert_eq!(lines, stats.answered + stats.errors);
+    // Per answered line.
+    kamae_fuzz::tally(stats.answered as u64, stats.errors as u64);
 });

@@ -13,7 +13,7 @@
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::io::Write;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 
 /// Live bytes at which the process aborts, whatever the input.
 pub const HARD_CAP_BYTES: usize = 256 << 20;
@@ -163,6 +163,22 @@ impl Run {
 impl Drop for Run {
     fn drop(&mut self) {
         LIMIT.store(usize::MAX, Ordering::Relaxed);
+    }
+}
+
+static TALLY_RUNS: AtomicU64 = AtomicU64::new(0);
+static TALLY_ACCEPTED: AtomicU64 = AtomicU64::new(0);
+static TALLY_REJECTED: AtomicU64 = AtomicU64::new(0);
+
+/// Counts what one run's parsers did with their input (`accepted` results, `rejected` with an
+/// error) and prints the totals on stderr at every power of two of runs from 2^16 and every
+/// 2^20 runs, as `kamae-fuzz tally: ...` (RELIABILITY.md quotes the last line of a campaign).
+pub fn tally(accepted: u64, rejected: u64) {
+    let runs = TALLY_RUNS.fetch_add(1, Ordering::Relaxed) + 1;
+    let a = TALLY_ACCEPTED.fetch_add(accepted, Ordering::Relaxed) + accepted;
+    let r = TALLY_REJECTED.fetch_add(rejected, Ordering::Relaxed) + rejected;
+    if (runs >= 1 << 16 && runs.is_power_of_two()) || runs % (1 << 20) == 0 {
+        eprintln!("kamae-fuzz tally: {runs} runs: {r} rejected with an error, {a} accepted");
     }
 }
 

@@ -8,7 +8,9 @@ use kamae_core::{Database, JOINT_COUNT, Sketch, View};
 /// first `placed` joints of the app's input order.
 pub fn traced_sketch(db: &Database, pose: u32, view: &View, placed: usize) -> Sketch {
     let mut sketch: Sketch = [None; JOINT_COUNT];
-    let Some(p) = db.pose(pose) else { return sketch };
+    let Some(p) = db.pose(pose) else {
+        return sketch;
+    };
     let camera = view.camera();
     for joint in kamae_core::INPUT_ORDER.iter().take(placed) {
         let s: Vec2 = camera.project(p.joints[joint.index()]);

@@ -36,7 +36,10 @@ fn every_truncation_is_an_error() {
     // Every prefix up to the header and a sample of the rest (each must fail cleanly).
     let step = (bytes.len() / 400).max(1);
     for len in (0..HEADER_LEN + 8).chain((HEADER_LEN..bytes.len()).step_by(step)) {
-        assert!(Database::from_bytes(&bytes[..len]).is_err(), "prefix of {len} bytes loaded");
+        assert!(
+            Database::from_bytes(&bytes[..len]).is_err(),
+            "prefix of {len} bytes loaded"
+        );
     }
 }
 
@@ -48,7 +51,10 @@ fn bit_flips_are_caught() {
         for bit in [0u8, 3, 7] {
             let mut damaged = bytes.clone();
             damaged[at] ^= 1 << bit;
-            assert!(Database::from_bytes(&damaged).is_err(), "flip at byte {at} bit {bit} loaded");
+            assert!(
+                Database::from_bytes(&damaged).is_err(),
+                "flip at byte {at} bit {bit} loaded"
+            );
         }
     }
 }
@@ -68,15 +74,24 @@ fn a_flipped_payload_with_a_fixed_checksum_is_still_rejected_or_valid() {
 
 #[test]
 fn empty_wrong_magic_and_wrong_version_files_are_named_errors() {
-    assert!(matches!(Database::from_bytes(&[]), Err(DbError::TooShort { .. })));
+    assert!(matches!(
+        Database::from_bytes(&[]),
+        Err(DbError::TooShort { .. })
+    ));
     let mut bytes = sample_bytes();
     bytes[0] = b'X';
-    assert!(matches!(Database::from_bytes(&bytes), Err(DbError::BadMagic { .. })));
+    assert!(matches!(
+        Database::from_bytes(&bytes),
+        Err(DbError::BadMagic { .. })
+    ));
     let mut bytes = sample_bytes();
     bytes[8..12].copy_from_slice(&(FORMAT_VERSION + 1).to_le_bytes());
     let err = Database::from_bytes(&bytes).expect_err("newer version");
     assert!(matches!(err, DbError::NewerVersion { .. }));
     assert!(err.to_string().contains("newer"), "{err}");
     bytes[8..12].copy_from_slice(&0u32.to_le_bytes());
-    assert!(matches!(Database::from_bytes(&bytes), Err(DbError::UnsupportedVersion { found: 0 })));
+    assert!(matches!(
+        Database::from_bytes(&bytes),
+        Err(DbError::UnsupportedVersion { found: 0 })
+    ));
 }

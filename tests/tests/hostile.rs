@@ -263,3 +263,74 @@ proptest! {
         }
     }
 }
+
+/// The figure of a database the fuzzer made (`fuzz/seeds/database/regress-render-huge-radius`):
+/// a bone radius of 1.5e37 and a bone direction of 1.3e11 made tiny-skia panic while drawing
+/// the thumbnail.
+#[test]
+fn thumbnails_of_absurd_figures_render_without_panicking() {
+    use glam::Vec3;
+    use kamae_core::joints::Side;
+    use kamae_core::render::{Figure, Limb, RenderStyle, render_figure};
+    let limb = |start: Vec3, end: Vec3, radius: f32| Limb {
+        start,
+        end,
+        radius,
+        side: Side::Left,
+    };
+    let normal = Vec3::new(0.1, -0.03, 0.0);
+    let far = Vec3::new(-4.2e10, 2.9e10, 1.8e10);
+    let cases = [
+        vec![limb(Vec3::ZERO, normal, 1.5e37), limb(normal, far, 0.045)],
+        vec![limb(Vec3::ZERO, Vec3::splat(3e38), 0.05)],
+        vec![limb(Vec3::splat(f32::NAN), Vec3::ONE, 0.05)],
+        vec![limb(Vec3::ZERO, Vec3::ONE, f32::INFINITY)],
+        vec![limb(Vec3::ZERO, Vec3::ONE, f32::MAX)],
+    ];
+    for limbs in cases {
+        let figure = Figure {
+            limbs,
+            head: Some((far, 1e36)),
+            joints: [normal; kamae_core::JOINT_COUNT],
+        };
+        for view in kamae_core::ViewSet::paper().views {
+            for size in [1, 24, 256] {
+                let r = render_figure(&figure, &view, size, size, &RenderStyle::default());
+                assert!(r.is_ok(), "{r:?}");
+            }
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: cases(), ..ProptestConfig::default() })]
+
+    #[test]
+    fn arbitrary_figures_render_without_panicking(
+        points in proptest::collection::vec(
+            (prop_oneof![Just(0.0f32), Just(1e37), Just(-3e38), Just(1e-30), -2.0f32..2.0, any::<f32>()],
+             prop_oneof![Just(0.0f32), Just(1e10), -2.0f32..2.0, any::<f32>()],
+             -2.0f32..2.0),
+            2..12,
+        ),
+        radii in proptest::collection::vec(prop_oneof![Just(0.045f32), Just(1e37), Just(0.0), any::<f32>()], 1..6),
+        size in prop_oneof![Just(1u32), Just(24), Just(97)],
+        view in 0usize..24,
+    ) {
+        use glam::Vec3;
+        use kamae_core::render::{Figure, Limb, RenderStyle, render_figure};
+        let p: Vec<Vec3> = points.iter().map(|&(x, y, z)| Vec3::new(x, y, z)).collect();
+        let limbs = p
+            .windows(2)
+            .zip(radii.iter().cycle())
+            .map(|(w, &radius)| Limb { start: w[0], end: w[1], radius, side: kamae_core::joints::Side::Right })
+            .collect();
+        let figure = Figure {
+            limbs,
+            head: Some((p[0], radii[0])),
+            joints: std::array::from_fn(|j| p[j % p.len()]),
+        };
+        let view = kamae_core::ViewSet::paper().views[view];
+        prop_assert!(render_figure(&figure, &view, size, size, &RenderStyle::default()).is_ok());
+    }
+}
