@@ -7,6 +7,12 @@
 //! The portable variant serves every other CPU (on aarch64 `count_ones` is already a vector
 //! instruction).
 //!
+//! Each variant is the same loop, which the compiler vectorises for the features it may use:
+//! with AVX-512 VPOPCNTDQ it scores 32 features per iteration with vector popcounts. A query
+//! whose mask has no bit in the high word (every sketch of at most the first six joints in the
+//! app's input order: neck, pelvis and both arms) skips the high words entirely, a third less
+//! memory to read.
+//!
 //! This is the crate's only `unsafe`: calling a `#[target_feature]` function is sound only when
 //! the CPU has those features, which [`Kernel::detect`] checks with `is_x86_feature_detected!`
 //! before any such kernel can be chosen. `cargo bench -p kamae-core` (group `kernels`) measures

@@ -15,7 +15,9 @@ fn db() -> &'static Database {
 
 fuzz_target!(|data: &[u8]| {
     let db = db();
-    let _run = kamae_fuzz::Run::start(data.len());
+    // A query may ask for up to MAX_K (10,000) results, and the re-ranking reserves room for
+    // k of them (48 bytes each) whatever the database's size: allow 2 MiB for that.
+    let _run = kamae_fuzz::Run::start_with_floor(data.len(), 2 << 20);
     if let Ok(line) = std::str::from_utf8(data)
         && let Ok(request) = parse_request(line)
     {

@@ -144,11 +144,18 @@ pub struct Run(());
 impl Run {
     /// Starts the budget of a run over an input of `input_len` bytes.
     pub fn start(input_len: usize) -> Run {
+        Run::start_with_floor(input_len, FLOOR_BYTES)
+    }
+
+    /// Like [`Run::start`] with a larger fixed allowance, for code whose allocation has a
+    /// documented bound that does not depend on the input's size (the `query` protocol's
+    /// `k` of up to 10,000 results).
+    pub fn start_with_floor(input_len: usize, floor_bytes: usize) -> Run {
         BASE.store(LIVE.load(Ordering::Relaxed), Ordering::Relaxed);
         INPUT_LEN.store(input_len, Ordering::Relaxed);
         MAX_GROWTH.store(0, Ordering::Relaxed);
         LIMIT.store(
-            FLOOR_BYTES.saturating_add(input_len.saturating_mul(BYTES_PER_INPUT_BYTE)),
+            floor_bytes.saturating_add(input_len.saturating_mul(BYTES_PER_INPUT_BYTE)),
             Ordering::Relaxed,
         );
         Run(())
@@ -177,7 +184,7 @@ pub fn tally(accepted: u64, rejected: u64) {
     let runs = TALLY_RUNS.fetch_add(1, Ordering::Relaxed) + 1;
     let a = TALLY_ACCEPTED.fetch_add(accepted, Ordering::Relaxed) + accepted;
     let r = TALLY_REJECTED.fetch_add(rejected, Ordering::Relaxed) + rejected;
-    if (runs >= 1 << 16 && runs.is_power_of_two()) || runs % (1 << 20) == 0 {
+    if (runs >= 1 << 16 && runs.is_power_of_two()) || runs.is_multiple_of(1 << 20) {
         eprintln!("kamae-fuzz tally: {runs} runs: {r} rejected with an error, {a} accepted");
     }
 }

@@ -287,6 +287,15 @@ fn thumbnails_of_absurd_figures_render_without_panicking() {
         vec![limb(Vec3::ZERO, Vec3::ONE, f32::INFINITY)],
         vec![limb(Vec3::ZERO, Vec3::ONE, f32::MAX)],
     ];
+    let payload = include_bytes!("../../fuzz/seeds/database/regress-render-huge-radius.payload");
+    let db = Database::from_payload(payload).expect("the fuzzer's database loads");
+    for id in 0..db.pose_count() as u32 {
+        let figure = Figure::of_pose(&db, id).expect("a figure");
+        for view in &db.views().views {
+            let r = render_figure(&figure, view, 24, 24, &RenderStyle::default());
+            assert!(r.is_ok(), "pose {id}: {r:?}");
+        }
+    }
     for limbs in cases {
         let figure = Figure {
             limbs,
