@@ -690,6 +690,21 @@ pub fn report(rows: &[Row], config: &EvalConfig, command: &str) -> String {
         config.queries, config.seed, config.held_out_every
     );
     let _ = writeln!(out, "Command:\n\n```sh\n{command}\n```\n");
+    // The columns both tables share: Hit@k in 3D and 2D, oracle, ceiling, time.
+    let rates = |cell: &Cell| {
+        format!(
+            "{} | {} | {} | {} | {} | {} | {} | {} | {:.0}",
+            pct(cell, cell.hits_3d[0]),
+            pct(cell, cell.hits_3d[1]),
+            pct(cell, cell.hits_3d[2]),
+            pct(cell, cell.hits_2d[0]),
+            pct(cell, cell.hits_2d[1]),
+            pct(cell, cell.hits_2d[2]),
+            pct(cell, cell.oracle),
+            pct(cell, cell.ceiling_2d),
+            cell.micros_per_query()
+        )
+    };
     let _ = writeln!(out, "## Headline: 5% jitter\n");
     let _ = writeln!(
         out,
@@ -703,19 +718,11 @@ pub fn report(rows: &[Row], config: &EvalConfig, command: &str) -> String {
             }
             let _ = writeln!(
                 out,
-                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.0} |",
+                "| {} | {} | {} | {} |",
                 row.method,
                 row.setting,
                 joints,
-                pct(cell, cell.hits_3d[0]),
-                pct(cell, cell.hits_3d[1]),
-                pct(cell, cell.hits_3d[2]),
-                pct(cell, cell.hits_2d[0]),
-                pct(cell, cell.hits_2d[1]),
-                pct(cell, cell.hits_2d[2]),
-                pct(cell, cell.oracle),
-                pct(cell, cell.ceiling_2d),
-                cell.micros_per_query()
+                rates(cell)
             );
         }
     }
@@ -732,22 +739,14 @@ pub fn report(rows: &[Row], config: &EvalConfig, command: &str) -> String {
         for ((jitter, joints), cell) in &row.cells {
             let _ = writeln!(
                 out,
-                "| {} | {} | {} / {} | {:.0}% | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.0} |",
+                "| {} | {} | {} / {} | {:.0}% | {} | {} |",
                 row.method,
                 row.setting,
                 row.db_size.0,
                 row.db_size.1,
                 jitter * 100.0,
                 joints,
-                pct(cell, cell.hits_3d[0]),
-                pct(cell, cell.hits_3d[1]),
-                pct(cell, cell.hits_3d[2]),
-                pct(cell, cell.hits_2d[0]),
-                pct(cell, cell.hits_2d[1]),
-                pct(cell, cell.hits_2d[2]),
-                pct(cell, cell.oracle),
-                pct(cell, cell.ceiling_2d),
-                cell.micros_per_query()
+                rates(cell)
             );
         }
     }
@@ -840,6 +839,47 @@ mod tests {
         );
         assert_eq!(partial.iter().flatten().count(), 6);
         assert!(partial[Joint::LeftKnee.index()].is_none());
+    }
+
+    #[test]
+    fn report_rows_have_as_many_columns_as_their_headers() {
+        let cell = Cell {
+            queries: 4,
+            hits_3d: [1, 2, 3],
+            hits_2d: [2, 3, 4],
+            oracle: 4,
+            ceiling_2d: 3,
+            total_micros: 400.0,
+        };
+        let cells = vec![((0.05, 10), cell.clone()), ((0.0, 4), cell)];
+        let rows = [Row {
+            method: "m".into(),
+            setting: "in-database",
+            db_size: (10, 240),
+            cells,
+        }];
+        let config = EvalConfig {
+            inputs: vec![],
+            queries: 4,
+            seed: 1,
+            held_out_every: 10,
+            dense_views: false,
+        };
+        let text = report(&rows, &config, "kamae-builder eval x");
+        let mut header_columns = 0;
+        let mut checked = 0;
+        for line in text.lines().filter(|l| l.starts_with('|')) {
+            let columns = line.matches('|').count();
+            if line.starts_with("| method") {
+                header_columns = columns;
+            } else {
+                assert_eq!(columns, header_columns, "{line}");
+                checked += 1;
+            }
+        }
+        // Two separator lines, one headline row (5% jitter, 10 joints) and two full rows.
+        assert_eq!(checked, 5);
+        assert!(text.contains("| m | in-database | 10 | 0.250 | 0.500 | 0.750 | 0.500 | 0.750 | 1.000 | 1.000 | 0.750 | 100 |"), "{text}");
     }
 
     #[test]
