@@ -327,7 +327,7 @@ fn query_answers_every_line_and_reports_bad_ones() {
         })
         .collect();
     let good = serde_json::json!({"joints": joints, "k": 3}).to_string();
-    let partial = serde_json::json!({"joints": {"neck": [0, 0], "pelvis": [0, 100], "left_wrist": [40, 60]}, "tolerance": 0.05}).to_string();
+    let partial = serde_json::json!({"joints": {"neck": [0, 0], "pelvis": [0, 100], "left_wrist": [40, 60]}, "tolerance": 0.05, "rerank": false}).to_string();
     let input = format!("{good}\n{{\"joints\": 5}}\nnot json\n{partial}\n");
     let mut child = builder()
         .args(["query", s(&db_path)])
@@ -351,10 +351,17 @@ fn query_answers_every_line_and_reports_bad_ones() {
     let results = answers[0]["results"].as_array().unwrap();
     assert_eq!(results.len(), 3);
     assert_eq!(results[0]["score"], 90);
-    assert_eq!(
-        results[0]["view"],
-        serde_json::json!({"azimuth": 0.0, "elevation": 0.0, "roll": 0.0})
+    // Re-ranked by default: the returned view is the fitted one, which for a sketch traced
+    // from the front view is the front view up to rounding.
+    let view = &results[0]["view"];
+    let angle = |key: &str| view[key].as_f64().unwrap();
+    let azimuth = angle("azimuth").rem_euclid(360.0);
+    assert!(azimuth.min(360.0 - azimuth) < 0.5, "{view}");
+    assert!(
+        angle("elevation").abs() < 0.5 && angle("roll").abs() < 0.5,
+        "{view}"
     );
+    assert!(results[0]["fit_error"].as_f64().unwrap() < 0.01);
     assert!(answers[0]["micros"].is_u64());
     let top = &results[0];
     assert_eq!(top["source"]["subject"], "07");
@@ -372,6 +379,8 @@ fn query_answers_every_line_and_reports_bad_ones() {
             .starts_with("line 3: not valid JSON")
     );
     let partial_results = answers[3]["results"].as_array().unwrap();
+    // The paper's ranking ("rerank": false) fills k; re-ranking may return fewer on this tiny
+    // database, where neighbouring frames collapse into one result.
     assert_eq!(partial_results.len(), 20, "k defaults to 20");
     assert!(
         partial_results
