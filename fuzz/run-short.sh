@@ -6,8 +6,10 @@
 #   KAMAE_FUZZ_SECONDS=120 bash fuzz/run-short.sh
 #   KAMAE_FUZZ_TARGET_DIR=DIR bash fuzz/run-short.sh   (keep the fuzz build across clones)
 #
-# Installs cargo-fuzz if it is missing. Stable toolchain: no sanitizer (`-s none`); the build is
-# optimised with debug assertions and overflow checks on (cargo-fuzz's default). Each target
+# Installs cargo-fuzz if it is missing. Stable toolchain: no sanitizer (`-s none`), debug
+# assertions and overflow checks on (cargo-fuzz's default). For a quick build the short pass
+# compiles at opt-level 1 without debug info, into its own target folder (fuzz/target/short), so
+# that it never rebuilds the opt-level 3 binaries of the long campaigns (RELIABILITY.md). Each target
 # starts from the committed seeds (fuzz/seeds/TARGET) plus whatever earlier runs added to
 # fuzz/corpus/TARGET (not committed). Parallel loops run on one thread (RAYON_NUM_THREADS=1) so a
 # target takes one core. A crash leaves its input in fuzz/artifacts/TARGET/; reproduce it with
@@ -16,15 +18,13 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds=${KAMAE_FUZZ_SECONDS:-30}
 targets=(asf amc database query_line)
-target_dir_args=()
-if [ -n "${KAMAE_FUZZ_TARGET_DIR:-}" ]; then
-  target_dir_args=(--target-dir "$KAMAE_FUZZ_TARGET_DIR")
-fi
+target_dir_args=(--target-dir "${KAMAE_FUZZ_TARGET_DIR:-fuzz/target/short}")
 
 if ! cargo fuzz --version >/dev/null 2>&1; then
   echo "installing cargo-fuzz"
   cargo install cargo-fuzz --locked
 fi
+export CARGO_PROFILE_RELEASE_OPT_LEVEL=1 CARGO_PROFILE_RELEASE_DEBUG=0
 
 started=$(date +%s)
 # One build of every target; `cargo fuzz run` below finds it up to date.

@@ -8,10 +8,10 @@
 #
 # Cases: a file size limit (ulimit -f: the kernel kills the builder with SIGXFSZ in the middle
 # of writing), a full disk (a tiny tmpfs; needs root, skipped when mount is refused), SIGKILL
-# and SIGINT while the finished temporary file waits to be renamed (strace delays rename;
-# skipped without strace), SIGINT and SIGKILL at random moments of a longer build, a build that
-# fails on its input, and the clean-up rules (only dead processes' temporary files of this very
-# output are removed). Prints one line per check and `N passed, 0 failed` at the end.
+# and SIGINT after the temporary file is written and before its rename (strace delivers the
+# signal at the fsync; skipped without strace), SIGINT and SIGKILL at random moments of a longer
+# build, a build that fails on its input, and the clean-up rules (only dead processes'
+# temporary files of this very output are removed). Prints one line per check and `N passed, 0 failed` at the end.
 set -uo pipefail
 # Job control: without it, commands started with `&` in a script ignore SIGINT (POSIX), and the
 # builder would never see the Ctrl-C this script sends.
@@ -52,6 +52,7 @@ temps_of() { # the temporary files of output $1
 }
 no_temps() { [ -z "$(temps_of "$1")" ]; }
 loads() { "$bin" info "$1" >/dev/null 2>&1; }
+complete_temp() { [ -n "$1" ] && [ "$(stat -c %s "$1")" -ge 10000 ]; } # the 14 KB database
 same_bytes() { cmp -s "$1" "$2"; }
 
 # An existing output to protect: built with other settings, so that it differs from a new one.
@@ -102,28 +103,26 @@ else
   echo "skipped: full disk (cannot mount a tmpfs here; needs root)"
 fi
 
-# --- 3. Killed after writing the whole temporary file, before it is renamed over the output
-# (strace holds the builder at its fsync; the signal takes effect as the fsync returns).
+# --- 3. Killed after writing the whole temporary file, before it is renamed over the output:
+# strace delivers the signal as the builder enters the fsync of its temporary file, so there is
+# no timing to get right (`env --default-signal` undoes any SIGINT-ignoring the caller set up).
 if command -v strace >/dev/null 2>&1; then
   for sig in KILL INT; do
     out=$(fresh_output "$work/rename-$sig")
+    # In the background and waited for: a foreground job dying of SIGINT would make this shell
+    # take it as the user's Ctrl-C and stop.
     strace -f -qq -o /dev/null -e trace=fsync,fdatasync \
-      -e inject=fsync,fdatasync:delay_enter=3s \
-      "$bin" build --input "$fixtures" --output "$out" --stride 1 >/dev/null 2>&1 &
-    tracer=$!
-    # Wait for the temporary file to be complete (the builder syncs it before renaming).
-    for _ in $(seq 1 100); do
-      [ -n "$(temps_of "$out")" ] && [ "$(stat -c %s $(temps_of "$out") 2>/dev/null || echo 0)" -ge 10000 ] && break
-      sleep 0.05
-    done
-    sleep 0.3
-    builder=$(pgrep -P "$tracer" -x kamae-builder || true)
-    check "SIG$sig before rename: the builder was caught with its temporary file written" [ -n "$builder" ]
-    [ -n "$builder" ] && kill -"$sig" "$builder"
-    wait "$tracer" 2>/dev/null
+      -e inject=fsync,fdatasync:signal="$sig":when=1 \
+      env --default-signal=INT "$bin" build --input "$fixtures" --output "$out" --stride 1 \
+      >/dev/null 2>&1 &
+    wait $! 2>/dev/null
+    status=$?
+    check "SIG$sig before rename: the builder died of the signal (status $status)" [ "$status" -gt 128 ]
     check "SIG$sig before rename: the existing output is unchanged" same_bytes "$out" "$old"
     check "SIG$sig before rename: the existing output still loads" loads "$out"
-    check "SIG$sig before rename: the abandoned temporary file is recognisable" [ -n "$(temps_of "$out")" ]
+    left=$(temps_of "$out")
+    check "SIG$sig before rename: the complete temporary file is left, recognisable" \
+      complete_temp "$left"
     quick "$out" >"$work/rename-next.log" 2>&1
     check "SIG$sig before rename: the next run succeeds and removes it" \
       grep -q "removed 1 stale temporary file" "$work/rename-next.log"
@@ -144,8 +143,8 @@ for i in $(seq 1 8); do
   cp "$old" "$out"
   # The builder itself in the background (not a shell function, whose subshell would take the
   # signal and leave the builder running).
-  "$bin" build --input "$fixtures" --output "$out" --stride 1 --views grid:360x-60,-30,0,30,60 \
-    --dedup-threshold 85 >/dev/null 2>&1 &
+  env --default-signal=INT "$bin" build --input "$fixtures" --output "$out" --stride 1 \
+    --views grid:360x-60,-30,0,30,60 --dedup-threshold 85 >/dev/null 2>&1 &
   pid=$!
   sleep "0.$(( (RANDOM % 19) + 1 ))"
   kill -"$sig" "$pid" 2>/dev/null

@@ -343,8 +343,9 @@ impl KamaeApp {
             .spawn(move || {
                 let _ = sender.send(reference::load_reference_image(&thread_path, max_side_px));
             });
-        if spawned.is_ok() {
-            self.reference_loading = Some((path, receiver));
+        match spawned {
+            Ok(_) => self.reference_loading = Some((path, receiver)),
+            Err(e) => self.notice(Notice::error(format!("Could not start loading: {e}"))),
         }
     }
 

@@ -32,6 +32,8 @@ pub fn pose_json(db: &Database, pose: u32) -> Option<Value> {
 
 /// Writes `bytes` to `path` atomically (a temporary file, then a rename).
 pub fn write_file(path: &Path, bytes: &[u8]) -> Result<(), String> {
+    // What an earlier export of this path left when the app died mid-write goes first.
+    let _ = kamae_core::fsutil::remove_stale_temp_files(path);
     kamae_core::fsutil::write_atomically(path, bytes)
         .map_err(|e| format!("{}: {e}", path.display()))
 }

@@ -214,6 +214,9 @@ pub fn save_state(path: &Path, state: &PersistedState) -> std::io::Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)?;
     }
+    // A temporary file left by an earlier run that died mid-save is removed first (only dead
+    // processes' files of this very path are), so crashes never pile files up.
+    let _ = kamae_core::fsutil::remove_stale_temp_files(path);
     kamae_core::fsutil::write_atomically(path, &state.to_json())
 }
 

@@ -94,4 +94,48 @@ mod tests {
         assert!(decode_reference_image(&truncated, 100).is_err());
         assert!(load_reference_image(Path::new("/nonexistent/kamae.png"), 100).is_err());
     }
+
+    /// A small PNG whose header claims `width` x `height` (the IHDR chunk patched, its CRC
+    /// recomputed): a decompression bomb must be refused from its header, before allocating.
+    fn png_claiming(width: u32, height: u32) -> Vec<u8> {
+        fn crc32(bytes: &[u8]) -> u32 {
+            let mut crc = !0u32;
+            for &b in bytes {
+                crc ^= u32::from(b);
+                for _ in 0..8 {
+                    crc = if crc & 1 != 0 {
+                        (crc >> 1) ^ 0xedb8_8320
+                    } else {
+                        crc >> 1
+                    };
+                }
+            }
+            !crc
+        }
+        let mut bytes = png(2, 2);
+        // Signature (8), IHDR length (4) and type (4), then width and height.
+        assert_eq!(&bytes[12..16], b"IHDR");
+        bytes[16..20].copy_from_slice(&width.to_be_bytes());
+        bytes[20..24].copy_from_slice(&height.to_be_bytes());
+        let crc = crc32(&bytes[12..29]);
+        bytes[29..33].copy_from_slice(&crc.to_be_bytes());
+        bytes
+    }
+
+    #[test]
+    fn decompression_bombs_are_refused_from_their_header() {
+        // Within the side limit, but 2.5 GB of pixels: over the allocation limit.
+        let error = decode_reference_image(&png_claiming(25_000, 25_000), 100).unwrap_err();
+        assert!(error.to_lowercase().contains("limit"), "{error}");
+        // Over the side limit.
+        let error = decode_reference_image(&png_claiming(100_000, 10), 100).unwrap_err();
+        assert!(error.to_lowercase().contains("limit"), "{error}");
+        // The patching itself is sound: a claim the data can meet decodes.
+        assert_eq!(
+            decode_reference_image(&png_claiming(2, 2), 100)
+                .unwrap()
+                .size,
+            [2, 2]
+        );
+    }
 }

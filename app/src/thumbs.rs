@@ -219,7 +219,12 @@ fn worker_loop(db: &Database, shared: &Shared, sender: &Sender<Rendered>, ctx: &
             queue.current = Some(key);
             key
         };
-        let image = render_thumbnail(db, key, &style);
+        // A bug in the renderer must cost one thumbnail, not the worker (which would leave
+        // every later thumbnail blank): the failure is shown in that thumbnail's place.
+        let image = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            render_thumbnail(db, key, &style)
+        }))
+        .unwrap_or_else(|_| Err("the renderer failed on this pose".to_owned()));
         if sender.send((key, image)).is_err() {
             return;
         }

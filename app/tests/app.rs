@@ -477,6 +477,26 @@ fn sketch_and_settings_survive_a_restart_and_bad_state_starts_clean() {
     let app = app_with(third);
     assert!(app.model().is_empty());
     assert!(app.notices().iter().any(|n| n.severity == Severity::Error));
+
+    // Binary garbage, valid JSON of the wrong shape, and a folder where the file should be.
+    for bad in [
+        &b"\xff\xfe\x00garbage"[..],
+        b"[1, 2, 3]",
+        b"{\"sketch\": 7}",
+    ] {
+        std::fs::write(&path, bad).expect("write");
+        let mut config = config();
+        config.state_path = Some(path.clone());
+        let app = app_with(config);
+        assert!(app.model().is_empty(), "{:?}", String::from_utf8_lossy(bad));
+    }
+    std::fs::remove_file(&path).expect("remove");
+    std::fs::create_dir_all(&path).expect("a folder in its place");
+    let mut config = config();
+    config.state_path = Some(path.clone());
+    let app = app_with(config);
+    assert!(app.model().is_empty());
+    assert!(app.notices().iter().any(|n| n.severity == Severity::Error));
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -504,6 +524,54 @@ fn a_bad_database_file_keeps_the_current_one() {
     settle(&mut harness);
     assert_eq!(harness.state().database().pose_count(), 50);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn every_file_of_the_broken_database_corpus_is_refused_with_a_message() {
+    let corpus = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/corpus/broken-db");
+    let mut files: Vec<_> = std::fs::read_dir(&corpus)
+        .expect("the broken-database corpus")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "kamae"))
+        .collect();
+    files.sort();
+    assert!(
+        files.len() >= 80,
+        "{} files in {}",
+        files.len(),
+        corpus.display()
+    );
+    let mut harness = harness();
+    harness.run_ok();
+    for file in files {
+        let control = file.file_stem().is_some_and(|s| s == "valid-control");
+        let poses = harness.state().database().pose_count();
+        harness.state_mut().open_database(file.clone());
+        settle(&mut harness);
+        let app = harness.state();
+        if control {
+            // The undamaged 3-pose database of the corpus does replace the current one.
+            assert_eq!(app.database().pose_count(), 3, "{}", file.display());
+            continue;
+        }
+        assert_eq!(app.database().pose_count(), poses, "{}", file.display());
+        let last = app.notices().last().expect("a notice");
+        assert_eq!(
+            last.severity,
+            Severity::Error,
+            "{}: {last:?}",
+            file.display()
+        );
+        let name = file
+            .file_name()
+            .map(|n| n.to_string_lossy())
+            .unwrap_or_default();
+        assert!(
+            last.text.contains(name.as_ref()),
+            "{}: {last:?}",
+            file.display()
+        );
+    }
 }
 
 fn snapshot_options() -> SnapshotOptions {

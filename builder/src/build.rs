@@ -118,10 +118,11 @@ pub fn parse_view_set(text: &str) -> Result<ViewSet, String> {
         })
         .collect::<Result<Vec<f32>, String>>()?;
     let set = ViewSet::grid(azimuths, &elevations);
-    if set.len() > 4096 {
+    if set.len() > kamae_core::db::MAX_VIEWS {
         return Err(format!(
-            "`{text}` makes {} views; at most 4096 are allowed",
-            set.len()
+            "`{text}` makes {} views; at most {} are allowed",
+            set.len(),
+            kamae_core::db::MAX_VIEWS
         ));
     }
     Ok(set)

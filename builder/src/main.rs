@@ -215,11 +215,26 @@ fn run_eval(args: EvalArgs) -> Result<()> {
     }
     let report = kamae_builder::eval::report(&rows, &config, &command);
     match &args.out {
-        Some(out) => kamae_core::fsutil::write_atomically(out, report.as_bytes())
-            .with_context(|| format!("cannot write {}", out.display()))?,
+        Some(out) => write_output(out, report.as_bytes())?,
         None => print!("{report}"),
     }
     Ok(())
+}
+
+/// Writes a report or picture atomically, after removing what an interrupted earlier write of
+/// the same path left (as `build` does for its database).
+fn write_output(out: &Path, bytes: &[u8]) -> Result<()> {
+    let removed = kamae_core::fsutil::remove_stale_temp_files(out)
+        .with_context(|| format!("cannot clean up old temporary files of {}", out.display()))?;
+    if removed > 0 {
+        eprintln!(
+            "removed {removed} stale temporary file{} of {}",
+            if removed == 1 { "" } else { "s" },
+            out.display()
+        );
+    }
+    kamae_core::fsutil::write_atomically(out, bytes)
+        .with_context(|| format!("cannot write {}", out.display()))
 }
 
 fn load(file: &Path) -> Result<(Database, std::time::Duration)> {
@@ -310,9 +325,7 @@ fn run(cli: Cli) -> Result<()> {
             }
             let (db, _) = load(&file)?;
             let png = inspect::render_pose(&db, pose, &view, size)?;
-            kamae_core::fsutil::write_atomically(&out, &png)
-                .with_context(|| format!("cannot write {}", out.display()))?;
-            Ok(())
+            write_output(&out, &png)
         }
     }
 }

@@ -824,6 +824,30 @@ fn build(corpus: &mut Corpus) -> Result<(), String> {
         "the view set is empty",
         "no views",
     )?;
+    // Valid-looking sizes that would make the derived index enormous: caught before anything
+    // is derived, so the file (tens of kilobytes) cannot demand gigabytes.
+    let mut s = stored.clone();
+    let one = s.views.views[0];
+    s.views.views = vec![one; kamae_core::db::MAX_VIEWS + 1];
+    s.kept.clear();
+    corpus.add_stored(
+        "views-too-many",
+        &s,
+        "Invalid",
+        "4097 views is more than a database may have (at most 4096)",
+        "4,097 views, one more than the format allows",
+    )?;
+    let mut s = stored.clone();
+    s.views.views = vec![one; kamae_core::db::MAX_VIEWS];
+    s.kept.clear();
+    s.pose_trial = vec![0; 8_193];
+    corpus.add_stored(
+        "features-too-many",
+        &s,
+        "Invalid",
+        "8193 poses x 4096 views = 33558528 features is more than a database may have",
+        "8,193 poses (only in the pose-trial table) x 4,096 views: over 2^25 features",
+    )?;
     Ok(())
 }
 

@@ -39,6 +39,14 @@ pub const MAGIC: [u8; 8] = *b"KAMAEDB\0";
 pub const FORMAT_VERSION: u32 = 1;
 /// Bytes before the payload.
 pub const HEADER_LEN: usize = 28;
+/// The most views a database may have. Features are derived at load time (poses x views), so
+/// without this bound a small file naming many views could demand gigabytes; 4,096 views is
+/// about a 6-degree grid over the whole sphere, far denser than retrieval needs.
+pub const MAX_VIEWS: usize = 4096;
+/// The most features (poses x views) a database may derive: 2^25, 28 times the default
+/// database's 1.2 million (the whole CMU library at the paper's 24 views would have about 17
+/// million) and about 1.3 GB at the peak of loading (some 38 bytes a feature).
+pub const MAX_FEATURES: u64 = 1 << 25;
 
 const TURN_STEPS: f32 = 65536.0;
 const MICROMETRES_PER_METRE: f64 = 1e6;
@@ -856,9 +864,9 @@ fn validate(s: &StoredDb) -> Result<(), DbError> {
     if s.views.views.is_empty() {
         return invalid("the view set is empty".into());
     }
-    if s.views.views.len() > u16::MAX as usize {
+    if s.views.views.len() > MAX_VIEWS {
         return invalid(format!(
-            "{} views is more than a database may have",
+            "{} views is more than a database may have (at most {MAX_VIEWS})",
             s.views.len()
         ));
     }
@@ -887,6 +895,16 @@ fn validate(s: &StoredDb) -> Result<(), DbError> {
         }
     }
     let n = s.pose_trial.len();
+    // Before the tables' agreement: this bound is what keeps a small file from demanding a
+    // huge index, whatever else is wrong with it.
+    let features = n as u64 * s.views.len() as u64;
+    if features > MAX_FEATURES {
+        return invalid(format!(
+            "{n} poses x {} views = {features} features is more than a database may have \
+             (at most {MAX_FEATURES})",
+            s.views.len()
+        ));
+    }
     if s.pose_frame.len() != n
         || s.pose_yaw.len() != n
         || s.pose_joints_mm.len() != n * 3 * JOINT_COUNT
@@ -898,10 +916,6 @@ fn validate(s: &StoredDb) -> Result<(), DbError> {
             s.pose_joints_mm.len(),
             n * 3 * JOINT_COUNT
         ));
-    }
-    let features = n as u64 * s.views.len() as u64;
-    if features > u64::from(u32::MAX) {
-        return invalid(format!("{features} features is more than 32-bit ids allow"));
     }
     if !s.kept.is_empty() && s.kept.len() as u64 != features.div_ceil(64) {
         return invalid(format!(

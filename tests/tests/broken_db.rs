@@ -219,7 +219,7 @@ fn opening_a_huge_file_that_is_not_a_database_reads_only_its_header() {
 
 /// Not a pass/fail check: measures how much a small but valid file can make the loader
 /// allocate, since the features (one per pose and view) are derived at load time and the format
-/// allows up to 65,535 views. See RELIABILITY.md ("open findings").
+/// allows up to `MAX_VIEWS` = 4,096 views. See RELIABILITY.md (the broken-database corpus).
 #[test]
 #[ignore = "a measurement; run with --ignored --nocapture"]
 fn many_views_amplify_a_small_file() {
@@ -262,5 +262,48 @@ fn many_views_amplify_a_small_file() {
             peak,
             peak as f64 / bytes.len() as f64
         );
+    }
+}
+
+/// The limits that bound a loaded index hold for new databases too: the builder cannot write a
+/// file that no loader would open.
+#[test]
+fn a_database_beyond_the_view_limit_cannot_be_made() {
+    use kamae_core::ViewSet;
+    use kamae_core::db::{DbMeta, MAX_VIEWS, NewPose, Trial};
+    use kamae_core::synthetic::{SplitMix64, random_channels, stick_skeleton};
+    let skeleton = stick_skeleton();
+    let mut rng = SplitMix64::new(5);
+    let poses = [NewPose {
+        trial: 0,
+        frame: 1,
+        channels: random_channels(&skeleton, &mut rng),
+    }];
+    let trial = Trial {
+        subject: "1".into(),
+        trial: "1".into(),
+        ..Trial::default()
+    };
+    let make = |azimuths: u32| {
+        Database::new(
+            DbMeta::default(),
+            ViewSet::grid(azimuths, &[0.0]),
+            vec![skeleton.clone()],
+            vec![trial.clone()],
+            &poses,
+            None,
+        )
+    };
+    let at_limit = make(MAX_VIEWS as u32).expect("4,096 views are allowed");
+    assert_eq!(at_limit.feature_count(), MAX_VIEWS);
+    match make(MAX_VIEWS as u32 + 1) {
+        Err(DbError::Invalid(message)) => assert!(
+            message.contains("4097 views is more than a database may have"),
+            "{message}"
+        ),
+        other => panic!(
+            "expected Invalid, got {:?}",
+            other.map(|d| d.feature_count())
+        ),
     }
 }
