@@ -32,7 +32,7 @@ const BLOCK_FEATURES: usize = 4096;
 
 /// Below this many features the search stays on one thread (measured: `cargo bench -p
 /// kamae-core`, group `threads`).
-pub const PARALLEL_MIN_FEATURES: usize = 400_000;
+pub const PARALLEL_MIN_FEATURES: usize = 200_000;
 
 /// How many threads one search may use.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -140,9 +140,12 @@ pub struct FeatureIndex {
     /// `pose_start[p]..pose_start[p + 1]` are pose `p`'s features; one more entry than poses.
     pose_start: Vec<u32>,
     max_pose_features: usize,
-    /// The number of features of every pose when all poses have the same number (the usual
-    /// case: one per view), else 0.
+    /// The number of features of every pose when all poses but the last have the same number
+    /// and the last has no more (the usual case: one per view), else 0. Then a pose's index is
+    /// a division away from any of its features' index.
     uniform_pose_features: usize,
+    /// The number of features of the last pose.
+    last_pose_features: usize,
 }
 
 impl FeatureIndex {
@@ -180,9 +183,16 @@ impl FeatureIndex {
         self.pose_start.push(end);
         let n = self.lo.len() - before;
         self.max_pose_features = self.max_pose_features.max(n);
-        if pose == 0 || self.uniform_pose_features != n {
-            self.uniform_pose_features = if pose == 0 { n } else { 0 };
+        if pose == 0 {
+            self.uniform_pose_features = n;
+        } else if self.last_pose_features != self.uniform_pose_features
+            || n > self.uniform_pose_features
+        {
+            // The previous last pose is now an inner one, so it must be full; the new last
+            // pose must not be larger.
+            self.uniform_pose_features = 0;
         }
+        self.last_pose_features = n;
         Ok(pose)
     }
 
@@ -207,6 +217,7 @@ impl FeatureIndex {
         }
         let mut max_pose_features = 0;
         let mut uniform_pose_features = pose_start.get(1).map_or(0, |&e| e as usize);
+        let mut last_pose_features = 0;
         for (at, w) in pose_start.windows(2).enumerate() {
             if w[1] < w[0] {
                 return Err(IndexError::BadPoseOffsets {
@@ -216,9 +227,10 @@ impl FeatureIndex {
             }
             let n = (w[1] - w[0]) as usize;
             max_pose_features = max_pose_features.max(n);
-            if n != uniform_pose_features {
+            if last_pose_features != uniform_pose_features && at > 0 || n > uniform_pose_features {
                 uniform_pose_features = 0;
             }
+            last_pose_features = n;
         }
         if pose_start.last().map(|&e| e as usize) != Some(features) {
             return Err(IndexError::BadPoseOffsets {
@@ -237,6 +249,7 @@ impl FeatureIndex {
             pose_start,
             max_pose_features,
             uniform_pose_features,
+            last_pose_features,
         })
     }
 
@@ -310,6 +323,10 @@ impl FeatureIndex {
             k: options.k,
             histogram: options.histogram,
             max_score,
+            pose_reciprocal: match self.uniform_pose_features {
+                n @ 1..=BLOCK_FEATURES => Some((1u64 << 32).div_ceil(n as u64)),
+                _ => None,
+            },
         };
         let threads = match options.threads {
             Threads::Auto if self.len() >= PARALLEL_MIN_FEATURES => {
@@ -386,6 +403,9 @@ struct Scan<'a> {
     k: usize,
     histogram: bool,
     max_score: u32,
+    /// `ceil(2^32 / n)` when poses have `n` features (see `uniform_pose_features`); then
+    /// `(i * r) >> 32 == i / n` for every position `i` in a block, as `i * n < 2^32`.
+    pose_reciprocal: Option<u64>,
 }
 
 impl Scan<'_> {
@@ -395,7 +415,7 @@ impl Scan<'_> {
         let index = self.index;
         let mut partial = Partial::new(self.k);
         let mut scores = vec![0u8; BLOCK_FEATURES.max(index.max_pose_features)];
-        let mut counter = self.histogram.then(ScoreCounter::new);
+        let mut counter = self.histogram.then(|| ScoreCounter::new(self.max_score));
         let mut pose = poses.start;
         while pose < poses.end {
             let first = index.pose_start[pose] as usize;
@@ -460,30 +480,33 @@ impl Scan<'_> {
             };
             let at = from + found;
             // The pose holding that view: blocks start at a pose, so with equal poses it is a
-            // division; else poses are contiguous, so it is at or after the last one: often
-            // the next, else found by bisection.
-            // (Both fit 32 bits, and a 32-bit division is the quicker one.)
-            let uniform = self.index.uniform_pose_features as u32;
-            if let Some(offset) = (at as u32).checked_div(uniform) {
-                pose = poses.start + offset as usize;
+            // division (a multiplication by the reciprocal); else poses are contiguous, so it
+            // is at or after the last one: often the next, else found by bisection within the
+            // block.
+            if let Some(reciprocal) = self.pose_reciprocal {
+                pose = poses.start + ((at as u64 * reciprocal) >> 32) as usize;
+                debug_assert_eq!(pose - poses.start, at / self.index.uniform_pose_features);
             } else {
                 let feature = (first + at) as u32;
                 if pose_start[pose + 1] <= feature {
                     pose += 1 + pose_start[pose + 2..].partition_point(|&s| s <= feature);
+                    debug_assert!(pose < poses.end);
                 }
             }
+            let start = pose_start[pose] as usize - first;
             let end = pose_start[pose + 1] as usize - first;
-            // Its best view: jump to each later view that beats the best so far. The last jump
-            // lands on the first view with the pose's best score (views before `at` score lower).
-            let mut at = at;
-            let mut best = block[at];
-            while let Some(next) = block
-                .get(at + 1..end)
-                .and_then(|rest| find_at_least(rest, u32::from(best) + 1))
-            {
-                at += 1 + next;
-                best = block[at];
+            // Its best view: jump to each view that beats the best so far. The last jump lands
+            // on the first view with the pose's best score. Every view of the pose before `at`
+            // scores below the bar (the search came from at most the pose's start), so searching
+            // all of the pose's views finds the same ones, in whole words.
+            let views = &block[start..end];
+            let mut at = at - start;
+            let mut best = views[at];
+            while let Some(next) = find_at_least(views, u32::from(best) + 1) {
+                at = next;
+                best = views[at];
             }
+            let at = start + at;
             let feature = first + at;
             top.admit(Hit {
                 pose: pose as u32,
@@ -554,6 +577,9 @@ struct ScoreCounter {
     pending: usize,
     /// Scores that had no partner (odd block lengths), and everything already folded.
     counts: [u32; 256],
+    /// Scores range over `0..bins` (the query's best score + 1), so only those rows and columns
+    /// of the table can be non-zero.
+    bins: usize,
 }
 
 thread_local! {
@@ -563,7 +589,7 @@ thread_local! {
 }
 
 impl ScoreCounter {
-    fn new() -> ScoreCounter {
+    fn new(max_score: u32) -> ScoreCounter {
         let pairs = PAIR_TABLE
             .with(|t| t.take())
             .unwrap_or_else(|| Box::new([0; PAIR_COUNTERS]));
@@ -571,6 +597,7 @@ impl ScoreCounter {
             pairs,
             pending: 0,
             counts: [0; 256],
+            bins: (max_score as usize + 1).min(HISTOGRAM_BINS),
         }
     }
 
@@ -592,26 +619,27 @@ impl ScoreCounter {
 
     /// Moves the pair counts into `counts` and zeroes them.
     fn fold(&mut self) {
-        let mut firsts = [0u32; PAIR_ROW];
-        for (second, row) in self
-            .pairs
-            .chunks_exact_mut(256)
-            .take(HISTOGRAM_BINS)
-            .enumerate()
-        {
-            let Some(row) = row.first_chunk_mut::<PAIR_ROW>() else {
+        // All the counters together hold `pending <= u16::MAX` counts, so every row and column
+        // sum fits 16 bits too (and 16-bit lanes are twice as many per vector).
+        let mut firsts = [0u16; PAIR_ROW];
+        let columns = self.bins.next_multiple_of(16).min(PAIR_ROW);
+        for (second, row) in self.pairs.chunks_exact_mut(256).take(self.bins).enumerate() {
+            let row = &mut row[..columns];
+            // Most rows of a query's table stay empty (scores cluster): skip them cheaply.
+            let (words, _) = row.as_chunks::<4>();
+            if words.iter().all(|w| *w == [0; 4]) {
                 continue;
-            };
-            let mut sum = 0;
-            for (f, &c) in firsts.iter_mut().zip(row.iter()) {
-                *f += u32::from(c);
-                sum += u32::from(c);
             }
-            *row = [0; PAIR_ROW];
-            self.counts[second] += sum;
+            let mut sum = 0u16;
+            for (f, &c) in firsts.iter_mut().zip(row.iter()) {
+                *f = f.wrapping_add(c);
+                sum = sum.wrapping_add(c);
+            }
+            row.fill(0);
+            self.counts[second] += u32::from(sum);
         }
         for (c, f) in self.counts.iter_mut().zip(firsts) {
-            *c += f;
+            *c += u32::from(f);
         }
         self.pending = 0;
     }
@@ -905,6 +933,33 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn uniform_poses_are_recognised_by_both_constructors() {
+        let f = Feature::default();
+        for (shape, uniform) in [
+            (vec![3, 3, 3], 3),
+            (vec![3, 3, 1], 3),
+            (vec![3, 3, 0], 3),
+            (vec![3], 3),
+            (vec![3, 1, 3], 0),
+            (vec![3, 4], 0),
+            (vec![0, 0], 0),
+            (vec![], 0),
+        ] {
+            let poses: Vec<Vec<Feature>> = shape.iter().map(|&n| vec![f; n]).collect();
+            let a = index_from(&poses);
+            let mut starts = vec![0u32];
+            for &n in &shape {
+                starts.push(starts[starts.len() - 1] + n as u32);
+            }
+            let n = a.len();
+            let views = shape.iter().flat_map(|&n| 0..n as u16).collect();
+            let b = FeatureIndex::from_parts(vec![0; n], vec![0; n], views, starts);
+            assert_eq!(a.uniform_pose_features, uniform, "{shape:?}");
+            assert_eq!(Ok(&a), b.as_ref(), "{shape:?}");
         }
     }
 
