@@ -44,6 +44,11 @@ pub struct RerankOptions {
     pub min_pose_distance: f32,
     /// Results from the same trial within this many frames collapse into the better one.
     pub min_frame_gap: u32,
+    /// Also match the sketch with its sides' labels swapped ([`crate::query::sides_swapped`])
+    /// and merge both readings' results by fit error: for artists who do not mind (or are not
+    /// sure) which side of the figure is which. Costs a second search and fit. Honoured by
+    /// [`search_and_rerank`]; [`rerank`] fits the sketch as given.
+    pub mirrored: bool,
 }
 
 impl Default for RerankOptions {
@@ -54,6 +59,7 @@ impl Default for RerankOptions {
             k: 20,
             min_pose_distance: 0.1,
             min_frame_gap: 30,
+            mirrored: false,
         }
     }
 }
@@ -65,6 +71,10 @@ pub struct FittedHit {
     pub hit: Hit,
     /// Its fitted view.
     pub fit: ViewFit,
+    /// Whether it matched the sketch with its sides swapped (see [`RerankOptions::mirrored`]):
+    /// then the pose's left joints lie on the sketch's right ones, and its overlay is for
+    /// [`crate::query::sides_swapped`] of the sketch.
+    pub mirrored: bool,
 }
 
 /// The placed joints, normalised: `sketch = (placed - origin) / scale`, so that the fit works at
@@ -98,25 +108,204 @@ fn placed_of(sketch: &Sketch) -> Option<Placed> {
         .then_some(placed)
 }
 
-/// Residual (sum of squared distances) and fit of one camera direction.
-fn evaluate(
-    joints: &[Vec3; JOINT_COUNT],
-    placed: &Placed,
+/// The sums over the placed joints that make any camera direction's residual a handful of
+/// operations instead of a projection of every joint.
+///
+/// With the 3D joints `x_k` and the sketch points `s_k` both centred, a camera with screen axes
+/// `u`, `v` projects `x_k` to `a_k = (u·x_k, v·x_k)`, and the best similarity (rotation, scale,
+/// shift) from the `a_k` to the `s_k` leaves the residual
+/// `Σ|s_k|² − (re² + im²) / norm`, with `re = Σ a_k·s_k = u·b_x + v·b_y`,
+/// `im = Σ a_k × s_k = u·b_y − v·b_x` and `norm = Σ|a_k|² = uᵀCu + vᵀCv`, where
+/// `b_x = Σ x_k s_kx`, `b_y = Σ x_k s_ky` and `C = Σ x_k x_kᵀ` depend on the pose and the sketch
+/// only. So a candidate costs one pass over its joints, and each direction the pattern search
+/// tries costs two `sin_cos` and a few dot products.
+struct Moments {
+    /// `Σ x_k x_kᵀ` (symmetric).
+    xx: glam::Mat3,
+    /// `Σ x_k s_kx`.
+    bx: Vec3,
+    /// `Σ x_k s_ky`.
+    by: Vec3,
+    /// `Σ |s_k|²`.
+    ss: f32,
+}
+
+impl Moments {
+    fn of(joints: &[Vec3; JOINT_COUNT], placed: &Placed) -> Moments {
+        let n = placed.count;
+        let cx = (0..n).map(|k| joints[placed.joints[k]]).sum::<Vec3>() / n as f32;
+        let cs = placed.sketch[..n].iter().copied().sum::<Vec2>() / n as f32;
+        let mut m = Moments {
+            xx: glam::Mat3::ZERO,
+            bx: Vec3::ZERO,
+            by: Vec3::ZERO,
+            ss: 0.0,
+        };
+        for k in 0..n {
+            let x = joints[placed.joints[k]] - cx;
+            let s = placed.sketch[k] - cs;
+            m.xx += glam::Mat3::from_cols(x * x.x, x * x.y, x * x.z);
+            m.bx += x * s.x;
+            m.by += x * s.y;
+            m.ss += s.length_squared();
+        }
+        m
+    }
+
+    /// The residual (sum of squared distances, at least 0) of the best similarity fit through
+    /// a camera with screen axes `u`, `v`; `None` when the projection collapses to a point.
+    #[inline]
+    fn residual(&self, u: Vec3, v: Vec3) -> Option<f32> {
+        let re = u.dot(self.bx) + v.dot(self.by);
+        let im = u.dot(self.by) - v.dot(self.bx);
+        let norm = u.dot(self.xx * u) + v.dot(self.xx * v);
+        // Written so that NaN also fails the test.
+        if norm.partial_cmp(&1e-12) != Some(std::cmp::Ordering::Greater) {
+            return None;
+        }
+        let residual = (self.ss - (re * re + im * im) / norm).max(0.0);
+        residual.is_finite().then_some(residual)
+    }
+
+    /// [`Moments::residual`] of the unrolled camera at a direction.
+    #[inline]
+    fn residual_at(&self, azimuth_deg: f32, elevation_deg: f32) -> Option<f32> {
+        let (u, v) = screen_axes(azimuth_deg, elevation_deg);
+        self.residual(u, v)
+    }
+}
+
+/// The placed joints with the sketch centred, for the screening's residual at one known camera:
+/// with `Σ s_k = 0`, the similarity fit's sums need no centring of the projected points
+/// (`re = Σ a_k·s_k`, `im = Σ a_k × s_k`, `norm = Σ|a_k|² − |Σ a_k|²/n`), so one pass over the
+/// joints gives the residual (see [`Moments`] for the formula).
+struct CentredSketch {
+    joints: [usize; JOINT_COUNT],
+    sketch: [Vec2; JOINT_COUNT],
+    count: usize,
+    ss: f32,
+}
+
+impl CentredSketch {
+    fn of(placed: &Placed) -> CentredSketch {
+        let n = placed.count;
+        let mean = placed.sketch[..n].iter().copied().sum::<Vec2>() / n as f32;
+        let mut centred = CentredSketch {
+            joints: placed.joints,
+            sketch: [Vec2::ZERO; JOINT_COUNT],
+            count: n,
+            ss: 0.0,
+        };
+        for k in 0..n {
+            centred.sketch[k] = placed.sketch[k] - mean;
+            centred.ss += centred.sketch[k].length_squared();
+        }
+        centred
+    }
+
+    /// The residual of the best similarity fit of `joints` seen through screen axes `u`, `v`.
+    #[inline]
+    fn residual(&self, joints: &[Vec3; JOINT_COUNT], u: Vec3, v: Vec3) -> Option<f32> {
+        let (mut sum, mut aa, mut re, mut im) = (Vec2::ZERO, 0.0f32, 0.0f32, 0.0f32);
+        for k in 0..self.count {
+            let x = joints[self.joints[k]];
+            let a = Vec2::new(x.dot(u), x.dot(v));
+            let s = self.sketch[k];
+            sum += a;
+            aa += a.length_squared();
+            re += a.dot(s);
+            im += a.perp_dot(s);
+        }
+        let norm = aa - sum.length_squared() / self.count as f32;
+        // Written so that NaN also fails the test.
+        if norm.partial_cmp(&1e-12) != Some(std::cmp::Ordering::Greater) {
+            return None;
+        }
+        let residual = (self.ss - (re * re + im * im) / norm).max(0.0);
+        residual.is_finite().then_some(residual)
+    }
+}
+
+/// A camera direction with its sines and cosines, for the pattern search.
+#[derive(Clone, Copy)]
+struct Direction {
     azimuth_deg: f32,
     elevation_deg: f32,
-) -> Option<(f32, Similarity)> {
-    let camera = View::new(azimuth_deg, elevation_deg).camera();
-    let mut pairs = [(Vec2::ZERO, Vec2::ZERO); JOINT_COUNT];
-    for k in 0..placed.count {
-        pairs[k] = (camera.project(joints[placed.joints[k]]), placed.sketch[k]);
+    sin_az: f32,
+    cos_az: f32,
+    sin_el: f32,
+    cos_el: f32,
+}
+
+impl Direction {
+    fn new(azimuth_deg: f32, elevation_deg: f32) -> Direction {
+        let (sin_az, cos_az) = azimuth_deg.to_radians().sin_cos();
+        let (sin_el, cos_el) = elevation_deg.to_radians().sin_cos();
+        Direction {
+            azimuth_deg,
+            elevation_deg,
+            sin_az,
+            cos_az,
+            sin_el,
+            cos_el,
+        }
     }
-    let pairs = &pairs[..placed.count];
-    let fit = fit_similarity(pairs)?;
-    let residual = pairs
-        .iter()
-        .map(|&(a, b)| fit.apply(a).distance_squared(b))
-        .sum::<f32>();
-    residual.is_finite().then_some((residual, fit))
+
+    /// This direction moved by `daz_deg` in azimuth or `del_deg` in elevation (one of them 0,
+    /// the other ± the step whose sine and cosine `turn` is). The elevation is clamped to
+    /// ±89.5 degrees; a clamped move is computed afresh.
+    #[inline]
+    fn moved(self, daz_deg: f32, del_deg: f32, (sin_t, cos_t): (f32, f32)) -> Direction {
+        let sign = |d: f32| if d < 0.0 { -sin_t } else { sin_t };
+        if daz_deg != 0.0 {
+            let s = sign(daz_deg);
+            return Direction {
+                azimuth_deg: self.azimuth_deg + daz_deg,
+                sin_az: self.sin_az * cos_t + self.cos_az * s,
+                cos_az: self.cos_az * cos_t - self.sin_az * s,
+                ..self
+            };
+        }
+        let elevation_deg = self.elevation_deg + del_deg;
+        if !(-89.5..=89.5).contains(&elevation_deg) {
+            return Direction::new(self.azimuth_deg, elevation_deg.clamp(-89.5, 89.5));
+        }
+        let s = sign(del_deg);
+        Direction {
+            elevation_deg,
+            sin_el: self.sin_el * cos_t + self.cos_el * s,
+            cos_el: self.cos_el * cos_t - self.sin_el * s,
+            ..self
+        }
+    }
+
+    /// Screen x (right), as [`screen_axes`] gives it.
+    #[inline]
+    fn screen_x(&self) -> Vec3 {
+        Vec3::new(self.cos_az, 0.0, -self.sin_az)
+    }
+
+    /// Screen y (down), as [`screen_axes`] gives it.
+    #[inline]
+    fn screen_y(&self) -> Vec3 {
+        Vec3::new(
+            self.sin_el * self.sin_az,
+            -self.cos_el,
+            self.sin_el * self.cos_az,
+        )
+    }
+}
+
+/// The screen axes (x right, y down) of the camera at a direction with no roll: what
+/// [`View::camera`] gives, without the roll's `sin_cos`.
+#[inline]
+fn screen_axes(azimuth_deg: f32, elevation_deg: f32) -> (Vec3, Vec3) {
+    let (sin_az, cos_az) = azimuth_deg.to_radians().sin_cos();
+    let (sin_el, cos_el) = elevation_deg.to_radians().sin_cos();
+    let right = Vec3::new(cos_az, 0.0, -sin_az);
+    // Screen y is down: −(right × −toward camera).
+    let down = Vec3::new(sin_el * sin_az, -cos_el, sin_el * cos_az);
+    (right, down)
 }
 
 /// Fits the camera for one pose's joints (metres, facing +z), starting from `start`.
@@ -129,22 +318,11 @@ pub fn fit_view(joints: &[Vec3; JOINT_COUNT], sketch: &Sketch, start: View) -> O
 /// The camera direction of the best affine camera (`sketch ≈ A · joint + t`, solved by linear
 /// least squares), made orthonormal: a near-closed-form start for the search. `None` when the
 /// placed joints are too few or nearly coplanar for the affine solve.
-fn affine_start(joints: &[Vec3; JOINT_COUNT], placed: &Placed) -> Option<(f32, f32)> {
-    use glam::Mat3;
-    let n = placed.count;
-    if n < 4 {
+fn affine_start(moments: &Moments, placed: &Placed) -> Option<(f32, f32)> {
+    if placed.count < 4 {
         return None;
     }
-    let cx = (0..n).map(|k| joints[placed.joints[k]]).sum::<Vec3>() / n as f32;
-    let cs = placed.sketch[..n].iter().copied().sum::<Vec2>() / n as f32;
-    let (mut xx, mut bx, mut by) = (Mat3::ZERO, Vec3::ZERO, Vec3::ZERO);
-    for k in 0..n {
-        let x = joints[placed.joints[k]] - cx;
-        let s = placed.sketch[k] - cs;
-        xx += Mat3::from_cols(x * x.x, x * x.y, x * x.z);
-        bx += x * s.x;
-        by += x * s.y;
-    }
+    let (xx, bx, by) = (moments.xx, moments.bx, moments.by);
     let det = xx.determinant();
     let scale = xx.x_axis.x + xx.y_axis.y + xx.z_axis.z;
     // Written so that NaN also fails the test.
@@ -180,26 +358,31 @@ fn affine_start(joints: &[Vec3; JOINT_COUNT], placed: &Placed) -> Option<(f32, f
 }
 
 fn fit_placed(joints: &[Vec3; JOINT_COUNT], placed: &Placed, start: View) -> Option<ViewFit> {
+    let moments = Moments::of(joints, placed);
     // Start from the better of the bit search's view and the affine camera's direction.
     let mut best = (start.azimuth_deg, start.elevation_deg.clamp(-89.0, 89.0));
-    let mut best_value = evaluate(joints, placed, best.0, best.1)?;
-    if let Some(affine) = affine_start(joints, placed)
-        && let Some(v) = evaluate(joints, placed, affine.0, affine.1.clamp(-89.5, 89.5))
-        && v.0 < best_value.0
+    let mut best_value = moments.residual_at(best.0, best.1)?;
+    if let Some(affine) = affine_start(&moments, placed)
+        && let Some(v) = moments.residual_at(affine.0, affine.1.clamp(-89.5, 89.5))
+        && v < best_value
     {
         best = (affine.0, affine.1.clamp(-89.5, 89.5));
         best_value = v;
     }
     // Pattern search: try the four neighbours, move to the best, halve the step when none helps.
+    // Neighbours' sines and cosines come from the current ones by the angle-addition formulas
+    // (one `sin_cos` per step size rather than two per neighbour).
+    let mut at = Direction::new(best.0, best.1);
     let mut step = 8.0f32;
     while step > 0.25 {
+        let turn = step.to_radians().sin_cos();
         let mut moved = false;
-        for (daz, del) in [(step, 0.0), (-step, 0.0), (0.0, step), (0.0, -step)] {
-            let candidate = (best.0 + daz, (best.1 + del).clamp(-89.5, 89.5));
-            if let Some(v) = evaluate(joints, placed, candidate.0, candidate.1)
-                && v.0 < best_value.0
+        for (daz, del) in [(1.0f32, 0.0f32), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)] {
+            let candidate = at.moved(daz * step, del * step, turn);
+            if let Some(v) = moments.residual(candidate.screen_x(), candidate.screen_y())
+                && v < best_value
             {
-                best = candidate;
+                at = candidate;
                 best_value = v;
                 moved = true;
             }
@@ -208,7 +391,14 @@ fn fit_placed(joints: &[Vec3; JOINT_COUNT], placed: &Placed, start: View) -> Opt
             step *= 0.5;
         }
     }
-    let (_, similarity) = best_value;
+    let best = (at.azimuth_deg, at.elevation_deg);
+    // The roll is the rotation of the best similarity at the found direction.
+    let unrolled = View::new(best.0, best.1).camera();
+    let mut pairs = [(Vec2::ZERO, Vec2::ZERO); JOINT_COUNT];
+    for k in 0..placed.count {
+        pairs[k] = (unrolled.project(joints[placed.joints[k]]), placed.sketch[k]);
+    }
+    let similarity = fit_similarity(&pairs[..placed.count])?;
     let roll_deg = similarity.rotation().to_degrees();
     let view = View {
         azimuth_deg: best.0.rem_euclid(360.0),
@@ -217,7 +407,6 @@ fn fit_placed(joints: &[Vec3; JOINT_COUNT], placed: &Placed, start: View) -> Opt
     };
     // Express the overlay for the rolled view: projection with roll, then scale and shift only.
     let camera = view.camera();
-    let mut pairs = [(Vec2::ZERO, Vec2::ZERO); JOINT_COUNT];
     for k in 0..placed.count {
         pairs[k] = (camera.project(joints[placed.joints[k]]), placed.sketch[k]);
     }
@@ -244,22 +433,58 @@ fn fit_placed(joints: &[Vec3; JOINT_COUNT], placed: &Placed, start: View) -> Opt
 /// Distance between two normalised poses for the diversity rule: mean joint distance after the
 /// best turn about the vertical axis, in units of the first pose's torso.
 pub fn pose_distance(a: &[Vec3; JOINT_COUNT], b: &[Vec3; JOINT_COUNT]) -> f32 {
+    let (torso, turn) = facing_turn(a, b);
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| turn(*p).distance(*q))
+        .sum::<f32>()
+        / JOINT_COUNT as f32
+        / torso
+}
+
+/// Whether [`pose_distance`]`(a, b) < bound`, stopping as soon as the sum is past the bound
+/// (most pairs of poses are far apart, so most calls stop after a few joints).
+fn pose_distance_below(a: &[Vec3; JOINT_COUNT], b: &[Vec3; JOINT_COUNT], bound: f32) -> bool {
+    let (torso, turn) = facing_turn(a, b);
+    let limit = bound * JOINT_COUNT as f32 * torso;
+    let mut sum = 0.0;
+    for (p, q) in a.iter().zip(b) {
+        sum += turn(*p).distance(*q);
+        if sum >= limit {
+            return false;
+        }
+    }
+    // NaN fails too.
+    sum < limit
+}
+
+/// The first pose's torso length and the best turn about the vertical taking it onto the second
+/// (both poses have the pelvis at the origin): in closed form over the xz plane, the turn's
+/// cosine and sine being the normalised sums below.
+fn facing_turn(a: &[Vec3; JOINT_COUNT], b: &[Vec3; JOINT_COUNT]) -> (f32, impl Fn(Vec3) -> Vec3) {
     let torso = a[crate::Joint::Neck.index()].length().max(1e-3);
-    // Optimal yaw in closed form over the xz plane (both poses have the pelvis at the origin).
     let (mut re, mut im) = (0.0f32, 0.0f32);
     for (p, q) in a.iter().zip(b) {
         re += p.x * q.x + p.z * q.z;
         im += p.z * q.x - p.x * q.z;
     }
-    let yaw = im.atan2(re);
-    let turn = glam::Mat3::from_rotation_y(yaw);
-    a.iter()
-        .zip(b)
-        .map(|(p, q)| (turn * *p).distance(*q))
-        .sum::<f32>()
-        / JOINT_COUNT as f32
-        / torso
+    let length = re.hypot(im);
+    let (cos, sin) = if length > 0.0 {
+        (re / length, im / length)
+    } else {
+        (1.0, 0.0)
+    };
+    // `Mat3::from_rotation_y` of the angle atan2(im, re).
+    (torso, move |p: Vec3| {
+        Vec3::new(p.x * cos + p.z * sin, p.y, p.z * cos - p.x * sin)
+    })
 }
+
+/// Screened candidates per parallel task: a task costs a few microseconds to hand over, and
+/// screening a candidate about 0.1 µs.
+const PARALLEL_MIN_SCREENED: usize = 512;
+/// Fitted candidates per parallel task (a full fit costs a few microseconds).
+const PARALLEL_MIN_FITTED: usize = 16;
 
 /// Re-ranks bit-search hits by fitted view error, best first, keeping results diverse.
 pub fn rerank(
@@ -267,6 +492,19 @@ pub fn rerank(
     sketch: &Sketch,
     hits: &[Hit],
     options: &RerankOptions,
+) -> Vec<FittedHit> {
+    let fitted = fit_candidates(db, sketch, hits, options, false);
+    diversify(db, fitted, options)
+}
+
+/// The screening and the full fit of [`rerank`], best first (equal errors in the bit ranking's
+/// order), before diversity.
+fn fit_candidates(
+    db: &Database,
+    sketch: &Sketch,
+    hits: &[Hit],
+    options: &RerankOptions,
+    mirrored: bool,
 ) -> Vec<FittedHit> {
     let Some(placed) = placed_of(sketch) else {
         return Vec::new();
@@ -278,16 +516,27 @@ pub fn rerank(
             .copied()
             .unwrap_or_default()
     };
+    // The stored views' screen axes, once per query rather than once per candidate.
+    let axes: Vec<(Vec3, Vec3)> = db
+        .views()
+        .views
+        .iter()
+        .map(|v| screen_axes(v.azimuth_deg, v.elevation_deg))
+        .collect();
+    let centred = CentredSketch::of(&placed);
     // Screening: the bit score ranks poorly when the sketch's camera lies between the stored
     // views, so a larger pool is ordered by a quick fit at each candidate's own best view.
-    let mut pool: Vec<(f32, Hit)> = hits
-        .iter()
-        .take(options.screened.max(options.candidates))
+    // Both stages run on both cores for large pools (the order of the results does not depend
+    // on the split: `collect` keeps the input order).
+    use rayon::prelude::*;
+    let screened = &hits[..hits.len().min(options.screened.max(options.candidates))];
+    let mut pool: Vec<(f32, Hit)> = screened
+        .par_iter()
+        .with_min_len(PARALLEL_MIN_SCREENED)
         .filter_map(|&hit| {
             let pose = db.pose(hit.pose)?;
-            let view = view_of(&hit);
-            let (residual, _) =
-                evaluate(pose.joints, &placed, view.azimuth_deg, view.elevation_deg)?;
+            let &(u, v) = axes.get(usize::from(hit.view))?;
+            let residual = centred.residual(pose.joints, u, v)?;
             Some((residual, hit))
         })
         .collect();
@@ -297,16 +546,22 @@ pub fn rerank(
     }
     pool.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.feature.cmp(&b.1.feature)));
     let mut fitted: Vec<FittedHit> = pool
-        .iter()
+        .par_iter()
+        .with_min_len(PARALLEL_MIN_FITTED)
         .filter_map(|&(_, hit)| {
             let pose = db.pose(hit.pose)?;
             let fit = fit_placed(pose.joints, &placed, view_of(&hit))?;
-            Some(FittedHit { hit, fit })
+            Some(FittedHit { hit, fit, mirrored })
         })
         .collect();
     // Stable: equal errors keep the bit ranking's order.
     fitted.sort_by(|a, b| a.fit.error.total_cmp(&b.fit.error));
-    let mut kept: Vec<FittedHit> = Vec::with_capacity(options.k);
+    fitted
+}
+
+/// The best `options.k` of fitted candidates (best first) such that no two are near-identical.
+fn diversify(db: &Database, fitted: Vec<FittedHit>, options: &RerankOptions) -> Vec<FittedHit> {
+    let mut kept: Vec<FittedHit> = Vec::with_capacity(options.k.min(fitted.len()));
     for candidate in fitted {
         if kept.len() >= options.k {
             break;
@@ -318,11 +573,13 @@ pub fn rerank(
             let Some(other) = db.pose(k.hit.pose) else {
                 return false;
             };
-            let same_moment = std::ptr::eq(other.trial, pose.trial)
-                && other.frame.abs_diff(pose.frame) < options.min_frame_gap;
+            // (The same pose can come from both readings of a mirrored search.)
+            let same_moment = k.hit.pose == candidate.hit.pose
+                || std::ptr::eq(other.trial, pose.trial)
+                    && other.frame.abs_diff(pose.frame) < options.min_frame_gap;
             same_moment
                 || (options.min_pose_distance > 0.0
-                    && pose_distance(other.joints, pose.joints) < options.min_pose_distance)
+                    && pose_distance_below(other.joints, pose.joints, options.min_pose_distance))
         });
         if !near {
             kept.push(candidate);
@@ -347,8 +604,19 @@ pub fn search_and_rerank(
         ..crate::SearchOptions::default()
     };
     let result = db.search_sketch(sketch, query_options, &search);
-    let ranked = rerank(db, sketch, &result.hits, options);
-    (result, ranked)
+    let mut fitted = fit_candidates(db, sketch, &result.hits, options, false);
+    if options.mirrored {
+        let swapped = crate::query::sides_swapped(sketch);
+        let search = crate::SearchOptions {
+            histogram: false,
+            ..search
+        };
+        let other = db.search_sketch(&swapped, query_options, &search);
+        fitted.extend(fit_candidates(db, &swapped, &other.hits, options, true));
+        // Stable: on equal errors the sketch as drawn comes first.
+        fitted.sort_by(|a, b| a.fit.error.total_cmp(&b.fit.error));
+    }
+    (result, diversify(db, fitted, options))
 }
 
 #[cfg(test)]
@@ -420,6 +688,101 @@ mod tests {
     }
 
     #[test]
+    fn the_moments_give_the_residual_of_the_explicit_fit() {
+        let db = random_database(20, 4);
+        let mut rng = crate::synthetic::SplitMix64::new(11);
+        for pose in 0..20u32 {
+            let joints = *db
+                .pose(pose)
+                .map(|p| p.joints)
+                .unwrap_or(&[Vec3::ZERO; JOINT_COUNT]);
+            let drawn = View::new(rng.range(0.0, 360.0), rng.range(-40.0, 40.0));
+            let mut sketch = traced(&db, (pose + 1) % 20, &drawn);
+            // Some joints left out, so the sums run over a subset.
+            sketch[(pose as usize) % JOINT_COUNT] = None;
+            let placed = placed_of(&sketch).unwrap();
+            let moments = Moments::of(&joints, &placed);
+            for _ in 0..10 {
+                let (az, el) = (rng.range(-180.0, 540.0), rng.range(-89.0, 89.0));
+                let camera = View::new(az, el).camera();
+                let (u, v) = screen_axes(az, el);
+                assert!(
+                    (u - camera.screen_x).length() < 1e-5 && (v - camera.screen_y).length() < 1e-5
+                );
+                let pairs: Vec<(Vec2, Vec2)> = (0..placed.count)
+                    .map(|k| (camera.project(joints[placed.joints[k]]), placed.sketch[k]))
+                    .collect();
+                let fit = fit_similarity(&pairs).unwrap();
+                let explicit: f32 = pairs
+                    .iter()
+                    .map(|&(a, b)| fit.apply(a).distance_squared(b))
+                    .sum();
+                let fast = moments.residual(u, v).unwrap();
+                assert!(
+                    (fast - explicit).abs() < 1e-4 * (1.0 + explicit),
+                    "{fast} vs {explicit}"
+                );
+                let screened = CentredSketch::of(&placed).residual(&joints, u, v).unwrap();
+                assert!(
+                    (screened - explicit).abs() < 1e-4 * (1.0 + explicit),
+                    "{screened} vs {explicit}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn mirrored_matching_finds_a_pose_drawn_with_its_sides_swapped() {
+        let db = random_database(400, 8);
+        let truth = View {
+            azimuth_deg: 200.0,
+            elevation_deg: 10.0,
+            roll_deg: 3.0,
+        };
+        let drawn = crate::query::sides_swapped(&traced(&db, 77, &truth));
+        let options = RerankOptions {
+            screened: 400,
+            candidates: 400,
+            ..RerankOptions::default()
+        };
+        let (_, plain) =
+            search_and_rerank(&db, &drawn, &crate::QueryOptions::default(), &options, true);
+        assert!(plain.iter().all(|h| !h.mirrored));
+        assert!(
+            plain[0].hit.pose != 77 || plain[0].fit.error > 0.01,
+            "the swapped drawing should not fit pose 77 as drawn: {:?}",
+            plain[0]
+        );
+        let mirrored = RerankOptions {
+            mirrored: true,
+            ..options
+        };
+        let (result, ranked) = search_and_rerank(
+            &db,
+            &drawn,
+            &crate::QueryOptions::default(),
+            &mirrored,
+            true,
+        );
+        assert_eq!(ranked[0].hit.pose, 77);
+        assert!(ranked[0].mirrored);
+        assert!(ranked[0].fit.error < 0.01, "{:?}", ranked[0]);
+        // Both readings are merged best first, each pose once, and the histogram is the
+        // drawing's own.
+        for pair in ranked.windows(2) {
+            assert!(pair[0].fit.error <= pair[1].fit.error);
+        }
+        let mut poses: Vec<u32> = ranked.iter().map(|h| h.hit.pose).collect();
+        poses.sort_unstable();
+        poses.dedup();
+        assert_eq!(poses.len(), ranked.len());
+        assert_eq!(
+            result.histogram.iter().sum::<u32>() as usize,
+            db.feature_count()
+        );
+    }
+
+    #[test]
     fn pose_distance_ignores_facing() {
         let db = random_database(2, 1);
         let a = *db
@@ -433,5 +796,20 @@ mod tests {
             .map(|p| p.joints)
             .unwrap_or(&[Vec3::ZERO; JOINT_COUNT]);
         assert!(pose_distance(&a, &b) > 0.05);
+        // The early-stopping test agrees with the distance itself.
+        let db = random_database(30, 9);
+        for i in 0..30u32 {
+            for j in 0..30u32 {
+                let (Some(p), Some(q)) = (db.pose(i), db.pose(j)) else {
+                    continue;
+                };
+                let d = pose_distance(p.joints, q.joints);
+                for bound in [0.05f32, 0.1, 0.3, 1.0] {
+                    if (d - bound).abs() > 1e-4 {
+                        assert_eq!(pose_distance_below(p.joints, q.joints, bound), d < bound);
+                    }
+                }
+            }
+        }
     }
 }

@@ -366,8 +366,12 @@ impl FeatureIndex {
             }
             (candidates, histogram)
         };
+        let mut hits = best_first(candidates, options.k);
+        for hit in &mut hits {
+            hit.view = self.view[hit.feature as usize];
+        }
         SearchResult {
-            hits: best_first(candidates, options.k),
+            hits,
             histogram,
             max_score,
             features_scanned: self.len(),
@@ -419,12 +423,25 @@ impl Scan<'_> {
         let mut pose = poses.start;
         while pose < poses.end {
             let first = index.pose_start[pose] as usize;
-            // Whole poses, as many as fit in a block (at least one).
-            let limit = (first + BLOCK_FEATURES) as u64;
-            let end_pose = pose
-                + 1
-                + index.pose_start[pose + 2..=poses.end]
-                    .partition_point(|&s| u64::from(s) <= limit);
+            // Whole poses, as many as fit in a block (at least one): with equal poses a
+            // division; else a bisection of the next few thousand poses (a block holds at most
+            // that many unless poses without features pad it), then of the rest.
+            let end_pose = match index.uniform_pose_features {
+                n @ 1.. => (pose + (BLOCK_FEATURES / n).max(1)).min(poses.end),
+                0 => {
+                    let limit = (first + BLOCK_FEATURES) as u64;
+                    let fits = |s: &u32| u64::from(*s) <= limit;
+                    let near =
+                        &index.pose_start[pose + 2..=poses.end.min(pose + 2 + BLOCK_FEATURES)];
+                    let found = near.partition_point(fits);
+                    let found = if found == near.len() {
+                        index.pose_start[pose + 2..=poses.end].partition_point(fits)
+                    } else {
+                        found
+                    };
+                    pose + 1 + found
+                }
+            };
             let last = index.pose_start[end_pose] as usize;
             let block = &mut scores[..last - first];
             self.kernel.score_unchecked_dispatch(
@@ -464,7 +481,8 @@ impl Scan<'_> {
                 top.admit(Hit {
                     pose: pose as u32,
                     feature: feature as u32,
-                    view: self.index.view[feature],
+                    // Looked up for the final hits only (a cache miss per admission otherwise).
+                    view: 0,
                     score: u32::from(best),
                 });
             }
@@ -511,7 +529,8 @@ impl Scan<'_> {
             top.admit(Hit {
                 pose: pose as u32,
                 feature: feature as u32,
-                view: self.index.view[feature],
+                // Looked up for the final hits only (a cache miss per admission otherwise).
+                view: 0,
                 score: u32::from(best),
             });
             from = end;
