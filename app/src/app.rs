@@ -107,6 +107,8 @@ struct SearchState {
     result: SearchResult,
     /// The fitted view of each hit when re-ranked, aligned with `result.hits`.
     fitted_views: Vec<Option<kamae_core::View>>,
+    /// For each result, whether it matched the sketch with its sides swapped.
+    mirrored: Vec<bool>,
     elapsed: Duration,
     key: Option<(u64, SearchSettings, u64)>,
     count: u64,
@@ -191,6 +193,7 @@ impl KamaeApp {
                     features_scanned: 0,
                 },
                 fitted_views: Vec::new(),
+                mirrored: Vec::new(),
                 elapsed: Duration::ZERO,
                 key: None,
                 count: 0,
@@ -313,7 +316,32 @@ impl KamaeApp {
             .iter()
             .position(|h| h.pose == hit.pose)
             .and_then(|i| self.search.fitted_views.get(i).copied().flatten());
+        let mirrored = self.result_is_mirrored(hit.pose);
         self.viewer = Viewer::new(&self.db, hit.pose, hit.view, fitted);
+        if let Some(viewer) = self.viewer.as_mut() {
+            viewer.mirrored = mirrored;
+        }
+    }
+
+    /// Whether result `pose` matched the sketch with its sides swapped.
+    pub fn result_is_mirrored(&self, pose: u32) -> bool {
+        self.search
+            .result
+            .hits
+            .iter()
+            .position(|h| h.pose == pose)
+            .and_then(|i| self.search.mirrored.get(i).copied())
+            .unwrap_or(false)
+    }
+
+    /// The sketch the way the open result matched it: as drawn, or with its sides swapped.
+    fn sketch_as_matched(&self) -> kamae_core::Sketch {
+        let sketch = *self.model.joints();
+        if self.viewer.as_ref().is_some_and(|v| v.mirrored) {
+            kamae_core::query::sides_swapped(&sketch)
+        } else {
+            sketch
+        }
     }
 
     /// Starts loading a database file in the background; on failure the current one stays.
@@ -413,6 +441,7 @@ impl KamaeApp {
                 candidates: kamae_core::fit::RerankOptions::default()
                     .candidates
                     .max(2 * k),
+                mirrored: self.settings.search.mirrored,
                 ..kamae_core::fit::RerankOptions::default()
             };
             kamae_core::fit::search_and_rerank(
@@ -437,9 +466,11 @@ impl KamaeApp {
         if fitted.is_empty() {
             result.hits.truncate(k);
             self.search.fitted_views = vec![None; result.hits.len()];
+            self.search.mirrored = vec![false; result.hits.len()];
         } else {
             result.hits = fitted.iter().map(|f| f.hit).collect();
             self.search.fitted_views = fitted.iter().map(|f| Some(f.fit.view)).collect();
+            self.search.mirrored = fitted.iter().map(|f| f.mirrored).collect();
         }
         self.search.elapsed = started.elapsed();
         self.search.result = result;
@@ -836,6 +867,12 @@ impl KamaeApp {
                 .text("Results"),
             );
             self.settings.search.result_count = count;
+            ui.add_enabled_ui(self.settings.search.rerank, |ui| {
+                toggle_button(ui, &mut self.settings.search.mirrored, "Either side").on_hover_text(
+                    "Also match the drawing with its left and right swapped, for figures whose \
+                     sides are unsure (such as a figure seen from behind); needs Fit view",
+                );
+            });
         });
         ui.horizontal(|ui| {
             ui.add(
@@ -1064,7 +1101,8 @@ impl KamaeApp {
         let viewer = self.viewer.as_ref()?;
         let camera = viewer.start.camera();
         let projected = viewer.joints.map(|j| camera.project(j));
-        let (mapped, _) = kamae_core::align::overlay_on_sketch(&projected, self.model.joints());
+        let (mapped, _) =
+            kamae_core::align::overlay_on_sketch(&projected, &self.sketch_as_matched());
         Some(mapped)
     }
 
@@ -1147,7 +1185,7 @@ impl KamaeApp {
                         });
                 });
             });
-        let sketch = *self.model.joints();
+        let sketch = self.sketch_as_matched();
         let show_sketch = self.settings.show_sketch_in_3d && self.model.placed_count() >= 2;
         if let Some(viewer) = self.viewer.as_mut() {
             self.viewer_size = ui.available_size();

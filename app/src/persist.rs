@@ -30,6 +30,9 @@ pub struct SearchSettings {
     /// Re-rank the bit search's candidates by a continuous fit of the camera (measured best:
     /// EVALUATION.md); off gives the paper's ranking at the stored views.
     pub rerank: bool,
+    /// Also match the sketch with its sides swapped, for drawings whose left and right are
+    /// unsure (`RerankOptions::mirrored`; needs `rerank`).
+    pub mirrored: bool,
 }
 
 impl Default for SearchSettings {
@@ -38,6 +41,7 @@ impl Default for SearchSettings {
             result_count: 60,
             tolerance: 0.0,
             rerank: true,
+            mirrored: false,
         }
     }
 }
@@ -62,6 +66,7 @@ impl SearchSettings {
                 0.0
             },
             rerank: self.rerank,
+            mirrored: self.mirrored,
         }
     }
 }

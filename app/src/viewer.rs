@@ -29,6 +29,9 @@ pub struct Viewer {
     pub figure: Figure,
     /// The ten major joints (metres, y up, pelvis at the origin).
     pub joints: [Vec3; JOINT_COUNT],
+    /// Whether the pose matched the sketch with its sides swapped (mirrored matching): the
+    /// sketch is laid over it that way round.
+    pub mirrored: bool,
     centre: Vec3,
     radius: f32,
 }
@@ -76,6 +79,7 @@ impl Viewer {
             .max(0.1);
         Some(Viewer {
             pose,
+            mirrored: false,
             matched_view: view,
             start,
             view: start,

@@ -800,3 +800,53 @@ fn escape_closes_the_about_box_and_the_file_dialog_still_opens() {
     harness.run_ok();
     assert!(harness.query_by_label("Folder or file path").is_none());
 }
+
+#[test]
+fn either_side_matches_a_figure_labelled_the_wrong_way_round() {
+    let mut harness = harness();
+    harness.run_ok();
+    place_figure(&mut harness);
+    settle(&mut harness);
+    assert!(!harness.state().settings().search.mirrored);
+    let before: Vec<u32> = harness
+        .state()
+        .search_result()
+        .hits
+        .iter()
+        .map(|h| h.pose)
+        .collect();
+    assert!(
+        before
+            .iter()
+            .all(|&p| !harness.state().result_is_mirrored(p))
+    );
+
+    harness.get_by_label("Either side").click();
+    settle(&mut harness);
+    assert!(harness.state().settings().search.mirrored);
+    let after: Vec<u32> = harness
+        .state()
+        .search_result()
+        .hits
+        .iter()
+        .map(|h| h.pose)
+        .collect();
+    assert!(!after.is_empty());
+    // Both readings compete: the figure as placed has no privileged side among random poses,
+    // so some of the best matches now come from the swapped reading.
+    assert!(
+        after.iter().any(|&p| harness.state().result_is_mirrored(p)),
+        "no mirrored match among {after:?}"
+    );
+    // Off again, the ranking is the one of the sketch as drawn.
+    harness.get_by_label("Either side").click();
+    settle(&mut harness);
+    let again: Vec<u32> = harness
+        .state()
+        .search_result()
+        .hits
+        .iter()
+        .map(|h| h.pose)
+        .collect();
+    assert_eq!(again, before);
+}

@@ -491,6 +491,7 @@ pub fn methods() -> Vec<(Method, bool)> {
         k: 20,
         min_pose_distance: 0.0,
         min_frame_gap: 0,
+        mirrored: false,
     };
     let diverse = RerankOptions {
         screened: 100,

@@ -10,7 +10,9 @@
 //! tolerance as a fraction of the sketch's scale, default 0: the paper's method) and `rerank`
 //! (default `true`: results are re-ranked by a continuous fit of the camera, ordered by
 //! `fit_error`, and each `view` is the fitted one; `false` gives the paper's bit ranking at the
-//! stored views). Each query gets one line back:
+//! stored views), and `mirrored` (default `false`; `true` also matches the sketch with its sides
+//! swapped, for drawings whose left and right are unsure, and marks such results with
+//! `"mirrored": true`). Each query gets one line back:
 //! ```json
 //! {"results": [{"pose": 12, "score": 88, "fit_error": 0.031,
 //!               "source": {"subject": "01", "trial": "01", "frame": 121, "description": "..."},
@@ -113,6 +115,10 @@ pub struct ResultJson {
     pub view: ViewJson,
     /// Its ten joints from that view, laid over the sketch.
     pub joints2d: JointMap<[f32; 2]>,
+    /// With `"mirrored": true` in the query: `true` when the result matched the sketch with its
+    /// sides swapped (its left joints lie on the sketch's right ones, as `joints2d` shows).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub mirrored: bool,
 }
 
 /// The answer to one query.
@@ -135,6 +141,9 @@ pub struct Request {
     pub tolerance: f32,
     /// Re-rank by the continuous view fit (the default); `false` gives the paper's bit ranking.
     pub rerank: bool,
+    /// Also match the sketch with its sides swapped ([`RerankOptions::mirrored`]; needs
+    /// `rerank`).
+    pub mirrored: bool,
 }
 
 /// Largest magnitude of a sketch coordinate. Beyond it the similarity fit that lays results
@@ -165,6 +174,7 @@ pub fn parse_request(line: &str) -> Result<Request, String> {
         k: DEFAULT_K,
         tolerance: 0.0,
         rerank: true,
+        mirrored: false,
     };
     let mut joints_given = false;
     for (key, value) in &object {
@@ -222,9 +232,15 @@ pub fn parse_request(line: &str) -> Result<Request, String> {
                     .as_bool()
                     .ok_or_else(|| format!("`rerank` must be true or false, found {value}"))?;
             }
+            "mirrored" => {
+                request.mirrored = value
+                    .as_bool()
+                    .ok_or_else(|| format!("`mirrored` must be true or false, found {value}"))?;
+            }
             other => {
                 return Err(format!(
-                    "unknown field `{other}` (expected `joints`, `k`, `tolerance` or `rerank`)"
+                    "unknown field `{other}` (expected `joints`, `k`, `tolerance`, `rerank` or \
+                     `mirrored`)"
                 ));
             }
         }
@@ -232,12 +248,15 @@ pub fn parse_request(line: &str) -> Result<Request, String> {
     if !joints_given {
         return Err("missing `joints`: an object of joint names to [x, y]".into());
     }
+    if request.mirrored && !request.rerank {
+        return Err("`mirrored` needs the re-ranking (`\"rerank\": false` was given)".into());
+    }
     Ok(request)
 }
 
 /// One ranked result before it becomes JSON: pose, score, fit error, view, and the overlay of
 /// that view's projection onto the sketch (when fitted).
-type Ranked = (u32, u32, Option<f32>, View, Option<Similarity>);
+type Ranked = (u32, u32, Option<f32>, View, Option<Similarity>, bool);
 
 /// Answers a parsed query.
 pub fn answer(db: &Database, request: &Request) -> Answer {
@@ -250,6 +269,7 @@ pub fn answer(db: &Database, request: &Request) -> Answer {
     let fitted = if request.rerank {
         let options = RerankOptions {
             k: request.k,
+            mirrored: request.mirrored,
             ..RerankOptions::default()
         };
         search_and_rerank(db, &request.sketch, &query_options, &options, false).1
@@ -267,6 +287,7 @@ pub fn answer(db: &Database, request: &Request) -> Answer {
                     Some(f.fit.error),
                     f.fit.view,
                     Some(f.fit.overlay),
+                    f.mirrored,
                 )
             })
             .collect()
@@ -280,13 +301,22 @@ pub fn answer(db: &Database, request: &Request) -> Answer {
         result
             .hits
             .iter()
-            .filter_map(|h| Some((h.pose, h.score, None, *views.get(h.view as usize)?, None)))
+            .filter_map(|h| {
+                Some((
+                    h.pose,
+                    h.score,
+                    None,
+                    *views.get(h.view as usize)?,
+                    None,
+                    false,
+                ))
+            })
             .collect()
     };
     let micros = u64::try_from(started.elapsed().as_micros()).unwrap_or(u64::MAX);
     let results = ranked
         .iter()
-        .filter_map(|&(id, score, fit_error, view, overlay)| {
+        .filter_map(|&(id, score, fit_error, view, overlay, mirrored)| {
             let pose = db.pose(id)?;
             let camera = view.camera();
             let projected: [Vec2; JOINT_COUNT] =
@@ -306,6 +336,7 @@ pub fn answer(db: &Database, request: &Request) -> Answer {
                     roll: view.roll_deg,
                 },
                 joints2d: JointMap(laid.map(|p| [p.x, p.y])),
+                mirrored,
             })
         })
         .collect();
@@ -439,6 +470,47 @@ mod tests {
             })
             .collect();
         format!("{{\"joints\": {{{}}}, \"k\": 5}}", parts.join(", "))
+    }
+
+    #[test]
+    fn mirrored_matching_finds_a_pose_labelled_the_wrong_way_round() {
+        let db = synthetic::random_database(60, 5);
+        // The drawing of pose 23 with every left joint named right and the other way round.
+        let line = sketch_json(&db, 23, 5, 250.0)
+            .replace("right_", "tmp_")
+            .replace("left_", "right_")
+            .replace("tmp_", "left_");
+        let as_drawn: Value = serde_json::from_str(&answer_line(&db, &line, 1).unwrap()).unwrap();
+        let first = &as_drawn["results"][0];
+        assert!(first.get("mirrored").is_none(), "{first}");
+        assert!(first["pose"] != 23 || first["fit_error"].as_f64().unwrap() > 0.01);
+        let mirrored_line = line.replace("\"k\": 5", "\"k\": 5, \"mirrored\": true");
+        let mirrored: Value =
+            serde_json::from_str(&answer_line(&db, &mirrored_line, 1).unwrap()).unwrap();
+        let first = &mirrored["results"][0];
+        assert_eq!(first["pose"], 23, "{first}");
+        assert_eq!(first["mirrored"], true);
+        assert!(first["fit_error"].as_f64().unwrap() < 0.01, "{first}");
+        // The pose's left wrist lies where the drawing's "right_wrist" is.
+        let drawn: Value = serde_json::from_str(&line).unwrap();
+        let (laid, at) = (
+            &first["joints2d"]["left_wrist"],
+            &drawn["joints"]["right_wrist"],
+        );
+        for c in 0..2 {
+            let d = laid[c].as_f64().unwrap() - at[c].as_f64().unwrap();
+            assert!(d.abs() < 3.0, "{laid} vs {at}");
+        }
+        let refused = answer_line(
+            &db,
+            &mirrored_line.replace("\"k\": 5", "\"k\": 5, \"rerank\": false"),
+            4,
+        )
+        .unwrap();
+        assert!(
+            refused.contains("line 4") && refused.contains("`mirrored` needs"),
+            "{refused}"
+        );
     }
 
     #[test]

@@ -39,6 +39,18 @@ pub struct Query {
     pub mask: Feature,
 }
 
+/// The sketch with its sides' labels swapped: the point placed as the right elbow becomes the
+/// left elbow and so on, every point where it was. Matching this as well as the sketch finds
+/// poses whose shape fits the drawing whichever side of the figure the artist meant (a figure
+/// seen from behind is easily labelled the wrong way round).
+pub fn sides_swapped(sketch: &Sketch) -> Sketch {
+    let mut swapped = [None; JOINT_COUNT];
+    for joint in Joint::ALL {
+        swapped[joint.mirrored().index()] = sketch[joint.index()];
+    }
+    swapped
+}
+
 /// The scale of a sketch used by the tolerance: the torso length (neck to pelvis), or the
 /// diagonal of the placed joints' bounding box when either is missing. `None` when fewer than two
 /// distinct joints are placed.
