@@ -4,6 +4,10 @@
 //! order (neck, pelvis, both arms). Each iteration is one search for the next sketch of a fixed,
 //! seeded set of 256.
 //!
+//! Group `default_db`: the bit search alone. Group `default_db_rerank`: the whole retrieval
+//! (`search_and_rerank`: bit search, affine pool, view fits, diversity) for the evaluation's
+//! simulated artist's sketches (random camera, bones changed by up to 15 %, 5 % jitter).
+//!
 //! `cargo bench -p kamae-builder --bench search_default`
 
 // criterion's macros generate undocumented items.
@@ -71,7 +75,7 @@ fn bench(c: &mut Criterion) {
 /// camera, bone lengths changed by up to 15%, 5% jitter).
 fn rerank_bench(c: &mut Criterion, db: &Database) {
     use kamae_builder::eval::{Drawing, random_view, simulate_sketch};
-    use kamae_core::fit::{RerankOptions, rerank};
+    use kamae_core::fit::{RerankOptions, search_and_rerank};
     use kamae_core::synthetic::SplitMix64;
     let mut rng = SplitMix64::new(7);
     let mut group = c.benchmark_group("default_db_rerank");
@@ -91,38 +95,33 @@ fn rerank_bench(c: &mut Criterion, db: &Database) {
                 ))
             })
             .collect();
-        for (name, options) in [
-            (
-                "fit100",
-                RerankOptions {
-                    screened: 100,
-                    ..RerankOptions::default()
-                },
-            ),
-            ("screen2000-fit100", RerankOptions::default()),
-            (
-                "screen5000-fit200",
-                RerankOptions {
-                    screened: 5000,
-                    candidates: 200,
-                    ..RerankOptions::default()
-                },
-            ),
+        let previous = RerankOptions {
+            screened: 2000,
+            candidates: 100,
+            affine: 0,
+            ..RerankOptions::default()
+        };
+        for (name, options, histogram) in [
+            // The product's path as `kamae-builder query` runs it.
+            ("default", RerankOptions::default(), false),
+            // The app's: the same plus the score histogram for its plot.
+            ("default-histogram", RerankOptions::default(), true),
+            ("default-either-side", RerankOptions { mirrored: true, ..RerankOptions::default() }, false),
+            // The previous default (bit candidates only), for comparison.
+            ("screen2000-fit100", previous, false),
         ] {
-            let search = SearchOptions {
-                k: options.screened,
-                threads: Threads::Auto,
-                histogram: false,
-            };
             let mut i = 0;
             group.bench_function(format!("joints-{placed}/{name}"), |b| {
                 b.iter(|| {
                     let sketch = &sketches[i % sketches.len()];
                     i += 1;
-                    let hits = db
-                        .search_sketch(sketch, &QueryOptions::default(), &search)
-                        .hits;
-                    black_box(rerank(db, sketch, &hits, &options))
+                    black_box(search_and_rerank(
+                        db,
+                        sketch,
+                        &QueryOptions::default(),
+                        &options,
+                        histogram,
+                    ))
                 })
             });
         }

@@ -25,7 +25,7 @@
 use glam::{Vec2, Vec3};
 use kamae_core::align::{overlay_error, procrustes_3d};
 use kamae_core::db::{Database, NewPose};
-use kamae_core::fit::{RerankOptions, rerank};
+use kamae_core::fit::{RerankOptions, search_and_rerank};
 use kamae_core::joints::{INPUT_ORDER, JOINT_COUNT, Joint, STICK_BONES};
 use kamae_core::query::{Query, QueryOptions, Sketch};
 use kamae_core::search::SearchOptions;
@@ -193,17 +193,13 @@ pub fn retrieve(db: &Database, sketch: &Sketch, method: &Method, k: usize) -> Ve
                 .collect()
         }
         Some(options) => {
-            let pool = options.screened.max(options.candidates).max(k);
-            let result = db.search(
-                &query,
-                &SearchOptions {
-                    k: pool,
-                    histogram: false,
-                    ..SearchOptions::default()
-                },
-            );
+            // The product's path (the app's and `query`'s), without the histogram.
             let options = RerankOptions { k, ..*options };
-            rerank(db, sketch, &result.hits, &options)
+            let query_options = QueryOptions {
+                tolerance: method.tolerance,
+            };
+            search_and_rerank(db, sketch, &query_options, &options, false)
+                .1
                 .iter()
                 .map(|f| (f.hit.pose, f.fit.view))
                 .collect()
@@ -483,80 +479,116 @@ pub struct Row {
     pub cells: Vec<((f32, usize), Cell)>,
 }
 
-/// The methods compared, first the paper's.
+/// The methods compared, first the paper's; the flag marks those run on the paper's database
+/// (dedup at 80). `RerankOptions::default()` is the product's configuration.
 pub fn methods() -> Vec<(Method, bool)> {
-    let plain = RerankOptions {
+    let product = RerankOptions::default();
+    // Fitting only, with no affine pool and no diversity: the earlier steps of the method.
+    let bits_only = RerankOptions {
         screened: 100,
         candidates: 100,
-        k: 20,
+        affine: 0,
+        ..product
+    };
+    let plain = RerankOptions {
         min_pose_distance: 0.0,
         min_frame_gap: 0,
-        mirrored: false,
+        ..bits_only
     };
-    let diverse = RerankOptions {
-        screened: 100,
-        ..RerankOptions::default()
+    let screened = RerankOptions {
+        screened: 2000,
+        candidates: 100,
+        ..bits_only
     };
-    let screened = RerankOptions::default();
+    let method = |name: &str, tolerance: f32, rerank: Option<RerankOptions>| Method {
+        name: name.into(),
+        tolerance,
+        rerank,
+    };
     vec![
+        (method("paper: dedup 80, bit score", 0.0, None), true),
+        (method("all poses, bit score", 0.0, None), false),
+        (method("all poses, fit 100", 0.0, Some(plain)), false),
         (
-            Method {
-                name: "paper: dedup 80, bit score".into(),
-                tolerance: 0.0,
-                rerank: None,
-            },
-            true,
-        ),
-        (
-            Method {
-                name: "all poses, bit score".into(),
-                tolerance: 0.0,
-                rerank: None,
-            },
+            method("all poses, fit 100, diverse", 0.0, Some(bits_only)),
             false,
         ),
         (
-            Method {
-                name: "all poses, fit 100".into(),
-                tolerance: 0.0,
-                rerank: Some(plain),
-            },
+            method(
+                "all poses, screen 2000, fit 100, diverse",
+                0.0,
+                Some(screened),
+            ),
             false,
         ),
         (
-            Method {
-                name: "all poses, fit 100, diverse".into(),
-                tolerance: 0.0,
-                rerank: Some(diverse),
-            },
-            false,
-        ),
-        (
-            Method {
-                name: "all poses, screen 2000, fit 100, diverse".into(),
-                tolerance: 0.0,
-                rerank: Some(screened),
-            },
-            false,
-        ),
-        (
-            Method {
-                name: "all poses, screen 2000, fit 100, diverse, tolerance 0.05".into(),
-                tolerance: 0.05,
-                rerank: Some(screened),
-            },
-            false,
-        ),
-        (
-            Method {
-                name: "all poses, screen 5000, fit 200, diverse".into(),
-                tolerance: 0.0,
-                rerank: Some(RerankOptions {
+            method(
+                "all poses, screen 5000, fit 200, diverse",
+                0.0,
+                Some(RerankOptions {
                     screened: 5000,
                     candidates: 200,
                     ..screened
                 }),
-            },
+            ),
+            false,
+        ),
+        (
+            method(
+                "all poses, screen 2000, fit 100, affine 100, diverse",
+                0.0,
+                Some(RerankOptions {
+                    affine: 100,
+                    ..screened
+                }),
+            ),
+            false,
+        ),
+        (
+            method(
+                "all poses, screen 50, fit 50, affine 100, diverse (default)",
+                0.0,
+                Some(product),
+            ),
+            false,
+        ),
+        (
+            method(
+                "all poses, screen 20, fit 20, affine 100, diverse",
+                0.0,
+                Some(RerankOptions {
+                    screened: 20,
+                    candidates: 20,
+                    ..product
+                }),
+            ),
+            false,
+        ),
+        (
+            method(
+                "all poses, screen 100, fit 50, affine 150, diverse",
+                0.0,
+                Some(RerankOptions {
+                    screened: 100,
+                    affine: 150,
+                    ..product
+                }),
+            ),
+            false,
+        ),
+        (
+            method("default, tolerance 0.05", 0.05, Some(product)),
+            false,
+        ),
+        (
+            method(
+                "default, either side",
+                0.0,
+                Some(RerankOptions {
+                    mirrored: true,
+                    ..product
+                }),
+            ),
             false,
         ),
     ]

@@ -308,11 +308,131 @@ pub struct PoseRef<'a> {
     pub yaw: f32,
 }
 
+/// Every pose's normalised joints (as [`PoseRef::joints`]) stored column by column: for each
+/// joint and axis, one value per pose, padded with zeros to whole [`JointColumns::LANES`]. Scans
+/// over all poses then read contiguous runs that the compiler turns into vector arithmetic.
+#[derive(Clone, Debug)]
+pub struct JointColumns {
+    /// `values[(3 * joint + axis) * padded + pose]`.
+    values: Vec<f32>,
+    /// `whitened[(3 * joint + row) * padded + pose]`: row `row` of `L⁻¹ X`, where `X` is the
+    /// pose's ten joints centred (3 × 10) and `L` the Cholesky factor of `X Xᵀ`; NaN for a pose
+    /// whose joints are (nearly) coplanar. Then for any sketch `s` of all ten joints,
+    /// `|L⁻¹ X s|²` is `bᵀ (X Xᵀ)⁻¹ b` with `b = X s`, what the affine fit explains.
+    whitened: Vec<f32>,
+    poses: usize,
+    padded: usize,
+}
+
+/// Equal when the joints are: the whitened columns derive from them (and hold NaN, which is
+/// never equal to itself).
+impl PartialEq for JointColumns {
+    fn eq(&self, other: &JointColumns) -> bool {
+        self.poses == other.poses && self.padded == other.padded && self.values == other.values
+    }
+}
+
+impl JointColumns {
+    /// Poses per run: the column length is a multiple of it.
+    pub const LANES: usize = 16;
+
+    fn of(joints: &[[Vec3; JOINT_COUNT]]) -> JointColumns {
+        let poses = joints.len();
+        let padded = poses.next_multiple_of(Self::LANES);
+        let mut values = vec![0.0; 3 * JOINT_COUNT * padded];
+        // Padding is NaN, so that it never ranks.
+        let mut whitened = vec![f32::NAN; 3 * JOINT_COUNT * padded];
+        for (p, pose) in joints.iter().enumerate() {
+            for (j, point) in pose.iter().enumerate() {
+                for (axis, v) in point.to_array().into_iter().enumerate() {
+                    values[(3 * j + axis) * padded + p] = v;
+                }
+            }
+            let rows = whiten(pose);
+            for (j, column) in rows.iter().enumerate() {
+                for (row, v) in column.to_array().into_iter().enumerate() {
+                    whitened[(3 * j + row) * padded + p] = v;
+                }
+            }
+        }
+        JointColumns {
+            values,
+            whitened,
+            poses,
+            padded,
+        }
+    }
+
+    /// Poses described (the columns hold zeros after them).
+    pub fn poses(&self) -> usize {
+        self.poses
+    }
+
+    /// Length of every column: poses rounded up to whole [`JointColumns::LANES`].
+    pub fn padded(&self) -> usize {
+        self.padded
+    }
+
+    /// Row `row` (0 to 2) of the whitened joints at joint `joint` for every pose, padded (see
+    /// the field's description: for sketches of all ten joints).
+    pub fn whitened(&self, joint: Joint, row: usize) -> &[f32] {
+        let start = (3 * joint.index() + row.min(2)) * self.padded;
+        &self.whitened[start..start + self.padded]
+    }
+
+    /// Coordinate `axis` (0 = x, 1 = y, 2 = z) of joint `joint` for every pose, padded.
+    pub fn column(&self, joint: Joint, axis: usize) -> &[f32] {
+        let start = (3 * joint.index() + axis.min(2)) * self.padded;
+        &self.values[start..start + self.padded]
+    }
+}
+
+/// `L⁻¹ (x_j − x̄)` for each joint `j`, with `L Lᵀ = Σ (x_j − x̄)(x_j − x̄)ᵀ` (Cholesky); NaN when
+/// that matrix is not clearly positive definite (the joints nearly coplanar).
+fn whiten(joints: &[Vec3; JOINT_COUNT]) -> [Vec3; JOINT_COUNT] {
+    let mean = joints.iter().copied().sum::<Vec3>() / JOINT_COUNT as f32;
+    let centred = joints.map(|x| x - mean);
+    let (mut c11, mut c12, mut c13, mut c22, mut c23, mut c33) = (0.0f32, 0.0, 0.0, 0.0, 0.0, 0.0);
+    for x in &centred {
+        c11 += x.x * x.x;
+        c12 += x.x * x.y;
+        c13 += x.x * x.z;
+        c22 += x.y * x.y;
+        c23 += x.y * x.z;
+        c33 += x.z * x.z;
+    }
+    let nan = [Vec3::NAN; JOINT_COUNT];
+    let trace = c11 + c22 + c33;
+    // The same bound as the general affine kernel's determinant test, on the pivots.
+    let det = c11 * (c22 * c33 - c23 * c23) - c12 * (c12 * c33 - c13 * c23)
+        + c13 * (c12 * c23 - c13 * c22);
+    if det.partial_cmp(&(1e-9 * trace * trace * trace)) != Some(std::cmp::Ordering::Greater) {
+        return nan;
+    }
+    let l11 = c11.sqrt();
+    let l21 = c12 / l11;
+    let l31 = c13 / l11;
+    let l22 = (c22 - l21 * l21).max(0.0).sqrt();
+    let l32 = (c23 - l31 * l21) / l22;
+    let l33 = (c33 - l31 * l31 - l32 * l32).max(0.0).sqrt();
+    if !(l11 > 0.0 && l22 > 0.0 && l33 > 0.0) {
+        return nan;
+    }
+    // Forward substitution: y = L⁻¹ x.
+    centred.map(|x| {
+        let y1 = x.x / l11;
+        let y2 = (x.y - l21 * y1) / l22;
+        let y3 = (x.z - l31 * y1 - l32 * y2) / l33;
+        Vec3::new(y1, y2, y3)
+    })
+}
+
 /// The pose database: stored poses plus the feature index derived from them.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Database {
     stored: StoredDb,
     joints: Vec<[Vec3; JOINT_COUNT]>,
+    columns: JointColumns,
     rotation_start: Vec<u32>,
     translation_start: Vec<u32>,
     index: FeatureIndex,
@@ -538,9 +658,11 @@ impl Database {
         };
         let index = FeatureIndex::from_poses(per_pose.iter().map(|p| p.as_slice()))
             .map_err(|e| DbError::Invalid(e.to_string()))?;
+        let columns = JointColumns::of(&joints);
         Ok(Database {
             stored,
             joints,
+            columns,
             rotation_start,
             translation_start,
             index,
@@ -690,6 +812,11 @@ impl Database {
     /// Number of poses.
     pub fn pose_count(&self) -> usize {
         self.joints.len()
+    }
+
+    /// Every pose's ten joints, column by column, for scans over all poses.
+    pub fn joint_columns(&self) -> &JointColumns {
+        &self.columns
     }
 
     /// Number of features (indexed (pose, view) pairs).

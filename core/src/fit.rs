@@ -8,6 +8,13 @@
 //! scale and translation in closed form ([`fit_similarity`]). The residual, as the mean distance
 //! between sketch and fitted joints in units of the sketch's scale, ranks the candidates; the
 //! fitted view is where the app opens the 3D figure.
+//!
+//! The candidates come from two places. The bit search ranks poses by their best stored view,
+//! so it misses a pose drawn from between the views; [`affine_pool`] ranks *every* pose by how
+//! well any affine camera (a 2×3 projection, which includes every orthographic view) explains
+//! the sketch, in closed form and with no view at all, using columns of joints laid out for
+//! vector arithmetic ([`crate::db::JointColumns`], the kernel in [`crate::kernels`]). The two
+//! pools together find the drawn pose far more often than either (EVALUATION.md).
 
 use crate::align::{Similarity, fit_similarity};
 use crate::db::Database;
@@ -49,17 +56,25 @@ pub struct RerankOptions {
     /// sure) which side of the figure is which. Costs a second search and fit. Honoured by
     /// [`search_and_rerank`]; [`rerank`] fits the sketch as given.
     pub mirrored: bool,
+    /// Poses to fit in full besides the bit search's: the best of all poses by the residual of
+    /// the best affine camera (view-independent, in closed form; see [`affine_pool`]). 0 is
+    /// off. Honoured by [`search_and_rerank`].
+    pub affine: usize,
 }
 
+/// The product's configuration, chosen by `kamae-builder eval` (EVALUATION.md): the bit
+/// search's best 50 poses screened and fitted, plus the 100 best of all poses by the affine
+/// residual, then diversity; 20 results.
 impl Default for RerankOptions {
     fn default() -> Self {
         RerankOptions {
-            screened: 2000,
-            candidates: 100,
+            screened: 50,
+            candidates: 50,
             k: 20,
             min_pose_distance: 0.1,
             min_frame_gap: 30,
             mirrored: false,
+            affine: 100,
         }
     }
 }
@@ -493,8 +508,119 @@ pub fn rerank(
     hits: &[Hit],
     options: &RerankOptions,
 ) -> Vec<FittedHit> {
-    let fitted = fit_candidates(db, sketch, hits, options, false);
+    let fitted = fit_candidates(db, sketch, hits, &[], options, false);
     diversify(db, fitted, options)
+}
+
+/// The `n` poses (not among `exclude`) whose ten joints fit the sketch best through an affine
+/// camera (`sketch ≈ A · joint + t`, any 2×3 `A`): the residual `Σ|s|² − Σ_c b_cᵀ C⁻¹ b_c` of
+/// [`Moments`] in closed form, with no view at all. An orthographic camera is an affine one, so
+/// this residual never exceeds the view fit's: a pose drawn from any angle ranks near the top
+/// whatever the stored views. Each comes back as a [`Hit`] at its best-scoring stored view under
+/// `query`. Empty for fewer than four placed joints (the affine fit is then exact).
+pub fn affine_pool(
+    db: &Database,
+    sketch: &Sketch,
+    query: &crate::Query,
+    n: usize,
+    exclude: &[Hit],
+) -> Vec<Hit> {
+    let Some(placed) = placed_of(sketch) else {
+        return Vec::new();
+    };
+    if placed.count < 4 || n == 0 {
+        return Vec::new();
+    }
+    let centred = CentredSketch::of(&placed);
+    let columns = db.joint_columns();
+    let lanes = crate::db::JointColumns::LANES;
+    let runs = columns.padded() / lanes;
+    // Two halves on the two cores; each keeps its residuals in pose order.
+    let mut placed_columns = [[&[][..]; 3]; JOINT_COUNT];
+    let mut placed_whitened = [[&[][..]; 3]; JOINT_COUNT];
+    for k in 0..centred.count {
+        let Some(joint) = crate::Joint::from_index(centred.joints[k]) else {
+            return Vec::new();
+        };
+        placed_columns[k] = [0, 1, 2].map(|axis| columns.column(joint, axis));
+        placed_whitened[k] = [0, 1, 2].map(|row| columns.whitened(joint, row));
+    }
+    let affine = crate::kernels::AffineSketch {
+        columns: placed_columns,
+        whitened: placed_whitened,
+        sketch: centred.sketch,
+        count: centred.count,
+        ss: centred.ss,
+    };
+    let kernel = crate::Kernel::detect();
+    // Every pose's residual in pose order, the two halves on the two cores.
+    let mut residuals = vec![0.0f32; runs * lanes];
+    if runs >= 512 {
+        let (a, b) = residuals.split_at_mut(runs / 2 * lanes);
+        rayon::join(
+            || kernel.affine_residuals(&affine, 0, a),
+            || kernel.affine_residuals(&affine, runs / 2 * lanes, b),
+        );
+    } else {
+        kernel.affine_residuals(&affine, 0, &mut residuals);
+    }
+    residuals.truncate(columns.poses());
+    for hit in exclude {
+        if let Some(r) = residuals.get_mut(hit.pose as usize) {
+            *r = f32::INFINITY;
+        }
+    }
+    // A bar that about 2n poses pass, from every 16th residual, so that only those few are
+    // collected and ordered (a selection over all of them costs as much as the scan).
+    let bar = {
+        let mut sample: Vec<f32> = residuals
+            .iter()
+            .step_by(16)
+            .copied()
+            .filter(|r| r.is_finite())
+            .collect();
+        let rank = (2 * n).div_ceil(16) + 4;
+        if sample.len() > rank {
+            *sample.select_nth_unstable_by(rank, f32::total_cmp).1
+        } else {
+            f32::INFINITY
+        }
+    };
+    let collect = |bar: f32| -> Vec<(f32, u32)> {
+        residuals
+            .iter()
+            .enumerate()
+            .filter(|&(_, &r)| r <= bar && r.is_finite())
+            .map(|(p, &r)| (r, p as u32))
+            .collect()
+    };
+    let mut ranked = collect(bar);
+    if ranked.len() < n && bar.is_finite() {
+        // The sample misjudged the spread (or many of the best were excluded): take them all.
+        ranked = collect(f32::INFINITY);
+    }
+    if ranked.len() > n {
+        ranked.select_nth_unstable_by(n, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        ranked.truncate(n);
+    }
+    ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let index = db.index();
+    ranked
+        .into_iter()
+        .filter_map(|(_, p)| {
+            let features = index.pose_features(p as usize);
+            let (score, feature) = features
+                .clone()
+                .filter_map(|i| Some((query.score(index.feature(i)?), i)))
+                .min_by_key(|&(score, i)| (std::cmp::Reverse(score), i))?;
+            Some(Hit {
+                pose: p,
+                feature: feature as u32,
+                view: index.view_of(feature)?,
+                score,
+            })
+        })
+        .collect()
 }
 
 /// The screening and the full fit of [`rerank`], best first (equal errors in the bit ranking's
@@ -503,6 +629,7 @@ fn fit_candidates(
     db: &Database,
     sketch: &Sketch,
     hits: &[Hit],
+    extra: &[Hit],
     options: &RerankOptions,
     mirrored: bool,
 ) -> Vec<FittedHit> {
@@ -545,6 +672,8 @@ fn fit_candidates(
         pool.truncate(options.candidates);
     }
     pool.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.feature.cmp(&b.1.feature)));
+    // Extra candidates (not in `hits`) are fitted in full without screening.
+    pool.extend(extra.iter().map(|&hit| (f32::INFINITY, hit)));
     let mut fitted: Vec<FittedHit> = pool
         .par_iter()
         .with_min_len(PARALLEL_MIN_FITTED)
@@ -604,7 +733,18 @@ pub fn search_and_rerank(
         ..crate::SearchOptions::default()
     };
     let result = db.search_sketch(sketch, query_options, &search);
-    let mut fitted = fit_candidates(db, sketch, &result.hits, options, false);
+    let extra = |sketch: &Sketch, hits: &[Hit]| {
+        let query = crate::Query::from_sketch(sketch, query_options);
+        affine_pool(db, sketch, &query, options.affine, hits)
+    };
+    let mut fitted = fit_candidates(
+        db,
+        sketch,
+        &result.hits,
+        &extra(sketch, &result.hits),
+        options,
+        false,
+    );
     if options.mirrored {
         let swapped = crate::query::sides_swapped(sketch);
         let search = crate::SearchOptions {
@@ -612,7 +752,14 @@ pub fn search_and_rerank(
             ..search
         };
         let other = db.search_sketch(&swapped, query_options, &search);
-        fitted.extend(fit_candidates(db, &swapped, &other.hits, options, true));
+        fitted.extend(fit_candidates(
+            db,
+            &swapped,
+            &other.hits,
+            &extra(&swapped, &other.hits),
+            options,
+            true,
+        ));
         // Stable: on equal errors the sketch as drawn comes first.
         fitted.sort_by(|a, b| a.fit.error.total_cmp(&b.fit.error));
     }
@@ -780,6 +927,111 @@ mod tests {
             result.histogram.iter().sum::<u32>() as usize,
             db.feature_count()
         );
+    }
+
+    #[test]
+    fn the_affine_residual_bounds_the_view_fit_from_below() {
+        let db = random_database(37, 12);
+        let mut rng = crate::synthetic::SplitMix64::new(5);
+        for trial in 0..12u32 {
+            let drawn = View {
+                azimuth_deg: rng.range(0.0, 360.0),
+                elevation_deg: rng.range(-40.0, 40.0),
+                roll_deg: rng.range(-10.0, 10.0),
+            };
+            let mut sketch = traced(&db, trial % 37, &drawn);
+            for j in 0..(trial as usize % 5) {
+                sketch[JOINT_COUNT - 1 - j] = None;
+            }
+            let placed = placed_of(&sketch).unwrap();
+            let centred = CentredSketch::of(&placed);
+            let columns = db.joint_columns();
+            for run in 0..columns.padded() / crate::db::JointColumns::LANES {
+                let first = run * crate::db::JointColumns::LANES;
+                for (lane, &fast) in affine_run(&db, &centred, first).iter().enumerate() {
+                    let p = first + lane;
+                    let Some(pose) = db.pose(p as u32) else {
+                        assert!(fast.is_infinite(), "padding lane {p}: {fast}");
+                        continue;
+                    };
+                    // The same residual from the moments, in the scalar way.
+                    let m = Moments::of(pose.joints, &placed);
+                    let inverse = m.xx.inverse();
+                    let slow = m.ss - m.bx.dot(inverse * m.bx) - m.by.dot(inverse * m.by);
+                    assert!(
+                        (fast - slow.max(0.0)).abs() < 1e-3 * (1.0 + slow.abs()),
+                        "{fast} vs {slow}"
+                    );
+                    // An orthographic camera is an affine one: the view fit can only do worse.
+                    let fit = fit_placed(pose.joints, &placed, View::default()).unwrap();
+                    let fitted_sum = moments_residual_at_fit(pose.joints, &placed, &fit);
+                    assert!(
+                        fast <= fitted_sum + 1e-4,
+                        "pose {p}: affine {fast} > fitted {fitted_sum}"
+                    );
+                }
+            }
+            // The traced pose fits exactly.
+            let fast = affine_run(&db, &centred, 0);
+            let traced_pose = (trial % 37) as usize;
+            if traced_pose < crate::db::JointColumns::LANES {
+                assert!(fast[traced_pose] < 1e-4, "{}", fast[traced_pose]);
+            }
+        }
+    }
+
+    /// The affine residuals of poses `first..first + LANES`, on every kernel this CPU has
+    /// (which must agree).
+    fn affine_run(db: &Database, centred: &CentredSketch, first: usize) -> Vec<f32> {
+        let columns = db.joint_columns();
+        let mut placed_columns = [[&[][..]; 3]; JOINT_COUNT];
+        let mut placed_whitened = [[&[][..]; 3]; JOINT_COUNT];
+        for k in 0..centred.count {
+            let joint = crate::Joint::from_index(centred.joints[k]).unwrap();
+            placed_columns[k] = [0, 1, 2].map(|axis| columns.column(joint, axis));
+            placed_whitened[k] = [0, 1, 2].map(|row| columns.whitened(joint, row));
+        }
+        let affine = crate::kernels::AffineSketch {
+            columns: placed_columns,
+            whitened: placed_whitened,
+            sketch: centred.sketch,
+            count: centred.count,
+            ss: centred.ss,
+        };
+        let lanes = crate::db::JointColumns::LANES;
+        let mut first_answer = None;
+        for kernel in crate::Kernel::available() {
+            let mut out = vec![0.0; lanes];
+            kernel.affine_residuals(&affine, first, &mut out);
+            match &first_answer {
+                None => first_answer = Some(out),
+                Some(expected) => {
+                    for (a, b) in out.iter().zip(expected) {
+                        assert!(
+                            a == b || (a - b).abs() < 1e-4 * (1.0 + b.abs()),
+                            "{kernel:?}: {a} vs {b}"
+                        );
+                    }
+                }
+            }
+        }
+        first_answer.unwrap()
+    }
+
+    /// The sum of squared distances of a view fit (what the pattern search minimises).
+    fn moments_residual_at_fit(
+        joints: &[Vec3; JOINT_COUNT],
+        placed: &Placed,
+        fit: &ViewFit,
+    ) -> f32 {
+        let camera = fit.view.camera();
+        (0..placed.count)
+            .map(|k| {
+                let a = fit.overlay.apply(camera.project(joints[placed.joints[k]]));
+                let s = placed.sketch[k] * placed.scale + placed.origin;
+                (a - s).length_squared() / (placed.scale * placed.scale)
+            })
+            .sum()
     }
 
     #[test]

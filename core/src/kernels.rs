@@ -197,6 +197,202 @@ impl Kernel {
     }
 }
 
+/// Poses per run of the affine kernel (the columns' padding, [`crate::db::JointColumns::LANES`]).
+const LANES: usize = crate::db::JointColumns::LANES;
+
+/// A sketch as the affine kernel reads it: for each placed joint its three coordinate columns
+/// (over all poses) and its point, centred over the placed joints.
+pub(crate) struct AffineSketch<'a> {
+    /// `columns[k]` = the x, y and z columns of the `k`-th placed joint.
+    pub columns: [[&'a [f32]; 3]; crate::joints::JOINT_COUNT],
+    /// `whitened[k]` = the three whitened rows at the `k`-th placed joint (used when all ten
+    /// are placed).
+    pub whitened: [[&'a [f32]; 3]; crate::joints::JOINT_COUNT],
+    /// The placed points, centred (they sum to zero).
+    pub sketch: [glam::Vec2; crate::joints::JOINT_COUNT],
+    /// Placed joints.
+    pub count: usize,
+    /// `Σ |sketch|²`.
+    pub ss: f32,
+}
+
+/// The affine residuals ([`crate::fit::affine_pool`]) of poses `first..first + LANES`, lane by lane in
+/// plain arrays so that the compiler vectorises it; infinite where the placed joints are
+/// nearly coplanar (no affine camera is determined) and for padding.
+#[inline(always)]
+fn affine_run(sketch: &AffineSketch<'_>, first: usize) -> [f32; LANES] {
+    const L: usize = LANES;
+    let zero = [0.0f32; L];
+    let (mut sx, mut sy, mut sz) = (zero, zero, zero);
+    let (mut xx, mut xy, mut xz, mut yy, mut yz, mut zz) = (zero, zero, zero, zero, zero, zero);
+    let (mut ax, mut ay, mut az, mut bx, mut by, mut bz) = (zero, zero, zero, zero, zero, zero);
+    for k in 0..sketch.count {
+        let run = |axis: usize| -> &[f32; L] {
+            sketch.columns[k][axis]
+                .get(first..first + L)
+                .and_then(|r| r.try_into().ok())
+                .unwrap_or(&[0.0; L])
+        };
+        let (x, y, z) = (run(0), run(1), run(2));
+        let s = sketch.sketch[k];
+        for l in 0..L {
+            sx[l] += x[l];
+            sy[l] += y[l];
+            sz[l] += z[l];
+            xx[l] += x[l] * x[l];
+            xy[l] += x[l] * y[l];
+            xz[l] += x[l] * z[l];
+            yy[l] += y[l] * y[l];
+            yz[l] += y[l] * z[l];
+            zz[l] += z[l] * z[l];
+            // With the sketch centred, b = Σ x s needs no centring of the joints.
+            ax[l] += x[l] * s.x;
+            ay[l] += y[l] * s.x;
+            az[l] += z[l] * s.x;
+            bx[l] += x[l] * s.y;
+            by[l] += y[l] * s.y;
+            bz[l] += z[l] * s.y;
+        }
+    }
+    let inv_n = 1.0 / sketch.count as f32;
+    let mut out = [f32::INFINITY; L];
+    for l in 0..L {
+        // The centred second moments C = Σ x xᵀ − n x̄ x̄ᵀ.
+        let (mx, my, mz) = (sx[l] * inv_n, sy[l] * inv_n, sz[l] * inv_n);
+        let c11 = xx[l] - sx[l] * mx;
+        let c12 = xy[l] - sx[l] * my;
+        let c13 = xz[l] - sx[l] * mz;
+        let c22 = yy[l] - sy[l] * my;
+        let c23 = yz[l] - sy[l] * mz;
+        let c33 = zz[l] - sz[l] * mz;
+        // bᵀ C⁻¹ b = bᵀ adj(C) b / det C.
+        let (a11, a12, a13) = (
+            c22 * c33 - c23 * c23,
+            c13 * c23 - c12 * c33,
+            c12 * c23 - c13 * c22,
+        );
+        let (a22, a23, a33) = (
+            c11 * c33 - c13 * c13,
+            c12 * c13 - c11 * c23,
+            c11 * c22 - c12 * c12,
+        );
+        let det = c11 * a11 + c12 * a12 + c13 * a13;
+        let trace = c11 + c22 + c33;
+        let form = |u: f32, v: f32, w: f32| {
+            u * (a11 * u + a12 * v + a13 * w)
+                + v * (a12 * u + a22 * v + a23 * w)
+                + w * (a13 * u + a23 * v + a33 * w)
+        };
+        let explained = (form(ax[l], ay[l], az[l]) + form(bx[l], by[l], bz[l])) / det;
+        let residual = (sketch.ss - explained).max(0.0);
+        // Coplanar joints (or padding) leave C singular: no affine camera is determined.
+        out[l] = if det > 1e-9 * trace * trace * trace {
+            residual
+        } else {
+            f32::INFINITY
+        };
+    }
+    out
+}
+
+/// [`affine_run`] for a sketch of all ten joints from the whitened columns
+/// ([`crate::db::JointColumns::whitened`]): `Σ|s|² − |L⁻¹ X s|²`, six sums per pose.
+#[inline(always)]
+fn affine_run_whitened(sketch: &AffineSketch<'_>, first: usize) -> [f32; LANES] {
+    const L: usize = LANES;
+    let zero = [0.0f32; L];
+    let (mut x1, mut x2, mut x3, mut y1, mut y2, mut y3) = (zero, zero, zero, zero, zero, zero);
+    for k in 0..sketch.count {
+        let run = |row: usize| -> &[f32; L] {
+            sketch.whitened[k][row]
+                .get(first..first + L)
+                .and_then(|r| r.try_into().ok())
+                .unwrap_or(&[0.0; L])
+        };
+        let (w1, w2, w3) = (run(0), run(1), run(2));
+        let s = sketch.sketch[k];
+        for l in 0..L {
+            x1[l] += w1[l] * s.x;
+            x2[l] += w2[l] * s.x;
+            x3[l] += w3[l] * s.x;
+            y1[l] += w1[l] * s.y;
+            y2[l] += w2[l] * s.y;
+            y3[l] += w3[l] * s.y;
+        }
+    }
+    let mut out = [0.0f32; L];
+    for l in 0..L {
+        let explained = x1[l] * x1[l]
+            + x2[l] * x2[l]
+            + x3[l] * x3[l]
+            + y1[l] * y1[l]
+            + y2[l] * y2[l]
+            + y3[l] * y3[l];
+        // Coplanar poses and padding have NaN columns, hence a NaN `explained`.
+        out[l] = if explained.is_nan() {
+            f32::INFINITY
+        } else {
+            (sketch.ss - explained).max(0.0)
+        };
+    }
+    out
+}
+
+/// `out[i]` = the affine residual of pose `first + i`, run by run.
+#[inline(always)]
+fn affine_body(sketch: &AffineSketch<'_>, first: usize, out: &mut [f32]) {
+    let whitened = sketch.count == crate::joints::JOINT_COUNT;
+    for (run, chunk) in out.chunks_mut(LANES).enumerate() {
+        let residuals = if whitened {
+            affine_run_whitened(sketch, first + run * LANES)
+        } else {
+            affine_run(sketch, first + run * LANES)
+        };
+        chunk.copy_from_slice(&residuals[..chunk.len()]);
+    }
+}
+
+fn affine_portable(sketch: &AffineSketch<'_>, first: usize, out: &mut [f32]) {
+    affine_body(sketch, first, out);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn affine_avx2(sketch: &AffineSketch<'_>, first: usize, out: &mut [f32]) {
+    affine_body(sketch, first, out);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,avx512f")]
+fn affine_avx512(sketch: &AffineSketch<'_>, first: usize, out: &mut [f32]) {
+    affine_body(sketch, first, out);
+}
+
+impl Kernel {
+    /// The affine residuals of poses `first..first + out.len()` (`first` a multiple of
+    /// [`crate::db::JointColumns::LANES`]) with the vector width of this kernel: 4 lanes on
+    /// the portable (SSE2) build, 8 with AVX2, 16 with AVX-512.
+    pub(crate) fn affine_residuals(self, sketch: &AffineSketch<'_>, first: usize, out: &mut [f32]) {
+        let kernel = if self.is_available() {
+            self
+        } else {
+            Kernel::Portable
+        };
+        match kernel {
+            Kernel::Portable | Kernel::Popcnt => affine_portable(sketch, first, out),
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `kernel` is available, so `is_x86_feature_detected!` confirmed AVX2
+            // (`Kernel::detected` lists Avx2 only then).
+            Kernel::Avx2 => unsafe { affine_avx2(sketch, first, out) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: as above; Avx512 is listed only after AVX2 and AVX-512 F were detected.
+            Kernel::Avx512 => unsafe { affine_avx512(sketch, first, out) },
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => affine_portable(sketch, first, out),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
