@@ -106,7 +106,14 @@ fn rerank_bench(c: &mut Criterion, db: &Database) {
             ("default", RerankOptions::default(), false),
             // The app's: the same plus the score histogram for its plot.
             ("default-histogram", RerankOptions::default(), true),
-            ("default-either-side", RerankOptions { mirrored: true, ..RerankOptions::default() }, false),
+            (
+                "default-either-side",
+                RerankOptions {
+                    mirrored: true,
+                    ..RerankOptions::default()
+                },
+                false,
+            ),
             // The previous default (bit candidates only), for comparison.
             ("screen2000-fit100", previous, false),
         ] {

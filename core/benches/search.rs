@@ -10,6 +10,8 @@
 //!   that justifies `kernels.rs`'s `unsafe`), in cache and out of it.
 //! * `threads`: one against two threads at several sizes (picks `PARALLEL_MIN_FEATURES`).
 //! * `histogram`: the cost of counting the score histogram.
+//! * `affine`: the affine candidate pool of the re-ranking on every kernel this CPU can run
+//!   (the benchmark behind that kernel's `unsafe`).
 //!
 //! Each run takes a few minutes on two cores; `-- <filter>` runs one group, e.g.
 //! `cargo bench -p kamae-core -- kernels`.
@@ -175,11 +177,48 @@ fn histogram(c: &mut Criterion) {
     group.finish();
 }
 
+/// The affine candidate pool (`kamae_core::fit::affine_pool`) on every kernel this CPU can run:
+/// the benchmark behind its `#[target_feature]` variants. A synthetic database of 49,401 poses,
+/// the default database's size.
+fn affine(c: &mut Criterion) {
+    use kamae_core::fit::affine_pool_with_kernel;
+    let db = kamae_core::synthetic::random_database(49_401, 11);
+    let mut rng = SplitMix64::new(3);
+    let camera = kamae_core::View::new(37.0, 12.0).camera();
+    let mut group = c.benchmark_group("affine");
+    group.throughput(Throughput::Elements(db.pose_count() as u64));
+    for placed in [10usize, 6] {
+        let pose = db
+            .pose(rng.below(db.pose_count() as u64) as u32)
+            .map(|p| *p.joints);
+        let Some(joints) = pose else {
+            continue;
+        };
+        let mut sketch: Sketch = [None; JOINT_COUNT];
+        for joint in &INPUT_ORDER[..placed] {
+            let p = camera.project(joints[joint.index()]) * 300.0;
+            sketch[joint.index()] = Some(p + Vec2::new(rng.range(-4.0, 4.0), rng.range(-4.0, 4.0)));
+        }
+        let query = Query::from_sketch(&sketch, &QueryOptions::default());
+        for kernel in Kernel::available() {
+            group.bench_function(
+                BenchmarkId::new(kernel.name(), format!("{placed}-joint")),
+                |b| {
+                    b.iter(|| {
+                        affine_pool_with_kernel(&db, black_box(&sketch), &query, 100, &[], kernel)
+                    })
+                },
+            );
+        }
+    }
+    group.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default()
         .warm_up_time(Duration::from_secs(1))
         .measurement_time(Duration::from_secs(3));
-    targets = search, bandwidth, kernels, threads, histogram
+    targets = search, bandwidth, kernels, threads, histogram, affine
 }
 criterion_main!(benches);

@@ -315,7 +315,8 @@ pub struct PoseRef<'a> {
 pub struct JointColumns {
     /// `values[(3 * joint + axis) * padded + pose]`.
     values: Vec<f32>,
-    /// `whitened[(3 * joint + row) * padded + pose]`: row `row` of `L⁻¹ X`, where `X` is the
+    /// `whitened[((run * JOINT_COUNT + joint) * 3 + row) * LANES + lane]` for pose
+    /// `run * LANES + lane` (a run's values contiguous): row `row` of `L⁻¹ X`, where `X` is the
     /// pose's ten joints centred (3 × 10) and `L` the Cholesky factor of `X Xᵀ`; NaN for a pose
     /// whose joints are (nearly) coplanar. Then for any sketch `s` of all ten joints,
     /// `|L⁻¹ X s|²` is `bᵀ (X Xᵀ)⁻¹ b` with `b = X s`, what the affine fit explains.
@@ -349,9 +350,10 @@ impl JointColumns {
                 }
             }
             let rows = whiten(pose);
+            let (run, lane) = (p / Self::LANES, p % Self::LANES);
             for (j, column) in rows.iter().enumerate() {
                 for (row, v) in column.to_array().into_iter().enumerate() {
-                    whitened[(3 * j + row) * padded + p] = v;
+                    whitened[((run * JOINT_COUNT + j) * 3 + row) * Self::LANES + lane] = v;
                 }
             }
         }
@@ -373,11 +375,12 @@ impl JointColumns {
         self.padded
     }
 
-    /// Row `row` (0 to 2) of the whitened joints at joint `joint` for every pose, padded (see
-    /// the field's description: for sketches of all ten joints).
-    pub fn whitened(&self, joint: Joint, row: usize) -> &[f32] {
-        let start = (3 * joint.index() + row.min(2)) * self.padded;
-        &self.whitened[start..start + self.padded]
+    /// The whitened joints of every pose, run by run: for poses `run * LANES..(run + 1) *
+    /// LANES`, the `3 * JOINT_COUNT * LANES` values from `run * 3 * JOINT_COUNT * LANES` on,
+    /// joint by joint, row by row, lane by lane (for sketches of all ten joints; see the
+    /// field's description).
+    pub fn whitened_runs(&self) -> &[f32] {
+        &self.whitened
     }
 
     /// Coordinate `axis` (0 = x, 1 = y, 2 = z) of joint `joint` for every pose, padded.

@@ -384,12 +384,14 @@ fn fit_placed(joints: &[Vec3; JOINT_COUNT], placed: &Placed, start: View) -> Opt
         best = (affine.0, affine.1.clamp(-89.5, 89.5));
         best_value = v;
     }
-    // Pattern search: try the four neighbours, move to the best, halve the step when none helps.
+    // Pattern search: try the four neighbours, move to the best, halve the step when none helps;
+    // from 2 degrees down to 0.5 (both start directions are usually within a few degrees, and a
+    // larger start or a finer end changed no hit of the evaluation).
     // Neighbours' sines and cosines come from the current ones by the angle-addition formulas
     // (one `sin_cos` per step size rather than two per neighbour).
     let mut at = Direction::new(best.0, best.1);
-    let mut step = 8.0f32;
-    while step > 0.25 {
+    let mut step = 2.0f32;
+    while step > 0.4 {
         let turn = step.to_radians().sin_cos();
         let mut moved = false;
         for (daz, del) in [(1.0f32, 0.0f32), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)] {
@@ -525,6 +527,48 @@ pub fn affine_pool(
     n: usize,
     exclude: &[Hit],
 ) -> Vec<Hit> {
+    affine_pool_with_kernel(db, sketch, query, n, exclude, crate::Kernel::detect())
+}
+
+/// The affine kernel's view of a sketch: the columns of its placed joints.
+fn affine_sketch<'a>(
+    columns: &'a crate::db::JointColumns,
+    centred: &CentredSketch,
+) -> crate::kernels::AffineSketch<'a> {
+    let mut placed_columns = [[&[][..]; 3]; JOINT_COUNT];
+    for (slot, &index) in placed_columns
+        .iter_mut()
+        .zip(&centred.joints[..centred.count])
+    {
+        // Placed joints are valid indices by construction (`placed_of`).
+        if let Some(joint) = crate::Joint::from_index(index) {
+            *slot = [0, 1, 2].map(|axis| columns.column(joint, axis));
+        }
+    }
+    crate::kernels::AffineSketch {
+        columns: placed_columns,
+        whitened: columns.whitened_runs(),
+        sketch: centred.sketch,
+        count: centred.count,
+        ss: centred.ss,
+    }
+}
+
+thread_local! {
+    /// The residual buffer of this thread's last [`affine_pool`].
+    static RESIDUALS: std::cell::Cell<Vec<f32>> = const { std::cell::Cell::new(Vec::new()) };
+}
+
+/// [`affine_pool`] with a given kernel for the residuals (for benchmarks; one this CPU cannot
+/// run falls back to the portable one).
+pub fn affine_pool_with_kernel(
+    db: &Database,
+    sketch: &Sketch,
+    query: &crate::Query,
+    n: usize,
+    exclude: &[Hit],
+    kernel: crate::Kernel,
+) -> Vec<Hit> {
     let Some(placed) = placed_of(sketch) else {
         return Vec::new();
     };
@@ -535,26 +579,13 @@ pub fn affine_pool(
     let columns = db.joint_columns();
     let lanes = crate::db::JointColumns::LANES;
     let runs = columns.padded() / lanes;
-    // Two halves on the two cores; each keeps its residuals in pose order.
-    let mut placed_columns = [[&[][..]; 3]; JOINT_COUNT];
-    let mut placed_whitened = [[&[][..]; 3]; JOINT_COUNT];
-    for k in 0..centred.count {
-        let Some(joint) = crate::Joint::from_index(centred.joints[k]) else {
-            return Vec::new();
-        };
-        placed_columns[k] = [0, 1, 2].map(|axis| columns.column(joint, axis));
-        placed_whitened[k] = [0, 1, 2].map(|row| columns.whitened(joint, row));
-    }
-    let affine = crate::kernels::AffineSketch {
-        columns: placed_columns,
-        whitened: placed_whitened,
-        sketch: centred.sketch,
-        count: centred.count,
-        ss: centred.ss,
-    };
-    let kernel = crate::Kernel::detect();
+    let affine = affine_sketch(columns, &centred);
     // Every pose's residual in pose order, the two halves on the two cores.
-    let mut residuals = vec![0.0f32; runs * lanes];
+    // The buffer is kept per thread: at 200 KB a fresh one per query would be fresh pages
+    // from the kernel every time.
+    let mut residuals = RESIDUALS.with(|r| r.take());
+    residuals.clear();
+    residuals.resize(runs * lanes, 0.0);
     if runs >= 512 {
         let (a, b) = residuals.split_at_mut(runs / 2 * lanes);
         rayon::join(
@@ -603,6 +634,7 @@ pub fn affine_pool(
         ranked.select_nth_unstable_by(n, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         ranked.truncate(n);
     }
+    RESIDUALS.with(|r| r.set(residuals));
     ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     let index = db.index();
     ranked
@@ -983,21 +1015,7 @@ mod tests {
     /// The affine residuals of poses `first..first + LANES`, on every kernel this CPU has
     /// (which must agree).
     fn affine_run(db: &Database, centred: &CentredSketch, first: usize) -> Vec<f32> {
-        let columns = db.joint_columns();
-        let mut placed_columns = [[&[][..]; 3]; JOINT_COUNT];
-        let mut placed_whitened = [[&[][..]; 3]; JOINT_COUNT];
-        for k in 0..centred.count {
-            let joint = crate::Joint::from_index(centred.joints[k]).unwrap();
-            placed_columns[k] = [0, 1, 2].map(|axis| columns.column(joint, axis));
-            placed_whitened[k] = [0, 1, 2].map(|row| columns.whitened(joint, row));
-        }
-        let affine = crate::kernels::AffineSketch {
-            columns: placed_columns,
-            whitened: placed_whitened,
-            sketch: centred.sketch,
-            count: centred.count,
-            ss: centred.ss,
-        };
+        let affine = affine_sketch(db.joint_columns(), centred);
         let lanes = crate::db::JointColumns::LANES;
         let mut first_answer = None;
         for kernel in crate::Kernel::available() {

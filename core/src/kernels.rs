@@ -205,9 +205,8 @@ const LANES: usize = crate::db::JointColumns::LANES;
 pub(crate) struct AffineSketch<'a> {
     /// `columns[k]` = the x, y and z columns of the `k`-th placed joint.
     pub columns: [[&'a [f32]; 3]; crate::joints::JOINT_COUNT],
-    /// `whitened[k]` = the three whitened rows at the `k`-th placed joint (used when all ten
-    /// are placed).
-    pub whitened: [[&'a [f32]; 3]; crate::joints::JOINT_COUNT],
+    /// [`crate::db::JointColumns::whitened_runs`] (used when all ten joints are placed).
+    pub whitened: &'a [f32],
     /// The placed points, centred (they sum to zero).
     pub sketch: [glam::Vec2; crate::joints::JOINT_COUNT],
     /// Placed joints.
@@ -300,24 +299,28 @@ fn affine_run(sketch: &AffineSketch<'_>, first: usize) -> [f32; LANES] {
 #[inline(always)]
 fn affine_run_whitened(sketch: &AffineSketch<'_>, first: usize) -> [f32; LANES] {
     const L: usize = LANES;
+    const J: usize = crate::joints::JOINT_COUNT;
+    let start = first / L * 3 * J * L;
+    let Some(block) = sketch
+        .whitened
+        .get(start..start + 3 * J * L)
+        .and_then(|b| <&[f32; 3 * J * L]>::try_from(b).ok())
+    else {
+        return [f32::INFINITY; L];
+    };
     let zero = [0.0f32; L];
     let (mut x1, mut x2, mut x3, mut y1, mut y2, mut y3) = (zero, zero, zero, zero, zero, zero);
-    for k in 0..sketch.count {
-        let run = |row: usize| -> &[f32; L] {
-            sketch.whitened[k][row]
-                .get(first..first + L)
-                .and_then(|r| r.try_into().ok())
-                .unwrap_or(&[0.0; L])
-        };
-        let (w1, w2, w3) = (run(0), run(1), run(2));
-        let s = sketch.sketch[k];
+    // All ten joints are placed, in index order.
+    for (j, s) in sketch.sketch.iter().enumerate() {
+        let at = |row: usize| (3 * j + row) * L;
         for l in 0..L {
-            x1[l] += w1[l] * s.x;
-            x2[l] += w2[l] * s.x;
-            x3[l] += w3[l] * s.x;
-            y1[l] += w1[l] * s.y;
-            y2[l] += w2[l] * s.y;
-            y3[l] += w3[l] * s.y;
+            let (w1, w2, w3) = (block[at(0) + l], block[at(1) + l], block[at(2) + l]);
+            x1[l] += w1 * s.x;
+            x2[l] += w2 * s.x;
+            x3[l] += w3 * s.x;
+            y1[l] += w1 * s.y;
+            y2[l] += w2 * s.y;
+            y3[l] += w3 * s.y;
         }
     }
     let mut out = [0.0f32; L];
