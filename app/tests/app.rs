@@ -801,6 +801,17 @@ fn escape_closes_the_about_box_and_the_file_dialog_still_opens() {
     assert!(harness.query_by_label("Folder or file path").is_none());
 }
 
+/// The poses of the results shown, in order.
+fn result_poses(harness: &Harness<'_, KamaeApp>) -> Vec<u32> {
+    harness
+        .state()
+        .search_result()
+        .hits
+        .iter()
+        .map(|h| h.pose)
+        .collect()
+}
+
 #[test]
 fn either_side_matches_a_figure_labelled_the_wrong_way_round() {
     let mut harness = harness();
@@ -808,13 +819,7 @@ fn either_side_matches_a_figure_labelled_the_wrong_way_round() {
     place_figure(&mut harness);
     settle(&mut harness);
     assert!(!harness.state().settings().search.mirrored);
-    let before: Vec<u32> = harness
-        .state()
-        .search_result()
-        .hits
-        .iter()
-        .map(|h| h.pose)
-        .collect();
+    let before = result_poses(&harness);
     assert!(
         before
             .iter()
@@ -824,13 +829,7 @@ fn either_side_matches_a_figure_labelled_the_wrong_way_round() {
     harness.get_by_label("Either side").click();
     settle(&mut harness);
     assert!(harness.state().settings().search.mirrored);
-    let after: Vec<u32> = harness
-        .state()
-        .search_result()
-        .hits
-        .iter()
-        .map(|h| h.pose)
-        .collect();
+    let after = result_poses(&harness);
     assert!(!after.is_empty());
     // Both readings compete: the figure as placed has no privileged side among random poses,
     // so some of the best matches now come from the swapped reading.
@@ -841,12 +840,6 @@ fn either_side_matches_a_figure_labelled_the_wrong_way_round() {
     // Off again, the ranking is the one of the sketch as drawn.
     harness.get_by_label("Either side").click();
     settle(&mut harness);
-    let again: Vec<u32> = harness
-        .state()
-        .search_result()
-        .hits
-        .iter()
-        .map(|h| h.pose)
-        .collect();
+    let again = result_poses(&harness);
     assert_eq!(again, before);
 }
