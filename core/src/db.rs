@@ -311,49 +311,54 @@ pub struct PoseRef<'a> {
 /// Every pose's normalised joints (as [`PoseRef::joints`]) stored column by column: for each
 /// joint and axis, one value per pose, padded with zeros to whole [`JointColumns::LANES`]. Scans
 /// over all poses then read contiguous runs that the compiler turns into vector arithmetic.
-#[derive(Clone, Debug)]
+///
+/// Values are 16-bit integers, half the memory of `f32`, because the scan that reads them (the
+/// affine pool) is bound by memory bandwidth: joints in millimetres, which is exactly how the
+/// file stores them, and the whitened joints in units of 1 / [`JointColumns::WHITENED_SCALE`]
+/// (they lie within ±1).
+#[derive(Clone, Debug, PartialEq)]
 pub struct JointColumns {
-    /// `values[(3 * joint + axis) * padded + pose]`.
-    values: Vec<f32>,
+    /// `values[(3 * joint + axis) * padded + pose]`, millimetres.
+    values: Vec<i16>,
     /// `whitened[((run * JOINT_COUNT + joint) * 3 + row) * LANES + lane]` for pose
     /// `run * LANES + lane` (a run's values contiguous): row `row` of `L⁻¹ X`, where `X` is the
-    /// pose's ten joints centred (3 × 10) and `L` the Cholesky factor of `X Xᵀ`; NaN for a pose
-    /// whose joints are (nearly) coplanar. Then for any sketch `s` of all ten joints,
-    /// `|L⁻¹ X s|²` is `bᵀ (X Xᵀ)⁻¹ b` with `b = X s`, what the affine fit explains.
-    whitened: Vec<f32>,
+    /// pose's ten joints centred (3 × 10) and `L` the Cholesky factor of `X Xᵀ`, times
+    /// `WHITENED_SCALE`; zero for a pose whose joints are (nearly) coplanar (then nothing is
+    /// explained and the pose ranks last). For any sketch `s` of all ten joints, `|L⁻¹ X s|²`
+    /// is `bᵀ (X Xᵀ)⁻¹ b` with `b = X s`, what the affine fit explains. The rows of `L⁻¹ X` are
+    /// orthonormal, so every entry lies within ±1.
+    whitened: Vec<i16>,
     poses: usize,
     padded: usize,
-}
-
-/// Equal when the joints are: the whitened columns derive from them (and hold NaN, which is
-/// never equal to itself).
-impl PartialEq for JointColumns {
-    fn eq(&self, other: &JointColumns) -> bool {
-        self.poses == other.poses && self.padded == other.padded && self.values == other.values
-    }
 }
 
 impl JointColumns {
     /// Poses per run: the column length is a multiple of it.
     pub const LANES: usize = 16;
+    /// The whitened joints' unit: a stored value `v` stands for `v / WHITENED_SCALE`.
+    pub const WHITENED_SCALE: f32 = 32767.0;
 
     fn of(joints: &[[Vec3; JOINT_COUNT]]) -> JointColumns {
         let poses = joints.len();
         let padded = poses.next_multiple_of(Self::LANES);
-        let mut values = vec![0.0; 3 * JOINT_COUNT * padded];
-        // Padding is NaN, so that it never ranks.
-        let mut whitened = vec![f32::NAN; 3 * JOINT_COUNT * padded];
+        let mut values = vec![0i16; 3 * JOINT_COUNT * padded];
+        let mut whitened = vec![0i16; 3 * JOINT_COUNT * padded];
+        // Both conversions saturate (`as` from f32), and NaN becomes 0.
+        let millimetres = |v: f32| (v * MILLIMETRES_PER_METRE).round() as i16;
+        let unit = |v: f32| (v * Self::WHITENED_SCALE).round() as i16;
         for (p, pose) in joints.iter().enumerate() {
             for (j, point) in pose.iter().enumerate() {
                 for (axis, v) in point.to_array().into_iter().enumerate() {
-                    values[(3 * j + axis) * padded + p] = v;
+                    values[(3 * j + axis) * padded + p] = millimetres(v);
                 }
             }
-            let rows = whiten(pose);
+            let Some(rows) = whiten(pose) else {
+                continue;
+            };
             let (run, lane) = (p / Self::LANES, p % Self::LANES);
             for (j, column) in rows.iter().enumerate() {
                 for (row, v) in column.to_array().into_iter().enumerate() {
-                    whitened[((run * JOINT_COUNT + j) * 3 + row) * Self::LANES + lane] = v;
+                    whitened[((run * JOINT_COUNT + j) * 3 + row) * Self::LANES + lane] = unit(v);
                 }
             }
         }
@@ -379,20 +384,21 @@ impl JointColumns {
     /// LANES`, the `3 * JOINT_COUNT * LANES` values from `run * 3 * JOINT_COUNT * LANES` on,
     /// joint by joint, row by row, lane by lane (for sketches of all ten joints; see the
     /// field's description).
-    pub fn whitened_runs(&self) -> &[f32] {
+    pub fn whitened_runs(&self) -> &[i16] {
         &self.whitened
     }
 
-    /// Coordinate `axis` (0 = x, 1 = y, 2 = z) of joint `joint` for every pose, padded.
-    pub fn column(&self, joint: Joint, axis: usize) -> &[f32] {
+    /// Coordinate `axis` (0 = x, 1 = y, 2 = z) of joint `joint` for every pose, padded, in
+    /// millimetres.
+    pub fn column(&self, joint: Joint, axis: usize) -> &[i16] {
         let start = (3 * joint.index() + axis.min(2)) * self.padded;
         &self.values[start..start + self.padded]
     }
 }
 
-/// `L⁻¹ (x_j − x̄)` for each joint `j`, with `L Lᵀ = Σ (x_j − x̄)(x_j − x̄)ᵀ` (Cholesky); NaN when
-/// that matrix is not clearly positive definite (the joints nearly coplanar).
-fn whiten(joints: &[Vec3; JOINT_COUNT]) -> [Vec3; JOINT_COUNT] {
+/// `L⁻¹ (x_j − x̄)` for each joint `j`, with `L Lᵀ = Σ (x_j − x̄)(x_j − x̄)ᵀ` (Cholesky); `None`
+/// when that matrix is not clearly positive definite (the joints nearly coplanar).
+fn whiten(joints: &[Vec3; JOINT_COUNT]) -> Option<[Vec3; JOINT_COUNT]> {
     let mean = joints.iter().copied().sum::<Vec3>() / JOINT_COUNT as f32;
     let centred = joints.map(|x| x - mean);
     let (mut c11, mut c12, mut c13, mut c22, mut c23, mut c33) = (0.0f32, 0.0, 0.0, 0.0, 0.0, 0.0);
@@ -404,13 +410,12 @@ fn whiten(joints: &[Vec3; JOINT_COUNT]) -> [Vec3; JOINT_COUNT] {
         c23 += x.y * x.z;
         c33 += x.z * x.z;
     }
-    let nan = [Vec3::NAN; JOINT_COUNT];
     let trace = c11 + c22 + c33;
     // The same bound as the general affine kernel's determinant test, on the pivots.
     let det = c11 * (c22 * c33 - c23 * c23) - c12 * (c12 * c33 - c13 * c23)
         + c13 * (c12 * c23 - c13 * c22);
     if det.partial_cmp(&(1e-9 * trace * trace * trace)) != Some(std::cmp::Ordering::Greater) {
-        return nan;
+        return None;
     }
     let l11 = c11.sqrt();
     let l21 = c12 / l11;
@@ -419,15 +424,16 @@ fn whiten(joints: &[Vec3; JOINT_COUNT]) -> [Vec3; JOINT_COUNT] {
     let l32 = (c23 - l31 * l21) / l22;
     let l33 = (c33 - l31 * l31 - l32 * l32).max(0.0).sqrt();
     if !(l11 > 0.0 && l22 > 0.0 && l33 > 0.0) {
-        return nan;
+        return None;
     }
     // Forward substitution: y = L⁻¹ x.
-    centred.map(|x| {
+    let rows = centred.map(|x| {
         let y1 = x.x / l11;
         let y2 = (x.y - l21 * y1) / l22;
         let y3 = (x.z - l31 * y1 - l32 * y2) / l33;
         Vec3::new(y1, y2, y3)
-    })
+    });
+    rows.iter().all(|y| y.is_finite()).then_some(rows)
 }
 
 /// The pose database: stored poses plus the feature index derived from them.

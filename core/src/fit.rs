@@ -535,7 +535,7 @@ fn affine_sketch<'a>(
     columns: &'a crate::db::JointColumns,
     centred: &CentredSketch,
 ) -> crate::kernels::AffineSketch<'a> {
-    let mut placed_columns = [[&[][..]; 3]; JOINT_COUNT];
+    let mut placed_columns: [[&[i16]; 3]; JOINT_COUNT] = [[&[]; 3]; JOINT_COUNT];
     for (slot, &index) in placed_columns
         .iter_mut()
         .zip(&centred.joints[..centred.count])
@@ -982,8 +982,8 @@ mod tests {
                 let first = run * crate::db::JointColumns::LANES;
                 for (lane, &fast) in affine_run(&db, &centred, first).iter().enumerate() {
                     let p = first + lane;
+                    // Padding lanes are cut off by `affine_pool`; their values mean nothing.
                     let Some(pose) = db.pose(p as u32) else {
-                        assert!(fast.is_infinite(), "padding lane {p}: {fast}");
                         continue;
                     };
                     // The same residual from the moments, in the scalar way.
@@ -994,11 +994,12 @@ mod tests {
                         (fast - slow.max(0.0)).abs() < 1e-3 * (1.0 + slow.abs()),
                         "{fast} vs {slow}"
                     );
-                    // An orthographic camera is an affine one: the view fit can only do worse.
+                    // An orthographic camera is an affine one: the view fit can only do worse
+                    // (up to the 16-bit storage of the whitened joints: a few 1e-5 of Σ|s|²).
                     let fit = fit_placed(pose.joints, &placed, View::default()).unwrap();
                     let fitted_sum = moments_residual_at_fit(pose.joints, &placed, &fit);
                     assert!(
-                        fast <= fitted_sum + 1e-4,
+                        fast <= fitted_sum + 1e-4 * (1.0 + centred.ss),
                         "pose {p}: affine {fast} > fitted {fitted_sum}"
                     );
                 }
@@ -1007,7 +1008,11 @@ mod tests {
             let fast = affine_run(&db, &centred, 0);
             let traced_pose = (trial % 37) as usize;
             if traced_pose < crate::db::JointColumns::LANES {
-                assert!(fast[traced_pose] < 1e-4, "{}", fast[traced_pose]);
+                assert!(
+                    fast[traced_pose] < 1e-4 * (1.0 + centred.ss),
+                    "{}",
+                    fast[traced_pose]
+                );
             }
         }
     }

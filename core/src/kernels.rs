@@ -203,10 +203,11 @@ const LANES: usize = crate::db::JointColumns::LANES;
 /// A sketch as the affine kernel reads it: for each placed joint its three coordinate columns
 /// (over all poses) and its point, centred over the placed joints.
 pub(crate) struct AffineSketch<'a> {
-    /// `columns[k]` = the x, y and z columns of the `k`-th placed joint.
-    pub columns: [[&'a [f32]; 3]; crate::joints::JOINT_COUNT],
+    /// `columns[k]` = the x, y and z columns of the `k`-th placed joint (millimetres; the
+    /// residual does not depend on the joints' unit).
+    pub columns: [[&'a [i16]; 3]; crate::joints::JOINT_COUNT],
     /// [`crate::db::JointColumns::whitened_runs`] (used when all ten joints are placed).
-    pub whitened: &'a [f32],
+    pub whitened: &'a [i16],
     /// The placed points, centred (they sum to zero).
     pub sketch: [glam::Vec2; crate::joints::JOINT_COUNT],
     /// Placed joints.
@@ -226,11 +227,12 @@ fn affine_run(sketch: &AffineSketch<'_>, first: usize) -> [f32; LANES] {
     let (mut xx, mut xy, mut xz, mut yy, mut yz, mut zz) = (zero, zero, zero, zero, zero, zero);
     let (mut ax, mut ay, mut az, mut bx, mut by, mut bz) = (zero, zero, zero, zero, zero, zero);
     for k in 0..sketch.count {
-        let run = |axis: usize| -> &[f32; L] {
-            sketch.columns[k][axis]
+        let run = |axis: usize| -> [f32; L] {
+            let values: &[i16; L] = sketch.columns[k][axis]
                 .get(first..first + L)
                 .and_then(|r| r.try_into().ok())
-                .unwrap_or(&[0.0; L])
+                .unwrap_or(&[0; L]);
+            values.map(f32::from)
         };
         let (x, y, z) = (run(0), run(1), run(2));
         let s = sketch.sketch[k];
@@ -304,7 +306,7 @@ fn affine_run_whitened(sketch: &AffineSketch<'_>, first: usize) -> [f32; LANES] 
     let Some(block) = sketch
         .whitened
         .get(start..start + 3 * J * L)
-        .and_then(|b| <&[f32; 3 * J * L]>::try_from(b).ok())
+        .and_then(|b| <&[i16; 3 * J * L]>::try_from(b).ok())
     else {
         return [f32::INFINITY; L];
     };
@@ -314,7 +316,8 @@ fn affine_run_whitened(sketch: &AffineSketch<'_>, first: usize) -> [f32; LANES] 
     for (j, s) in sketch.sketch.iter().enumerate() {
         let at = |row: usize| (3 * j + row) * L;
         for l in 0..L {
-            let (w1, w2, w3) = (block[at(0) + l], block[at(1) + l], block[at(2) + l]);
+            let w = |row: usize| f32::from(block[at(row) + l]);
+            let (w1, w2, w3) = (w(0), w(1), w(2));
             x1[l] += w1 * s.x;
             x2[l] += w2 * s.x;
             x3[l] += w3 * s.x;
@@ -323,6 +326,8 @@ fn affine_run_whitened(sketch: &AffineSketch<'_>, first: usize) -> [f32; LANES] 
             y3[l] += w3 * s.y;
         }
     }
+    let unit =
+        1.0 / (crate::db::JointColumns::WHITENED_SCALE * crate::db::JointColumns::WHITENED_SCALE);
     let mut out = [0.0f32; L];
     for l in 0..L {
         let explained = x1[l] * x1[l]
@@ -331,12 +336,8 @@ fn affine_run_whitened(sketch: &AffineSketch<'_>, first: usize) -> [f32; LANES] 
             + y1[l] * y1[l]
             + y2[l] * y2[l]
             + y3[l] * y3[l];
-        // Coplanar poses and padding have NaN columns, hence a NaN `explained`.
-        out[l] = if explained.is_nan() {
-            f32::INFINITY
-        } else {
-            (sketch.ss - explained).max(0.0)
-        };
+        // Coplanar poses (and padding) are stored as zeros: nothing explained.
+        out[l] = (sketch.ss - explained * unit).max(0.0);
     }
     out
 }
