@@ -696,7 +696,7 @@ pub fn run(db: &Database, config: &EvalConfig, log: &dyn Fn(&str)) -> anyhow::Re
         )?;
         let oracle_dense = oracle(&dense, &in_db_poses);
         let method = Method {
-            name: "80 views (16 x 5), screen 2000, fit 100, diverse".into(),
+            name: "80 views (16 x 5), default re-ranking".into(),
             tolerance: 0.0,
             rerank: Some(RerankOptions::default()),
         };
