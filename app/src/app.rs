@@ -309,14 +309,11 @@ impl KamaeApp {
         if self.viewer.as_ref().is_some_and(|v| v.pose == hit.pose) {
             return;
         }
-        let fitted = self
-            .search
-            .result
-            .hits
-            .iter()
-            .position(|h| h.pose == hit.pose)
-            .and_then(|i| self.search.fitted_views.get(i).copied().flatten());
-        let mirrored = self.result_is_mirrored(hit.pose);
+        let at = self.result_position(hit.pose);
+        let fitted = at.and_then(|i| self.search.fitted_views.get(i).copied().flatten());
+        let mirrored = at
+            .and_then(|i| self.search.mirrored.get(i).copied())
+            .unwrap_or(false);
         self.viewer = Viewer::new(&self.db, hit.pose, hit.view, fitted);
         if let Some(viewer) = self.viewer.as_mut() {
             viewer.mirrored = mirrored;
@@ -325,13 +322,14 @@ impl KamaeApp {
 
     /// Whether result `pose` matched the sketch with its sides swapped.
     pub fn result_is_mirrored(&self, pose: u32) -> bool {
-        self.search
-            .result
-            .hits
-            .iter()
-            .position(|h| h.pose == pose)
+        self.result_position(pose)
             .and_then(|i| self.search.mirrored.get(i).copied())
             .unwrap_or(false)
+    }
+
+    /// Where result `pose` stands among the results shown.
+    fn result_position(&self, pose: u32) -> Option<usize> {
+        self.search.result.hits.iter().position(|h| h.pose == pose)
     }
 
     /// The sketch the way the open result matched it: as drawn, or with its sides swapped.

@@ -146,23 +146,22 @@ struct Moments {
 }
 
 impl Moments {
-    fn of(joints: &[Vec3; JOINT_COUNT], placed: &Placed) -> Moments {
-        let n = placed.count;
-        let cx = (0..n).map(|k| joints[placed.joints[k]]).sum::<Vec3>() / n as f32;
-        let cs = placed.sketch[..n].iter().copied().sum::<Vec2>() / n as f32;
+    /// The sums for one pose; the sketch comes centred once per query.
+    fn of(joints: &[Vec3; JOINT_COUNT], centred: &CentredSketch) -> Moments {
+        let n = centred.count;
+        let cx = (0..n).map(|k| joints[centred.joints[k]]).sum::<Vec3>() / n as f32;
         let mut m = Moments {
             xx: glam::Mat3::ZERO,
             bx: Vec3::ZERO,
             by: Vec3::ZERO,
-            ss: 0.0,
+            ss: centred.ss,
         };
         for k in 0..n {
-            let x = joints[placed.joints[k]] - cx;
-            let s = placed.sketch[k] - cs;
+            let x = joints[centred.joints[k]] - cx;
+            let s = centred.sketch[k];
             m.xx += glam::Mat3::from_cols(x * x.x, x * x.y, x * x.z);
             m.bx += x * s.x;
             m.by += x * s.y;
-            m.ss += s.length_squared();
         }
         m
     }
@@ -174,12 +173,7 @@ impl Moments {
         let re = u.dot(self.bx) + v.dot(self.by);
         let im = u.dot(self.by) - v.dot(self.bx);
         let norm = u.dot(self.xx * u) + v.dot(self.xx * v);
-        // Written so that NaN also fails the test.
-        if norm.partial_cmp(&1e-12) != Some(std::cmp::Ordering::Greater) {
-            return None;
-        }
-        let residual = (self.ss - (re * re + im * im) / norm).max(0.0);
-        residual.is_finite().then_some(residual)
+        similarity_residual(self.ss, re, im, norm)
     }
 
     /// [`Moments::residual`] of the unrolled camera at a direction.
@@ -188,6 +182,19 @@ impl Moments {
         let (u, v) = screen_axes(azimuth_deg, elevation_deg);
         self.residual(u, v)
     }
+}
+
+/// What the best similarity fit leaves of a centred sketch (`ss` = `Σ|s|²`) given the sums of
+/// [`Moments`]: `ss − (re² + im²) / norm`, at least 0; `None` when the projection collapses
+/// to a point (`norm` not clearly positive) or the result is not finite.
+#[inline]
+fn similarity_residual(ss: f32, re: f32, im: f32, norm: f32) -> Option<f32> {
+    // Written so that NaN also fails the test.
+    if norm.partial_cmp(&1e-12) != Some(std::cmp::Ordering::Greater) {
+        return None;
+    }
+    let residual = (ss - (re * re + im * im) / norm).max(0.0);
+    residual.is_finite().then_some(residual)
 }
 
 /// The placed joints with the sketch centred, for the screening's residual at one known camera:
@@ -232,12 +239,7 @@ impl CentredSketch {
             im += a.perp_dot(s);
         }
         let norm = aa - sum.length_squared() / self.count as f32;
-        // Written so that NaN also fails the test.
-        if norm.partial_cmp(&1e-12) != Some(std::cmp::Ordering::Greater) {
-            return None;
-        }
-        let residual = (self.ss - (re * re + im * im) / norm).max(0.0);
-        residual.is_finite().then_some(residual)
+        similarity_residual(self.ss, re, im, norm)
     }
 }
 
@@ -300,7 +302,7 @@ impl Direction {
         Vec3::new(self.cos_az, 0.0, -self.sin_az)
     }
 
-    /// Screen y (down), as [`screen_axes`] gives it.
+    /// Screen y (down), as [`screen_axes`] gives it: −(right × −toward camera).
     #[inline]
     fn screen_y(&self) -> Vec3 {
         Vec3::new(
@@ -315,19 +317,15 @@ impl Direction {
 /// [`View::camera`] gives, without the roll's `sin_cos`.
 #[inline]
 fn screen_axes(azimuth_deg: f32, elevation_deg: f32) -> (Vec3, Vec3) {
-    let (sin_az, cos_az) = azimuth_deg.to_radians().sin_cos();
-    let (sin_el, cos_el) = elevation_deg.to_radians().sin_cos();
-    let right = Vec3::new(cos_az, 0.0, -sin_az);
-    // Screen y is down: −(right × −toward camera).
-    let down = Vec3::new(sin_el * sin_az, -cos_el, sin_el * cos_az);
-    (right, down)
+    let direction = Direction::new(azimuth_deg, elevation_deg);
+    (direction.screen_x(), direction.screen_y())
 }
 
 /// Fits the camera for one pose's joints (metres, facing +z), starting from `start`.
 /// `None` when fewer than two joints are placed or the sketch is degenerate.
 pub fn fit_view(joints: &[Vec3; JOINT_COUNT], sketch: &Sketch, start: View) -> Option<ViewFit> {
     let placed = placed_of(sketch)?;
-    fit_placed(joints, &placed, start)
+    fit_placed(joints, &placed, &CentredSketch::of(&placed), start)
 }
 
 /// The camera direction of the best affine camera (`sketch ≈ A · joint + t`, solved by linear
@@ -372,8 +370,13 @@ fn affine_start(moments: &Moments, placed: &Placed) -> Option<(f32, f32)> {
     (azimuth.is_finite() && elevation.is_finite()).then_some((azimuth, elevation))
 }
 
-fn fit_placed(joints: &[Vec3; JOINT_COUNT], placed: &Placed, start: View) -> Option<ViewFit> {
-    let moments = Moments::of(joints, placed);
+fn fit_placed(
+    joints: &[Vec3; JOINT_COUNT],
+    placed: &Placed,
+    centred: &CentredSketch,
+    start: View,
+) -> Option<ViewFit> {
+    let moments = Moments::of(joints, centred);
     // Start from the better of the bit search's view and the affine camera's direction.
     let mut best = (start.azimuth_deg, start.elevation_deg.clamp(-89.0, 89.0));
     let mut best_value = moments.residual_at(best.0, best.1)?;
@@ -711,7 +714,7 @@ fn fit_candidates(
         .with_min_len(PARALLEL_MIN_FITTED)
         .filter_map(|&(_, hit)| {
             let pose = db.pose(hit.pose)?;
-            let fit = fit_placed(pose.joints, &placed, view_of(&hit))?;
+            let fit = fit_placed(pose.joints, &placed, &centred, view_of(&hit))?;
             Some(FittedHit { hit, fit, mirrored })
         })
         .collect();
@@ -764,31 +767,25 @@ pub fn search_and_rerank(
         histogram,
         ..crate::SearchOptions::default()
     };
-    let result = db.search_sketch(sketch, query_options, &search);
-    let extra = |sketch: &Sketch, hits: &[Hit]| {
-        let query = crate::Query::from_sketch(sketch, query_options);
-        affine_pool(db, sketch, &query, options.affine, hits)
-    };
-    let mut fitted = fit_candidates(
-        db,
-        sketch,
-        &result.hits,
-        &extra(sketch, &result.hits),
-        options,
-        false,
-    );
+    // One query serves both the bit search and the affine pool's best-view scores.
+    let query = crate::Query::from_sketch(sketch, query_options);
+    let result = db.search(&query, &search);
+    let extra = affine_pool(db, sketch, &query, options.affine, &result.hits);
+    let mut fitted = fit_candidates(db, sketch, &result.hits, &extra, options, false);
     if options.mirrored {
         let swapped = crate::query::sides_swapped(sketch);
+        let query = crate::Query::from_sketch(&swapped, query_options);
         let search = crate::SearchOptions {
             histogram: false,
             ..search
         };
-        let other = db.search_sketch(&swapped, query_options, &search);
+        let other = db.search(&query, &search);
+        let extra = affine_pool(db, &swapped, &query, options.affine, &other.hits);
         fitted.extend(fit_candidates(
             db,
             &swapped,
             &other.hits,
-            &extra(&swapped, &other.hits),
+            &extra,
             options,
             true,
         ));
@@ -880,7 +877,7 @@ mod tests {
             // Some joints left out, so the sums run over a subset.
             sketch[(pose as usize) % JOINT_COUNT] = None;
             let placed = placed_of(&sketch).unwrap();
-            let moments = Moments::of(&joints, &placed);
+            let moments = Moments::of(&joints, &CentredSketch::of(&placed));
             for _ in 0..10 {
                 let (az, el) = (rng.range(-180.0, 540.0), rng.range(-89.0, 89.0));
                 let camera = View::new(az, el).camera();
@@ -987,7 +984,7 @@ mod tests {
                         continue;
                     };
                     // The same residual from the moments, in the scalar way.
-                    let m = Moments::of(pose.joints, &placed);
+                    let m = Moments::of(pose.joints, &centred);
                     let inverse = m.xx.inverse();
                     let slow = m.ss - m.bx.dot(inverse * m.bx) - m.by.dot(inverse * m.by);
                     assert!(
@@ -996,7 +993,7 @@ mod tests {
                     );
                     // An orthographic camera is an affine one: the view fit can only do worse
                     // (up to the 16-bit storage of the whitened joints: a few 1e-5 of Σ|s|²).
-                    let fit = fit_placed(pose.joints, &placed, View::default()).unwrap();
+                    let fit = fit_placed(pose.joints, &placed, &centred, View::default()).unwrap();
                     let fitted_sum = moments_residual_at_fit(pose.joints, &placed, &fit);
                     assert!(
                         fast <= fitted_sum + 1e-4 * (1.0 + centred.ss),
