@@ -17,7 +17,10 @@
 //! reflection; the query's neck-pelvis length is the unit). A **2D hit at k**: one of the top k,
 //! drawn from its returned view and laid over the sketch by the best similarity transform, is
 //! within 0.1 of the sketch (mean over the placed joints, the sketch's torso as the unit). The
-//! **oracle** is the share of queries for which some stored pose is within 0.1 in 3D.
+//! **3D oracle** is the share of queries for which some searchable stored pose is within 0.1 in
+//! 3D; the **2D oracle** the share for which some searchable stored pose, from some view, is
+//! within 0.1 of the sketch in 2D ([`oracle_2d_hit`]). No ranking can pass either. The **2D
+//! ceiling** is the share for which the query's own pose, at its fitted view, is.
 //!
 //! *In-database* queries come from the trials the database was built from; *held-out* queries
 //! come from trials left out of a database built without them.
@@ -25,7 +28,7 @@
 use glam::{Vec2, Vec3};
 use kamae_core::align::{overlay_error, procrustes_3d};
 use kamae_core::db::{Database, NewPose};
-use kamae_core::fit::{RerankOptions, search_and_rerank};
+use kamae_core::fit::{RerankOptions, fit_view, search_and_rerank};
 use kamae_core::joints::{INPUT_ORDER, JOINT_COUNT, Joint, STICK_BONES};
 use kamae_core::query::{Query, QueryOptions, Sketch};
 use kamae_core::search::SearchOptions;
@@ -218,6 +221,9 @@ pub struct Cell {
     pub hits_2d: [usize; 3],
     /// Queries whose pose has an oracle match.
     pub oracle: usize,
+    /// Queries for which some stored pose, from some view, is within the threshold of the
+    /// sketch in 2D ([`oracle_2d_hit`]): the ceiling of every method's 2D hit rate.
+    pub oracle_2d: usize,
     /// Queries whose own 3D pose, at its best-fitting view, is within the threshold of the
     /// sketch in 2D: the ceiling of the 2D hit rate that bone changes and jitter leave.
     pub ceiling_2d: usize,
@@ -245,23 +251,166 @@ impl Cell {
     }
 }
 
-/// Whether some pose of `db` is within the hit threshold of `query` in 3D.
+/// Whether pose `p` of `db` can be found: it has at least one feature. A deduplicated database
+/// keeps every pose's joints but drops the features of most.
+pub fn searchable(db: &Database, p: u32) -> bool {
+    !db.index().pose_features(p as usize).is_empty()
+}
+
+/// How many poses of `db` can be found ([`searchable`]).
+pub fn searchable_count(db: &Database) -> usize {
+    (0..db.pose_count() as u32)
+        .filter(|&p| searchable(db, p))
+        .count()
+}
+
+/// Whether some searchable pose of `db` is within the hit threshold of `query` in 3D.
 pub fn oracle_hit(db: &Database, query: &[Vec3; JOINT_COUNT]) -> bool {
     (0..db.pose_count() as u32).into_par_iter().any(|p| {
-        db.pose(p)
-            .is_some_and(|pose| error_3d(pose.joints, query) < HIT_THRESHOLD)
+        searchable(db, p)
+            && db
+                .pose(p)
+                .is_some_and(|pose| error_3d(pose.joints, query) < HIT_THRESHOLD)
     })
 }
 
-/// What one query scored: (oracle hit, within the 2D ceiling, 3D hits at [`KS`], 2D hits at
-/// [`KS`], microseconds).
-type QueryOutcome = (bool, bool, [bool; 3], [bool; 3], f64);
+/// What one query scored: (3D oracle hit, 2D oracle hit, within the 2D ceiling, 3D hits at
+/// [`KS`], 2D hits at [`KS`], microseconds).
+type QueryOutcome = (bool, bool, bool, [bool; 3], [bool; 3], f64);
+
+/// The 2D oracle of each cell, by (index in [`JITTERS`], joints placed): one entry per query.
+pub type Oracle2d = std::collections::HashMap<(usize, usize), Vec<bool>>;
+
+/// The camera and sketch of query `q` in the cell of jitter `JITTERS[ji]` and `placed` joints:
+/// the same camera and bone changes for every joint count of a query, and the same sketch for
+/// every method.
+pub fn query_sketch(
+    pose: &QueryPose,
+    q: usize,
+    ji: usize,
+    placed: usize,
+    seed: u64,
+) -> (View, Sketch) {
+    let mut rng =
+        SplitMix64::new(seed ^ (q as u64).wrapping_mul(0x9e37_79b9) ^ ((ji as u64) << 40));
+    let view = random_view(&mut rng);
+    let jitter = JITTERS.get(ji).copied().unwrap_or(0.0);
+    let sketch = simulate_sketch(
+        &pose.joints,
+        &Drawing {
+            view,
+            jitter,
+            placed,
+        },
+        &mut rng,
+    );
+    (view, sketch)
+}
+
+/// Azimuths (at elevation 0) the 2D oracle starts each pose's fit from, besides the affine
+/// camera's direction that [`fit_view`] always tries.
+const ORACLE_START_AZIMUTHS_DEG: [f32; 4] = [0.0, 90.0, 180.0, 270.0];
+/// A fit within this many thresholds gets its view refined on the 2D error itself.
+const ORACLE_REFINE_FACTOR: f32 = 1.4;
+
+/// Whether some searchable pose of `db`, from some view, is within the hit threshold of `sketch` in 2D:
+/// the ceiling of every method's 2D hit rate on this database, which no ranking can pass.
+///
+/// Each pose is fitted as a candidate is ([`fit_view`], from the affine camera's direction and
+/// four azimuths, keeping the best), and a fit within [`ORACLE_REFINE_FACTOR`] thresholds is then
+/// refined by a pattern search over the camera direction on [`error_2d`] itself (the fit
+/// minimises the squared distances, the measure is their mean). Poses whose affine residual
+/// rules a hit out are skipped: a mean distance under `t` over `n` joints means a sum of squares
+/// under `(n t)²`, and the affine residual is never more than any view's sum of squares.
+pub fn oracle_2d_hit(db: &Database, sketch: &Sketch) -> bool {
+    let placed = sketch.iter().flatten().filter(|p| p.is_finite()).count();
+    let poses: Vec<u32> = match kamae_core::fit::affine_residuals(db, sketch) {
+        Some(residuals) => {
+            // 1 % of margin for the 16-bit columns' rounding.
+            let bound = (placed as f32 * HIT_THRESHOLD).powi(2) * 1.01;
+            let mut near: Vec<(f32, u32)> = residuals
+                .iter()
+                .enumerate()
+                .filter(|&(p, &r)| r <= bound && searchable(db, p as u32))
+                .map(|(p, &r)| (r, p as u32))
+                .collect();
+            // The likeliest first, so that `any` can stop early.
+            near.sort_by(|a, b| a.0.total_cmp(&b.0));
+            near.into_iter().map(|(_, p)| p).collect()
+        }
+        None => (0..db.pose_count() as u32)
+            .filter(|&p| searchable(db, p))
+            .collect(),
+    };
+    poses
+        .par_iter()
+        .any(|&p| db.pose(p).is_some_and(|pose| fits_2d(pose.joints, sketch)))
+}
+
+/// Whether one pose, from some view, is within the hit threshold of `sketch` in 2D, searched as
+/// [`oracle_2d_hit`] says.
+fn fits_2d(joints: &[Vec3; JOINT_COUNT], sketch: &Sketch) -> bool {
+    let best = ORACLE_START_AZIMUTHS_DEG
+        .iter()
+        .filter_map(|&azimuth| fit_view(joints, sketch, View::new(azimuth, 0.0)))
+        .map(|fit| (error_2d(joints, &fit.view, sketch), fit.view))
+        .min_by(|a, b| a.0.total_cmp(&b.0));
+    match best {
+        Some((error, _)) if error < HIT_THRESHOLD => true,
+        Some((error, view)) if error < ORACLE_REFINE_FACTOR * HIT_THRESHOLD => {
+            refined_error_2d(joints, sketch, view) < HIT_THRESHOLD
+        }
+        _ => false,
+    }
+}
+
+/// The least [`error_2d`] a pattern search over the camera direction finds from `start`
+/// (steps from 4 degrees down to 0.05; the roll is the overlay's rotation).
+fn refined_error_2d(joints: &[Vec3; JOINT_COUNT], sketch: &Sketch, start: View) -> f32 {
+    let (mut azimuth, mut elevation) = (start.azimuth_deg, start.elevation_deg);
+    let mut best = error_2d(joints, &View::new(azimuth, elevation), sketch);
+    let mut step = 4.0f32;
+    while step > 0.05 {
+        let mut moved = false;
+        for (daz, del) in [(1.0f32, 0.0f32), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)] {
+            let (a, e) = (
+                azimuth + daz * step,
+                (elevation + del * step).clamp(-89.5, 89.5),
+            );
+            let error = error_2d(joints, &View::new(a, e), sketch);
+            if error < best {
+                (best, azimuth, elevation, moved) = (error, a, e, true);
+            }
+        }
+        if !moved {
+            step *= 0.5;
+        }
+    }
+    best
+}
+
+/// [`oracle_2d_hit`] for every query of every cell, in the cells' order of [`evaluate`].
+pub fn oracle_2d(db: &Database, poses: &[QueryPose], seed: u64) -> Oracle2d {
+    let mut cells = Oracle2d::new();
+    for ji in 0..JITTERS.len() {
+        for &placed in &JOINT_COUNTS {
+            let hits = poses
+                .iter()
+                .enumerate()
+                .map(|(q, pose)| oracle_2d_hit(db, &query_sketch(pose, q, ji, placed, seed).1))
+                .collect();
+            cells.insert((ji, placed), hits);
+        }
+    }
+    cells
+}
 
 /// Evaluates one method on a set of query poses: one cell per (jitter, joint count).
 pub fn evaluate(
     db: &Database,
     poses: &[QueryPose],
     oracle: &[bool],
+    oracle_2d: &Oracle2d,
     method: &Method,
     seed: u64,
 ) -> Vec<((f32, usize), Cell)> {
@@ -273,20 +422,7 @@ pub fn evaluate(
                 .par_iter()
                 .enumerate()
                 .map(|(q, pose)| {
-                    // The same camera and bone changes for every joint count of a query.
-                    let mut rng = SplitMix64::new(
-                        seed ^ (q as u64).wrapping_mul(0x9e37_79b9) ^ ((ji as u64) << 40),
-                    );
-                    let view = random_view(&mut rng);
-                    let sketch = simulate_sketch(
-                        &pose.joints,
-                        &Drawing {
-                            view,
-                            jitter,
-                            placed,
-                        },
-                        &mut rng,
-                    );
+                    let (view, sketch) = query_sketch(pose, q, ji, placed, seed);
                     let start = Instant::now();
                     let ranked = retrieve(db, &sketch, method, max_k);
                     let micros = start.elapsed().as_secs_f64() * 1e6;
@@ -303,10 +439,15 @@ pub fn evaluate(
                             }
                         }
                     }
-                    let ceiling = kamae_core::fit::fit_view(&pose.joints, &sketch, view)
+                    let ceiling = fit_view(&pose.joints, &sketch, view)
                         .is_some_and(|f| f.error < HIT_THRESHOLD);
                     (
                         oracle.get(q).copied().unwrap_or(false),
+                        oracle_2d
+                            .get(&(ji, placed))
+                            .and_then(|o| o.get(q))
+                            .copied()
+                            .unwrap_or(false),
                         ceiling,
                         h3,
                         h2,
@@ -318,8 +459,9 @@ pub fn evaluate(
                 queries: per_query.len(),
                 ..Cell::default()
             };
-            for (o, ceiling, h3, h2, micros) in per_query {
+            for (o, o2, ceiling, h3, h2, micros) in per_query {
                 cell.oracle += usize::from(o);
+                cell.oracle_2d += usize::from(o2);
                 cell.ceiling_2d += usize::from(ceiling);
                 for i in 0..3 {
                     cell.hits_3d[i] += usize::from(h3[i]);
@@ -652,16 +794,33 @@ pub fn run(db: &Database, config: &EvalConfig, log: &dyn Fn(&str)) -> anyhow::Re
     let oracle_paper = oracle(&paper_db, &in_db_poses);
     let oracle_held = oracle(&held_db, &held_poses);
     let oracle_held_paper = oracle(&held_paper_db, &held_poses);
-    log(&format!("oracle in {:.1} s", start.elapsed().as_secs_f64()));
+    log(&format!(
+        "3D oracle in {:.1} s",
+        start.elapsed().as_secs_f64()
+    ));
+    let start = Instant::now();
+    let oracle_2d_full = oracle_2d(db, &in_db_poses, config.seed);
+    let oracle_2d_paper = oracle_2d(&paper_db, &in_db_poses, config.seed);
+    let oracle_2d_held = oracle_2d(&held_db, &held_poses, config.seed);
+    let oracle_2d_held_paper = oracle_2d(&held_paper_db, &held_poses, config.seed);
+    log(&format!(
+        "2D oracle in {:.1} s",
+        start.elapsed().as_secs_f64()
+    ));
 
     let mut rows = Vec::new();
     for (method, paper) in methods() {
-        for (setting, database, poses, oracle) in [
+        for (setting, database, poses, oracle, oracle_2d) in [
             (
                 "in-database",
                 if paper { &paper_db } else { db },
                 &in_db_poses,
                 if paper { &oracle_paper } else { &oracle_full },
+                if paper {
+                    &oracle_2d_paper
+                } else {
+                    &oracle_2d_full
+                },
             ),
             (
                 "held-out",
@@ -672,10 +831,15 @@ pub fn run(db: &Database, config: &EvalConfig, log: &dyn Fn(&str)) -> anyhow::Re
                 } else {
                     &oracle_held
                 },
+                if paper {
+                    &oracle_2d_held_paper
+                } else {
+                    &oracle_2d_held
+                },
             ),
         ] {
             let start = Instant::now();
-            let cells = evaluate(database, poses, oracle, &method, config.seed);
+            let cells = evaluate(database, poses, oracle, oracle_2d, &method, config.seed);
             log(&format!(
                 "{} / {setting}: {:.1} s",
                 method.name,
@@ -684,7 +848,7 @@ pub fn run(db: &Database, config: &EvalConfig, log: &dyn Fn(&str)) -> anyhow::Re
             rows.push(Row {
                 method: method.name.clone(),
                 setting,
-                db_size: (database.pose_count(), database.feature_count()),
+                db_size: (searchable_count(database), database.feature_count()),
                 cells,
             });
         }
@@ -700,11 +864,19 @@ pub fn run(db: &Database, config: &EvalConfig, log: &dyn Fn(&str)) -> anyhow::Re
             tolerance: 0.0,
             rerank: Some(RerankOptions::default()),
         };
-        let cells = evaluate(&dense, &in_db_poses, &oracle_dense, &method, config.seed);
+        // The 2D oracle is the poses', whatever the stored views.
+        let cells = evaluate(
+            &dense,
+            &in_db_poses,
+            &oracle_dense,
+            &oracle_2d_full,
+            &method,
+            config.seed,
+        );
         rows.push(Row {
             method: method.name,
             setting: "in-database",
-            db_size: (dense.pose_count(), dense.feature_count()),
+            db_size: (searchable_count(&dense), dense.feature_count()),
             cells,
         });
     }
@@ -726,7 +898,7 @@ pub fn report(rows: &[Row], config: &EvalConfig, command: &str) -> String {
     // The columns both tables share: Hit@k in 3D and 2D, oracle, ceiling, time.
     let rates = |cell: &Cell| {
         format!(
-            "{} | {} | {} | {} | {} | {} | {} | {} | {:.0}",
+            "{} | {} | {} | {} | {} | {} | {} | {} | {} | {:.0}",
             pct(cell, cell.hits_3d[0]),
             pct(cell, cell.hits_3d[1]),
             pct(cell, cell.hits_3d[2]),
@@ -734,6 +906,7 @@ pub fn report(rows: &[Row], config: &EvalConfig, command: &str) -> String {
             pct(cell, cell.hits_2d[1]),
             pct(cell, cell.hits_2d[2]),
             pct(cell, cell.oracle),
+            pct(cell, cell.oracle_2d),
             pct(cell, cell.ceiling_2d),
             cell.micros_per_query()
         )
@@ -741,9 +914,9 @@ pub fn report(rows: &[Row], config: &EvalConfig, command: &str) -> String {
     let _ = writeln!(out, "## Headline: 5% jitter\n");
     let _ = writeln!(
         out,
-        "| method | setting | joints | 3D Hit@1 | 3D Hit@10 | 3D Hit@20 | 2D Hit@1 | 2D Hit@10 | 2D Hit@20 | 3D oracle | 2D ceiling | us/query |"
+        "| method | setting | joints | 3D Hit@1 | 3D Hit@10 | 3D Hit@20 | 2D Hit@1 | 2D Hit@10 | 2D Hit@20 | 3D oracle | 2D oracle | 2D ceiling | us/query |"
     );
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for row in rows {
         for ((jitter, joints), cell) in &row.cells {
             if (*jitter - 0.05).abs() > 1e-6 || !(*joints == 10 || *joints == 6) {
@@ -762,11 +935,11 @@ pub fn report(rows: &[Row], config: &EvalConfig, command: &str) -> String {
     let _ = writeln!(out, "\n## Every cell\n");
     let _ = writeln!(
         out,
-        "| method | setting | poses / features | jitter | joints | 3D @1 | 3D @10 | 3D @20 | 2D @1 | 2D @10 | 2D @20 | 3D oracle | 2D ceiling | us/query |"
+        "| method | setting | poses / features | jitter | joints | 3D @1 | 3D @10 | 3D @20 | 2D @1 | 2D @10 | 2D @20 | 3D oracle | 2D oracle | 2D ceiling | us/query |"
     );
     let _ = writeln!(
         out,
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
     for row in rows {
         for ((jitter, joints), cell) in &row.cells {
@@ -836,6 +1009,42 @@ mod tests {
     }
 
     #[test]
+    fn the_2d_oracle_skips_only_poses_that_cannot_fit() {
+        // The affine bound must never skip a pose that fits: compare with every pose fitted.
+        let db = random_database(150, 4);
+        let mut rng = SplitMix64::new(5);
+        let (mut hits, mut misses) = (0, 0);
+        for q in 0..40u32 {
+            let pose = db
+                .pose(q * 3)
+                .map(|p| *p.joints)
+                .unwrap_or([Vec3::ZERO; JOINT_COUNT]);
+            // Heavy jitter for some, so that both answers occur.
+            let drawing = Drawing {
+                view: random_view(&mut rng),
+                jitter: [0.0, 0.05, 0.12, 0.2][q as usize % 4],
+                placed: [10, 6, 8, 4][(q as usize / 4) % 4],
+            };
+            let sketch = simulate_sketch(&pose, &drawing, &mut rng);
+            let every_pose = (0..db.pose_count() as u32)
+                .any(|p| db.pose(p).is_some_and(|p| fits_2d(p.joints, &sketch)));
+            assert_eq!(oracle_2d_hit(&db, &sketch), every_pose, "{drawing:?}");
+            if every_pose {
+                hits += 1;
+            } else {
+                misses += 1;
+            }
+            if drawing.jitter == 0.0 {
+                assert!(
+                    every_pose,
+                    "an undisturbed tracing fits its own pose: {drawing:?}"
+                );
+            }
+        }
+        assert!(hits > 0 && misses > 0, "{hits} hits, {misses} misses");
+    }
+
+    #[test]
     fn sketches_are_scaled_to_the_torso_and_partial_input_keeps_the_first_joints() {
         let db = random_database(3, 2);
         let pose = db
@@ -881,6 +1090,7 @@ mod tests {
             hits_3d: [1, 2, 3],
             hits_2d: [2, 3, 4],
             oracle: 4,
+            oracle_2d: 2,
             ceiling_2d: 3,
             total_micros: 400.0,
         };
@@ -912,7 +1122,7 @@ mod tests {
         }
         // Two separator lines, one headline row (5% jitter, 10 joints) and two full rows.
         assert_eq!(checked, 5);
-        assert!(text.contains("| m | in-database | 10 | 0.250 | 0.500 | 0.750 | 0.500 | 0.750 | 1.000 | 1.000 | 0.750 | 100 |"), "{text}");
+        assert!(text.contains("| m | in-database | 10 | 0.250 | 0.500 | 0.750 | 0.500 | 0.750 | 1.000 | 1.000 | 0.500 | 0.750 | 100 |"), "{text}");
     }
 
     #[test]

@@ -562,6 +562,49 @@ thread_local! {
     static RESIDUALS: std::cell::Cell<Vec<f32>> = const { std::cell::Cell::new(Vec::new()) };
 }
 
+/// Every pose's affine residual (see [`affine_pool`]) for a sketch, in pose order: the sum of
+/// squared distances left by the best affine camera, in units of the sketch's scale squared.
+/// Never more than the residual of any view's similarity fit, so a bound on it is a
+/// necessary condition for a fit. `None` for fewer than four placed joints (the affine fit is
+/// then exact) or a degenerate sketch.
+pub fn affine_residuals(db: &Database, sketch: &Sketch) -> Option<Vec<f32>> {
+    let placed = placed_of(sketch).filter(|p| p.count >= 4)?;
+    let mut residuals = Vec::new();
+    affine_residuals_into(
+        db,
+        &CentredSketch::of(&placed),
+        crate::Kernel::detect(),
+        &mut residuals,
+    );
+    Some(residuals)
+}
+
+/// Fills `residuals` with every pose's affine residual in pose order, the two halves on the two
+/// cores.
+fn affine_residuals_into(
+    db: &Database,
+    centred: &CentredSketch,
+    kernel: crate::Kernel,
+    residuals: &mut Vec<f32>,
+) {
+    let columns = db.joint_columns();
+    let lanes = crate::db::JointColumns::LANES;
+    let runs = columns.padded() / lanes;
+    let affine = affine_sketch(columns, centred);
+    residuals.clear();
+    residuals.resize(runs * lanes, 0.0);
+    if runs >= 512 {
+        let (a, b) = residuals.split_at_mut(runs / 2 * lanes);
+        rayon::join(
+            || kernel.affine_residuals(&affine, 0, a),
+            || kernel.affine_residuals(&affine, runs / 2 * lanes, b),
+        );
+    } else {
+        kernel.affine_residuals(&affine, 0, residuals);
+    }
+    residuals.truncate(columns.poses());
+}
+
 /// [`affine_pool`] with a given kernel for the residuals (for benchmarks; one this CPU cannot
 /// run falls back to the portable one).
 pub fn affine_pool_with_kernel(
@@ -578,27 +621,10 @@ pub fn affine_pool_with_kernel(
     if placed.count < 4 || n == 0 {
         return Vec::new();
     }
-    let centred = CentredSketch::of(&placed);
-    let columns = db.joint_columns();
-    let lanes = crate::db::JointColumns::LANES;
-    let runs = columns.padded() / lanes;
-    let affine = affine_sketch(columns, &centred);
-    // Every pose's residual in pose order, the two halves on the two cores.
     // The buffer is kept per thread: at 200 KB a fresh one per query would be fresh pages
     // from the kernel every time.
     let mut residuals = RESIDUALS.with(|r| r.take());
-    residuals.clear();
-    residuals.resize(runs * lanes, 0.0);
-    if runs >= 512 {
-        let (a, b) = residuals.split_at_mut(runs / 2 * lanes);
-        rayon::join(
-            || kernel.affine_residuals(&affine, 0, a),
-            || kernel.affine_residuals(&affine, runs / 2 * lanes, b),
-        );
-    } else {
-        kernel.affine_residuals(&affine, 0, &mut residuals);
-    }
-    residuals.truncate(columns.poses());
+    affine_residuals_into(db, &CentredSketch::of(&placed), kernel, &mut residuals);
     for hit in exclude {
         if let Some(r) = residuals.get_mut(hit.pose as usize) {
             *r = f32::INFINITY;
@@ -621,12 +647,21 @@ pub fn affine_pool_with_kernel(
         }
     };
     let collect = |bar: f32| -> Vec<(f32, u32)> {
-        residuals
-            .iter()
-            .enumerate()
-            .filter(|&(_, &r)| r <= bar && r.is_finite())
-            .map(|(p, &r)| (r, p as u32))
-            .collect()
+        const CHUNK: usize = 64;
+        let mut passed = Vec::with_capacity(4 * n);
+        for (c, chunk) in residuals.chunks(CHUNK).enumerate() {
+            // Most chunks hold no pose under the bar: a branch-free count (which vectorises)
+            // rules them out before any pose is looked at.
+            if chunk.iter().map(|&r| u32::from(r <= bar)).sum::<u32>() == 0 {
+                continue;
+            }
+            for (i, &r) in chunk.iter().enumerate() {
+                if r <= bar && r.is_finite() {
+                    passed.push((r, (c * CHUNK + i) as u32));
+                }
+            }
+        }
+        passed
     };
     let mut ranked = collect(bar);
     if ranked.len() < n && bar.is_finite() {
@@ -1012,6 +1047,61 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn the_affine_pool_is_the_best_of_all_poses_by_the_affine_residual() {
+        // Enough poses for the two-core split of the residuals.
+        let db = random_database(9000, 2);
+        let mut rng = crate::synthetic::SplitMix64::new(3);
+        for trial in 0..4u32 {
+            let drawn = View::new(rng.range(0.0, 360.0), rng.range(-30.0, 30.0));
+            let mut sketch = traced(&db, trial * 1000 + 7, &drawn);
+            for (j, point) in sketch.iter_mut().enumerate() {
+                // Jitter, so that no residual is zero; and some joints left out.
+                *point = point.map(|p| p + Vec2::new(rng.range(-9.0, 9.0), rng.range(-9.0, 9.0)));
+                if j >= JOINT_COUNT - trial as usize {
+                    *point = None;
+                }
+            }
+            let residuals = affine_residuals(&db, &sketch).unwrap();
+            assert_eq!(residuals.len(), db.pose_count());
+            let query = crate::Query::from_sketch(&sketch, &crate::QueryOptions::default());
+            let exclude: Vec<Hit> = db
+                .search(&query, &crate::SearchOptions::default())
+                .hits
+                .into_iter()
+                .take(5)
+                .collect();
+            let mut expected: Vec<(f32, u32)> = residuals
+                .iter()
+                .enumerate()
+                .map(|(p, &r)| (r, p as u32))
+                .filter(|&(_, p)| exclude.iter().all(|h| h.pose != p))
+                .collect();
+            expected.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            for n in [1, 10, 100, 700] {
+                let pool = affine_pool(&db, &sketch, &query, n, &exclude);
+                let poses: Vec<u32> = pool.iter().map(|h| h.pose).collect();
+                let best: Vec<u32> = expected.iter().take(n).map(|e| e.1).collect();
+                assert_eq!(poses, best, "n = {n}");
+                // Each comes at its best-scoring stored view.
+                for hit in &pool {
+                    let features = db.index().pose_features(hit.pose as usize);
+                    assert!(features.contains(&(hit.feature as usize)));
+                    let best_score = features
+                        .filter_map(|i| Some(query.score(db.index().feature(i)?)))
+                        .max();
+                    assert_eq!(Some(hit.score), best_score);
+                }
+            }
+        }
+        // Three joints: any affine camera fits exactly, so there is no ranking.
+        let mut three = traced(&db, 1, &View::default());
+        for point in three.iter_mut().skip(3) {
+            *point = None;
+        }
+        assert!(affine_residuals(&db, &three).is_none());
     }
 
     /// The affine residuals of poses `first..first + LANES`, on every kernel this CPU has
