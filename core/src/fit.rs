@@ -465,8 +465,14 @@ pub fn pose_distance(a: &[Vec3; JOINT_COUNT], b: &[Vec3; JOINT_COUNT]) -> f32 {
 /// Whether [`pose_distance`]`(a, b) < bound`, stopping as soon as the sum is past the bound
 /// (most pairs of poses are far apart, so most calls stop after a few joints).
 fn pose_distance_below(a: &[Vec3; JOINT_COUNT], b: &[Vec3; JOINT_COUNT], bound: f32) -> bool {
-    let (torso, turn) = facing_turn(a, b);
-    let limit = bound * JOINT_COUNT as f32 * torso;
+    let limit = bound * JOINT_COUNT as f32 * torso_of(a);
+    // A turn about the vertical leaves heights alone, so the joints' height differences alone
+    // bound the distance from below: most pairs are ruled out by them, before the turn.
+    let heights: f32 = a.iter().zip(b).map(|(p, q)| (p.y - q.y).abs()).sum();
+    if heights >= limit {
+        return false;
+    }
+    let (_, turn) = facing_turn(a, b);
     let mut sum = 0.0;
     for (p, q) in a.iter().zip(b) {
         sum += turn(*p).distance(*q);
@@ -478,11 +484,16 @@ fn pose_distance_below(a: &[Vec3; JOINT_COUNT], b: &[Vec3; JOINT_COUNT], bound: 
     sum < limit
 }
 
+/// A normalised pose's torso length (the pelvis is at the origin), at least 1 mm.
+fn torso_of(pose: &[Vec3; JOINT_COUNT]) -> f32 {
+    pose[crate::Joint::Neck.index()].length().max(1e-3)
+}
+
 /// The first pose's torso length and the best turn about the vertical taking it onto the second
 /// (both poses have the pelvis at the origin): in closed form over the xz plane, the turn's
 /// cosine and sine being the normalised sums below.
 fn facing_turn(a: &[Vec3; JOINT_COUNT], b: &[Vec3; JOINT_COUNT]) -> (f32, impl Fn(Vec3) -> Vec3) {
-    let torso = a[crate::Joint::Neck.index()].length().max(1e-3);
+    let torso = torso_of(a);
     let (mut re, mut im) = (0.0f32, 0.0f32);
     for (p, q) in a.iter().zip(b) {
         re += p.x * q.x + p.z * q.z;
@@ -675,8 +686,11 @@ pub fn affine_pool_with_kernel(
     RESIDUALS.with(|r| r.set(residuals));
     ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     let index = db.index();
+    // Scoring each pose's stored views is a few hundred nanoseconds per pose: on both cores.
+    use rayon::prelude::*;
     ranked
-        .into_iter()
+        .into_par_iter()
+        .with_min_len(PARALLEL_MIN_FITTED)
         .filter_map(|(_, p)| {
             let features = index.pose_features(p as usize);
             let (score, feature) = features
@@ -758,6 +772,22 @@ fn fit_candidates(
     fitted
 }
 
+/// One reading of the sketch (as drawn, or with its sides swapped) fitted: the bit search's
+/// `hits` screened and fitted, and the affine pool's poses fitted, best first.
+// (Running the affine pool beside the bit candidates' fits, with `rayon::join`, measured no
+// faster: both halves are already parallel.)
+fn fit_reading(
+    db: &Database,
+    sketch: &Sketch,
+    query: &crate::Query,
+    hits: &[Hit],
+    options: &RerankOptions,
+    mirrored: bool,
+) -> Vec<FittedHit> {
+    let extra = affine_pool(db, sketch, query, options.affine, hits);
+    fit_candidates(db, sketch, hits, &extra, options, mirrored)
+}
+
 /// The best `options.k` of fitted candidates (best first) such that no two are near-identical.
 fn diversify(db: &Database, fitted: Vec<FittedHit>, options: &RerankOptions) -> Vec<FittedHit> {
     let mut kept: Vec<FittedHit> = Vec::with_capacity(options.k.min(fitted.len()));
@@ -797,6 +827,22 @@ pub fn search_and_rerank(
     options: &RerankOptions,
     histogram: bool,
 ) -> (crate::SearchResult, Vec<FittedHit>) {
+    // The whole query runs on a thread of the pool (`scope` puts it there), so that each of
+    // its parallel steps (the bit search's halves, the affine residuals' halves, the fits)
+    // starts on the running thread at once; called from outside the pool, each would be
+    // handed over and waited for, and a worker that fell asleep in between woken
+    // (BENCHMARKS.md measures the difference).
+    rayon::scope(|_| search_and_rerank_in_pool(db, sketch, query_options, options, histogram))
+}
+
+/// [`search_and_rerank`]'s work, on whichever thread runs it.
+fn search_and_rerank_in_pool(
+    db: &Database,
+    sketch: &Sketch,
+    query_options: &crate::QueryOptions,
+    options: &RerankOptions,
+    histogram: bool,
+) -> (crate::SearchResult, Vec<FittedHit>) {
     let search = crate::SearchOptions {
         k: options.screened.max(options.candidates).max(options.k),
         histogram,
@@ -805,8 +851,7 @@ pub fn search_and_rerank(
     // One query serves both the bit search and the affine pool's best-view scores.
     let query = crate::Query::from_sketch(sketch, query_options);
     let result = db.search(&query, &search);
-    let extra = affine_pool(db, sketch, &query, options.affine, &result.hits);
-    let mut fitted = fit_candidates(db, sketch, &result.hits, &extra, options, false);
+    let mut fitted = fit_reading(db, sketch, &query, &result.hits, options, false);
     if options.mirrored {
         let swapped = crate::query::sides_swapped(sketch);
         let query = crate::Query::from_sketch(&swapped, query_options);
@@ -815,12 +860,11 @@ pub fn search_and_rerank(
             ..search
         };
         let other = db.search(&query, &search);
-        let extra = affine_pool(db, &swapped, &query, options.affine, &other.hits);
-        fitted.extend(fit_candidates(
+        fitted.extend(fit_reading(
             db,
             &swapped,
+            &query,
             &other.hits,
-            &extra,
             options,
             true,
         ));
