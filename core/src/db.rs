@@ -320,16 +320,29 @@ pub struct PoseRef<'a> {
 pub struct JointColumns {
     /// `values[(3 * joint + axis) * padded + pose]`, millimetres.
     values: Vec<i16>,
-    /// `whitened[((run * JOINT_COUNT + joint) * 3 + row) * LANES + lane]` for pose
-    /// `run * LANES + lane` (a run's values contiguous): row `row` of `L⁻¹ X`, where `X` is the
-    /// pose's ten joints centred (3 × 10) and `L` the Cholesky factor of `X Xᵀ`, times
-    /// `WHITENED_SCALE`; zero for a pose whose joints are (nearly) coplanar (then nothing is
-    /// explained and the pose ranks last). For any sketch `s` of all ten joints, `|L⁻¹ X s|²`
-    /// is `bᵀ (X Xᵀ)⁻¹ b` with `b = X s`, what the affine fit explains. The rows of `L⁻¹ X` are
-    /// orthonormal, so every entry lies within ±1.
-    whitened: Vec<i16>,
+    /// The whitened joints of every pose for each set of joints a sketch drawn in the app's
+    /// input order can have placed: the first 5 to 10 joints of [`crate::joints::INPUT_ORDER`].
+    /// See [`WhitenedSet`].
+    whitened: Vec<WhitenedSet>,
     poses: usize,
     padded: usize,
+}
+
+/// The whitened joints of every pose for one set of placed joints, which turn the affine
+/// residual into six sums per pose (the kernel in [`crate::kernels`]).
+///
+/// `runs[((run * count + k) * 3 + row) * LANES + lane]` for pose `run * LANES + lane` (a run's
+/// values contiguous) is row `row` of `L⁻¹ X` at the set's `k`-th joint, where `X` is the pose's
+/// joints of the set, centred (3 × count), and `L` the Cholesky factor of `X Xᵀ`, times
+/// [`JointColumns::WHITENED_SCALE`]; zero for a pose whose joints of the set are (nearly)
+/// coplanar (then nothing is explained and the pose ranks last). For any sketch `s` of those
+/// joints, `|L⁻¹ X s|²` is `bᵀ (X Xᵀ)⁻¹ b` with `b = X s`, what the affine fit explains. The
+/// rows of `L⁻¹ X` are orthonormal, so every entry lies within ±1.
+#[derive(Clone, Debug, PartialEq)]
+struct WhitenedSet {
+    /// The joints' indices, ascending (the order in which a sketch lists its placed joints).
+    joints: Vec<usize>,
+    runs: Vec<i16>,
 }
 
 impl JointColumns {
@@ -337,37 +350,59 @@ impl JointColumns {
     pub const LANES: usize = 16;
     /// The whitened joints' unit: a stored value `v` stands for `v / WHITENED_SCALE`.
     pub const WHITENED_SCALE: f32 = 32767.0;
+    /// The fewest placed joints with whitened columns: the fewest the affine pool ranks.
+    const FEWEST_WHITENED: usize = crate::fit::AFFINE_MIN_JOINTS;
 
     fn of(joints: &[[Vec3; JOINT_COUNT]]) -> JointColumns {
         let poses = joints.len();
         let padded = poses.next_multiple_of(Self::LANES);
         let mut values = vec![0i16; 3 * JOINT_COUNT * padded];
-        let mut whitened = vec![0i16; 3 * JOINT_COUNT * padded];
         // Both conversions saturate (`as` from f32), and NaN becomes 0.
         let millimetres = |v: f32| (v * MILLIMETRES_PER_METRE).round() as i16;
-        let unit = |v: f32| (v * Self::WHITENED_SCALE).round() as i16;
         for (p, pose) in joints.iter().enumerate() {
             for (j, point) in pose.iter().enumerate() {
                 for (axis, v) in point.to_array().into_iter().enumerate() {
                     values[(3 * j + axis) * padded + p] = millimetres(v);
                 }
             }
-            let Some(rows) = whiten(pose) else {
-                continue;
-            };
-            let (run, lane) = (p / Self::LANES, p % Self::LANES);
-            for (j, column) in rows.iter().enumerate() {
-                for (row, v) in column.to_array().into_iter().enumerate() {
-                    whitened[((run * JOINT_COUNT + j) * 3 + row) * Self::LANES + lane] = unit(v);
-                }
-            }
         }
+        // Each set is a pass over all poses: on both cores.
+        use rayon::prelude::*;
+        let whitened = (Self::FEWEST_WHITENED..=JOINT_COUNT)
+            .into_par_iter()
+            .map(|count| {
+                let mut set: Vec<usize> = crate::joints::INPUT_ORDER[..count]
+                    .iter()
+                    .map(|j| j.index())
+                    .collect();
+                set.sort_unstable();
+                Self::whitened_set(joints, padded, set)
+            })
+            .collect();
         JointColumns {
             values,
             whitened,
             poses,
             padded,
         }
+    }
+
+    fn whitened_set(joints: &[[Vec3; JOINT_COUNT]], padded: usize, set: Vec<usize>) -> WhitenedSet {
+        let count = set.len();
+        let mut runs = vec![0i16; 3 * count * padded];
+        let unit = |v: f32| (v * Self::WHITENED_SCALE).round() as i16;
+        for (p, pose) in joints.iter().enumerate() {
+            let Some(rows) = whiten(pose, &set) else {
+                continue;
+            };
+            let (run, lane) = (p / Self::LANES, p % Self::LANES);
+            for (k, column) in rows[..count].iter().enumerate() {
+                for (row, v) in column.to_array().into_iter().enumerate() {
+                    runs[((run * count + k) * 3 + row) * Self::LANES + lane] = unit(v);
+                }
+            }
+        }
+        WhitenedSet { joints: set, runs }
     }
 
     /// Poses described (the columns hold zeros after them).
@@ -380,12 +415,15 @@ impl JointColumns {
         self.padded
     }
 
-    /// The whitened joints of every pose, run by run: for poses `run * LANES..(run + 1) *
-    /// LANES`, the `3 * JOINT_COUNT * LANES` values from `run * 3 * JOINT_COUNT * LANES` on,
-    /// joint by joint, row by row, lane by lane (for sketches of all ten joints; see the
-    /// field's description).
-    pub fn whitened_runs(&self) -> &[i16] {
-        &self.whitened
+    /// The whitened joints of every pose ([`WhitenedSet`]'s layout) for exactly the placed
+    /// joints `placed` (indices, ascending), if that set is one the columns keep: the first 5
+    /// to 10 joints of the app's input order. `None` for any other set (the affine kernel then
+    /// works from the plain columns).
+    pub fn whitened_runs(&self, placed: &[usize]) -> Option<&[i16]> {
+        self.whitened
+            .iter()
+            .find(|set| set.joints == placed)
+            .map(|set| set.runs.as_slice())
     }
 
     /// Coordinate `axis` (0 = x, 1 = y, 2 = z) of joint `joint` for every pose, padded, in
@@ -396,13 +434,27 @@ impl JointColumns {
     }
 }
 
-/// `L⁻¹ (x_j − x̄)` for each joint `j`, with `L Lᵀ = Σ (x_j − x̄)(x_j − x̄)ᵀ` (Cholesky); `None`
-/// when that matrix is not clearly positive definite (the joints nearly coplanar).
-fn whiten(joints: &[Vec3; JOINT_COUNT]) -> Option<[Vec3; JOINT_COUNT]> {
-    let mean = joints.iter().copied().sum::<Vec3>() / JOINT_COUNT as f32;
-    let centred = joints.map(|x| x - mean);
-    let (mut c11, mut c12, mut c13, mut c22, mut c23, mut c33) = (0.0f32, 0.0, 0.0, 0.0, 0.0, 0.0);
-    for x in &centred {
+/// `L⁻¹ (x_j − x̄)` for each joint `j` of `set` (in the first `set.len()` entries), with
+/// `L Lᵀ = Σ (x_j − x̄)(x_j − x̄)ᵀ` over the set (Cholesky); `None` when that matrix is not
+/// clearly positive definite (the joints nearly coplanar) or the set is empty or out of range.
+fn whiten(joints: &[Vec3; JOINT_COUNT], set: &[usize]) -> Option<[Vec3; JOINT_COUNT]> {
+    // In f64: a nearly coplanar set (an arm held straight beside the torso) makes the Cholesky
+    // factor ill-conditioned, and f32 would leave rows that are no longer orthonormal.
+    let mut centred = [glam::DVec3::ZERO; JOINT_COUNT];
+    for (slot, &j) in centred.iter_mut().zip(set) {
+        *slot = joints.get(j)?.as_dvec3();
+    }
+    let n = set.len().min(JOINT_COUNT);
+    if n == 0 {
+        return None;
+    }
+    let centred = &mut centred[..n];
+    let mean = centred.iter().copied().sum::<glam::DVec3>() / n as f64;
+    for x in centred.iter_mut() {
+        *x -= mean;
+    }
+    let (mut c11, mut c12, mut c13, mut c22, mut c23, mut c33) = (0.0f64, 0.0, 0.0, 0.0, 0.0, 0.0);
+    for x in centred.iter() {
         c11 += x.x * x.x;
         c12 += x.x * x.y;
         c13 += x.x * x.z;
@@ -427,12 +479,13 @@ fn whiten(joints: &[Vec3; JOINT_COUNT]) -> Option<[Vec3; JOINT_COUNT]> {
         return None;
     }
     // Forward substitution: y = L⁻¹ x.
-    let rows = centred.map(|x| {
+    let mut rows = [Vec3::ZERO; JOINT_COUNT];
+    for (row, x) in rows.iter_mut().zip(centred.iter()) {
         let y1 = x.x / l11;
         let y2 = (x.y - l21 * y1) / l22;
         let y3 = (x.z - l31 * y1 - l32 * y2) / l33;
-        Vec3::new(y1, y2, y3)
-    });
+        *row = glam::DVec3::new(y1, y2, y3).as_vec3();
+    }
     rows.iter().all(|y| y.is_finite()).then_some(rows)
 }
 

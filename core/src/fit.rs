@@ -528,12 +528,16 @@ pub fn rerank(
     diversify(db, fitted, options)
 }
 
+/// The fewest placed joints for which the affine residual ranks anything: an affine camera
+/// (eight unknowns) fits four points or fewer exactly, so every pose would score 0.
+pub const AFFINE_MIN_JOINTS: usize = 5;
+
 /// The `n` poses (not among `exclude`) whose ten joints fit the sketch best through an affine
 /// camera (`sketch ≈ A · joint + t`, any 2×3 `A`): the residual `Σ|s|² − Σ_c b_cᵀ C⁻¹ b_c` of
 /// [`Moments`] in closed form, with no view at all. An orthographic camera is an affine one, so
 /// this residual never exceeds the view fit's: a pose drawn from any angle ranks near the top
 /// whatever the stored views. Each comes back as a [`Hit`] at its best-scoring stored view under
-/// `query`. Empty for fewer than four placed joints (the affine fit is then exact).
+/// `query`. Empty for fewer than [`AFFINE_MIN_JOINTS`] placed joints.
 pub fn affine_pool(
     db: &Database,
     sketch: &Sketch,
@@ -561,7 +565,7 @@ fn affine_sketch<'a>(
     }
     crate::kernels::AffineSketch {
         columns: placed_columns,
-        whitened: columns.whitened_runs(),
+        whitened: columns.whitened_runs(&centred.joints[..centred.count]),
         sketch: centred.sketch,
         count: centred.count,
         ss: centred.ss,
@@ -576,10 +580,10 @@ thread_local! {
 /// Every pose's affine residual (see [`affine_pool`]) for a sketch, in pose order: the sum of
 /// squared distances left by the best affine camera, in units of the sketch's scale squared.
 /// Never more than the residual of any view's similarity fit, so a bound on it is a
-/// necessary condition for a fit. `None` for fewer than four placed joints (the affine fit is
+/// necessary condition for a fit. `None` for fewer than [`AFFINE_MIN_JOINTS`] placed joints (the affine fit is
 /// then exact) or a degenerate sketch.
 pub fn affine_residuals(db: &Database, sketch: &Sketch) -> Option<Vec<f32>> {
-    let placed = placed_of(sketch).filter(|p| p.count >= 4)?;
+    let placed = placed_of(sketch).filter(|p| p.count >= AFFINE_MIN_JOINTS)?;
     let mut residuals = Vec::new();
     affine_residuals_into(
         db,
@@ -629,7 +633,7 @@ pub fn affine_pool_with_kernel(
     let Some(placed) = placed_of(sketch) else {
         return Vec::new();
     };
-    if placed.count < 4 || n == 0 {
+    if placed.count < AFFINE_MIN_JOINTS || n == 0 {
         return Vec::new();
     }
     // The buffer is kept per thread: at 200 KB a fresh one per query would be fresh pages
@@ -1048,8 +1052,13 @@ mod tests {
                 roll_deg: rng.range(-10.0, 10.0),
             };
             let mut sketch = traced(&db, trial % 37, &drawn);
+            // The first joints of the input order (with whitened columns), and for odd trials
+            // a set without them (the plain columns' kernel).
             for j in 0..(trial as usize % 5) {
                 sketch[JOINT_COUNT - 1 - j] = None;
+            }
+            if trial % 2 == 1 {
+                sketch[crate::Joint::RightWrist.index()] = None;
             }
             let placed = placed_of(&sketch).unwrap();
             let centred = CentredSketch::of(&placed);
@@ -1146,6 +1155,66 @@ mod tests {
             *point = None;
         }
         assert!(affine_residuals(&db, &three).is_none());
+    }
+
+    #[test]
+    fn whitened_columns_give_the_affine_residual_for_every_input_order_prefix() {
+        let db = random_database(70, 2);
+        let mut rng = crate::synthetic::SplitMix64::new(8);
+        let columns = db.joint_columns();
+        for count in AFFINE_MIN_JOINTS..=JOINT_COUNT {
+            let drawn = View::new(rng.range(0.0, 360.0), rng.range(-30.0, 30.0));
+            let mut sketch = traced(&db, count as u32, &drawn);
+            for (j, point) in sketch.iter_mut().enumerate() {
+                *point =
+                    point.map(|p| p + Vec2::new(rng.range(-20.0, 20.0), rng.range(-20.0, 20.0)));
+                let placed = crate::joints::INPUT_ORDER[..count]
+                    .iter()
+                    .any(|p| p.index() == j);
+                if !placed {
+                    *point = None;
+                }
+            }
+            let placed = placed_of(&sketch).unwrap();
+            let centred = CentredSketch::of(&placed);
+            let whitened = affine_sketch(columns, &centred);
+            assert!(whitened.whitened.is_some(), "{count} joints");
+            let mut fast = vec![0.0; columns.padded()];
+            for kernel in crate::Kernel::available() {
+                kernel.affine_residuals(&whitened, 0, &mut fast);
+                for (p, &value) in fast.iter().enumerate().take(columns.poses()) {
+                    let reference = affine_residual_f64(&db, p, &centred);
+                    assert!(
+                        (value - reference).abs() < 1e-4 * (1.0 + centred.ss),
+                        "{kernel:?}, {count} joints, pose {p}: {value} vs {reference}"
+                    );
+                }
+            }
+        }
+        // Other sets have none: the plain columns serve them.
+        assert!(columns.whitened_runs(&[0, 1, 2, 4, 5]).is_none());
+        assert!(columns.whitened_runs(&[0, 1, 2, 3]).is_none());
+        assert!(columns.whitened_runs(&[0, 1, 2, 3, 4]).is_some());
+    }
+
+    /// The affine residual of one pose in `f64` from its joints, by the normal equations.
+    fn affine_residual_f64(db: &Database, pose: usize, centred: &CentredSketch) -> f32 {
+        let joints = db.pose(pose as u32).unwrap().joints;
+        let n = centred.count;
+        let points: Vec<glam::DVec3> = (0..n)
+            .map(|k| joints[centred.joints[k]].as_dvec3())
+            .collect();
+        let mean = points.iter().copied().sum::<glam::DVec3>() / n as f64;
+        let (mut xx, mut bx, mut by) = (glam::DMat3::ZERO, glam::DVec3::ZERO, glam::DVec3::ZERO);
+        for (x, s) in points.iter().zip(&centred.sketch[..n]) {
+            let x = *x - mean;
+            xx += glam::DMat3::from_cols(x * x.x, x * x.y, x * x.z);
+            bx += x * f64::from(s.x);
+            by += x * f64::from(s.y);
+        }
+        let inverse = xx.inverse();
+        let explained = bx.dot(inverse * bx) + by.dot(inverse * by);
+        (f64::from(centred.ss) - explained).max(0.0) as f32
     }
 
     /// The affine residuals of poses `first..first + LANES`, on every kernel this CPU has

@@ -206,8 +206,9 @@ pub(crate) struct AffineSketch<'a> {
     /// `columns[k]` = the x, y and z columns of the `k`-th placed joint (millimetres; the
     /// residual does not depend on the joints' unit).
     pub columns: [[&'a [i16]; 3]; crate::joints::JOINT_COUNT],
-    /// [`crate::db::JointColumns::whitened_runs`] (used when all ten joints are placed).
-    pub whitened: &'a [i16],
+    /// [`crate::db::JointColumns::whitened_runs`] for the placed joints, when the columns keep
+    /// that set (then the kernel reads these instead of `columns`).
+    pub whitened: Option<&'a [i16]>,
     /// The placed points, centred (they sum to zero).
     pub sketch: [glam::Vec2; crate::joints::JOINT_COUNT],
     /// Placed joints.
@@ -296,27 +297,25 @@ fn affine_run(sketch: &AffineSketch<'_>, first: usize) -> [f32; LANES] {
     out
 }
 
-/// [`affine_run`] for a sketch of all ten joints from the whitened columns
-/// ([`crate::db::JointColumns::whitened`]): `Σ|s|² − |L⁻¹ X s|²`, six sums per pose.
+/// [`affine_run`] from the whitened columns of the placed joints (`whitened`, laid out as
+/// [`crate::db::JointColumns::whitened_runs`] says): `Σ|s|² − |L⁻¹ X s|²`, six sums per pose.
 #[inline(always)]
-fn affine_run_whitened(sketch: &AffineSketch<'_>, first: usize) -> [f32; LANES] {
+fn affine_run_whitened(sketch: &AffineSketch<'_>, whitened: &[i16], first: usize) -> [f32; LANES] {
     const L: usize = LANES;
-    const J: usize = crate::joints::JOINT_COUNT;
-    let start = first / L * 3 * J * L;
-    let Some(block) = sketch
-        .whitened
-        .get(start..start + 3 * J * L)
-        .and_then(|b| <&[i16; 3 * J * L]>::try_from(b).ok())
-    else {
+    let count = sketch.count.min(crate::joints::JOINT_COUNT);
+    let start = first / L * 3 * count * L;
+    let Some(block) = whitened.get(start..start + 3 * count * L) else {
         return [f32::INFINITY; L];
     };
     let zero = [0.0f32; L];
     let (mut x1, mut x2, mut x3, mut y1, mut y2, mut y3) = (zero, zero, zero, zero, zero, zero);
-    // All ten joints are placed, in index order.
-    for (j, s) in sketch.sketch.iter().enumerate() {
-        let at = |row: usize| (3 * j + row) * L;
+    // The placed joints, in index order, as the whitened set lists them.
+    for (joint, s) in block.chunks_exact(3 * L).zip(&sketch.sketch[..count]) {
+        let Ok(joint) = <&[i16; 3 * L]>::try_from(joint) else {
+            continue;
+        };
         for l in 0..L {
-            let w = |row: usize| f32::from(block[at(row) + l]);
+            let w = |row: usize| f32::from(joint[row * L + l]);
             let (w1, w2, w3) = (w(0), w(1), w(2));
             x1[l] += w1 * s.x;
             x2[l] += w2 * s.x;
@@ -345,10 +344,9 @@ fn affine_run_whitened(sketch: &AffineSketch<'_>, first: usize) -> [f32; LANES] 
 /// `out[i]` = the affine residual of pose `first + i`, run by run.
 #[inline(always)]
 fn affine_body(sketch: &AffineSketch<'_>, first: usize, out: &mut [f32]) {
-    let whitened = sketch.count == crate::joints::JOINT_COUNT;
     for (run, chunk) in out.chunks_mut(LANES).enumerate() {
-        let residuals = if whitened {
-            affine_run_whitened(sketch, first + run * LANES)
+        let residuals = if let Some(whitened) = sketch.whitened {
+            affine_run_whitened(sketch, whitened, first + run * LANES)
         } else {
             affine_run(sketch, first + run * LANES)
         };
