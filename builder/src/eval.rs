@@ -313,8 +313,9 @@ const ORACLE_START_AZIMUTHS_DEG: [f32; 4] = [0.0, 90.0, 180.0, 270.0];
 /// A fit within this many thresholds gets its view refined on the 2D error itself.
 const ORACLE_REFINE_FACTOR: f32 = 1.4;
 
-/// Whether some searchable pose of `db`, from some view, is within the hit threshold of `sketch` in 2D:
-/// the ceiling of every method's 2D hit rate on this database, which no ranking can pass.
+/// Whether some searchable pose of `db`, from some view, is within the hit threshold of
+/// `sketch` in 2D: the ceiling of every method's 2D hit rate on this database, which no ranking
+/// can pass.
 ///
 /// Each pose is fitted as a candidate is ([`fit_view`], from the affine camera's direction and
 /// four azimuths, keeping the best), and a fit within [`ORACLE_REFINE_FACTOR`] thresholds is then

@@ -516,6 +516,9 @@ fn facing_turn(a: &[Vec3; JOINT_COUNT], b: &[Vec3; JOINT_COUNT]) -> (f32, impl F
 const PARALLEL_MIN_SCREENED: usize = 512;
 /// Fitted candidates per parallel task (a full fit costs a few microseconds).
 const PARALLEL_MIN_FITTED: usize = 16;
+/// Affine-pool poses per parallel task when scoring their stored views (a few hundred
+/// nanoseconds a pose).
+const PARALLEL_MIN_SCORED: usize = 16;
 
 /// Re-ranks bit-search hits by fitted view error, best first, keeping results diverse.
 pub fn rerank(
@@ -579,11 +582,11 @@ thread_local! {
 
 /// Every pose's affine residual (see [`affine_pool`]) for a sketch, in pose order: the sum of
 /// squared distances left by the best affine camera, in units of the sketch's scale squared.
-/// Never more than the residual of any view's similarity fit, so a bound on it is a
-/// necessary condition for a fit. `None` for fewer than [`AFFINE_MIN_JOINTS`] placed joints (the affine fit is
-/// then exact) or a degenerate sketch.
+/// Never more than the residual of any view's similarity fit, so a bound on it is a necessary
+/// condition for a fit. `None` for fewer than [`AFFINE_MIN_JOINTS`] placed joints or a
+/// degenerate sketch.
 pub fn affine_residuals(db: &Database, sketch: &Sketch) -> Option<Vec<f32>> {
-    let placed = placed_of(sketch).filter(|p| p.count >= AFFINE_MIN_JOINTS)?;
+    let placed = affine_placed(sketch)?;
     let mut residuals = Vec::new();
     affine_residuals_into(
         db,
@@ -592,6 +595,12 @@ pub fn affine_residuals(db: &Database, sketch: &Sketch) -> Option<Vec<f32>> {
         &mut residuals,
     );
     Some(residuals)
+}
+
+/// The placed joints of a sketch the affine residual can rank: at least
+/// [`AFFINE_MIN_JOINTS`] of them.
+fn affine_placed(sketch: &Sketch) -> Option<Placed> {
+    placed_of(sketch).filter(|p| p.count >= AFFINE_MIN_JOINTS)
 }
 
 /// Fills `residuals` with every pose's affine residual in pose order, the two halves on the two
@@ -630,12 +639,12 @@ pub fn affine_pool_with_kernel(
     exclude: &[Hit],
     kernel: crate::Kernel,
 ) -> Vec<Hit> {
-    let Some(placed) = placed_of(sketch) else {
-        return Vec::new();
-    };
-    if placed.count < AFFINE_MIN_JOINTS || n == 0 {
+    if n == 0 {
         return Vec::new();
     }
+    let Some(placed) = affine_placed(sketch) else {
+        return Vec::new();
+    };
     // The buffer is kept per thread: at 200 KB a fresh one per query would be fresh pages
     // from the kernel every time.
     let mut residuals = RESIDUALS.with(|r| r.take());
@@ -690,11 +699,11 @@ pub fn affine_pool_with_kernel(
     RESIDUALS.with(|r| r.set(residuals));
     ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     let index = db.index();
-    // Scoring each pose's stored views is a few hundred nanoseconds per pose: on both cores.
+    // Each pose's stored views scored on both cores.
     use rayon::prelude::*;
     ranked
         .into_par_iter()
-        .with_min_len(PARALLEL_MIN_FITTED)
+        .with_min_len(PARALLEL_MIN_SCORED)
         .filter_map(|(_, p)| {
             let features = index.pose_features(p as usize);
             let (score, feature) = features
