@@ -13,6 +13,7 @@ use crate::thumbs::{ThumbKey, Thumbnails};
 use crate::viewer::{Viewer, viewer_ui};
 use crate::{export, reference, template, tokens};
 use egui::{Align, Color32, Layout, Rect, RichText, Sense, Stroke, UiBuilder, Vec2, vec2};
+use kamae_core::display::thousands;
 use kamae_core::search::{Hit, SearchResult};
 use kamae_core::{Database, JOINT_COUNT, QueryOptions, SearchOptions};
 use std::path::PathBuf;
@@ -762,8 +763,8 @@ impl KamaeApp {
             ui.separator();
             ui.label(format!(
                 "{} poses · {} features",
-                thousands(self.db.pose_count()),
-                thousands(self.db.feature_count())
+                thousands(self.db.pose_count() as u64),
+                thousands(self.db.feature_count() as u64)
             ));
             ui.separator();
             let mut dismiss = false;
@@ -1328,8 +1329,8 @@ impl KamaeApp {
                 rows.push(("Attribution".into(), meta.attribution.clone()));
             }
             rows.extend([
-                ("Poses".into(), thousands(db.pose_count())),
-                ("Features".into(), thousands(db.feature_count())),
+                ("Poses".into(), thousands(db.pose_count() as u64)),
+                ("Features".into(), thousands(db.feature_count() as u64)),
                 (
                     "Views".into(),
                     format!("{} ({})", db.views().len(), db.views().name),
@@ -1391,19 +1392,6 @@ pub fn toggle_button(ui: &mut egui::Ui, value: &mut bool, text: &str) -> egui::R
         response.mark_changed();
     }
     response
-}
-
-/// `1234567` as `1,234,567`.
-pub fn thousands(n: usize) -> String {
-    let digits = n.to_string();
-    let mut out = String::with_capacity(digits.len() + digits.len() / 3);
-    for (i, c) in digits.chars().enumerate() {
-        if i > 0 && (digits.len() - i).is_multiple_of(3) {
-            out.push(',');
-        }
-        out.push(c);
-    }
-    out
 }
 
 /// One result in the grid: thumbnail, score and source; a tap opens its 3D view.

@@ -18,6 +18,7 @@
 //! machine: the same input gives the same bytes.
 
 use crate::acclaim::{self, AcclaimError, Asf};
+use kamae_core::display::thousands;
 use crate::cmu::{self, FileFacts, Manifest, TrialIndex};
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -384,19 +385,6 @@ pub struct BuildReport {
     pub warnings: Vec<String>,
     /// Time per step.
     pub timings: Timings,
-}
-
-/// `1234567` as `1,234,567`.
-pub fn thousands(n: u64) -> String {
-    let digits = n.to_string();
-    let mut out = String::with_capacity(digits.len() + digits.len() / 3);
-    for (i, c) in digits.chars().enumerate() {
-        if i > 0 && (digits.len() - i).is_multiple_of(3) {
-            out.push(',');
-        }
-        out.push(c);
-    }
-    out
 }
 
 /// Most manifest problems the summary lists one by one.
@@ -1164,9 +1152,6 @@ mod tests {
         let mut ids = vec!["118", "13", "02", "10", "a1"];
         ids.sort_by_key(|s| id_key(s));
         assert_eq!(ids, vec!["02", "10", "13", "118", "a1"]);
-        assert_eq!(thousands(295883), "295,883");
-        assert_eq!(thousands(12), "12");
-        assert_eq!(thousands(1000), "1,000");
         assert_eq!(every_nth_frame(1), "every frame");
         assert_eq!(every_nth_frame(2), "every 2nd frame");
         assert_eq!(every_nth_frame(6), "every 6th frame");

@@ -1,6 +1,6 @@
 //! `info`, `dump` and `render`: looking into a database.
 
-use crate::build::thousands;
+use kamae_core::display::thousands;
 use crate::query::{JointMap, Source};
 use anyhow::{Context, Result, bail};
 use kamae_core::render::{Figure, RenderStyle, render_png};

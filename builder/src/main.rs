@@ -177,7 +177,7 @@ fn run_build(args: BuildArgs) -> Result<()> {
     println!(
         "wrote {} ({} bytes, {:.2} MB)",
         output.display(),
-        build::thousands(size),
+        kamae_core::display::thousands(size),
         size as f64 / 1e6
     );
     if removed > 0 {

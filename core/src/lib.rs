@@ -18,6 +18,7 @@
 //! * [`fit`]: the continuous view fit that re-ranks candidates and diversifies results.
 //! * [`synthetic`]: reproducible synthetic skeletons and databases for tests and benchmarks.
 //! * [`fsutil`]: atomic file writes.
+//! * [`display`]: numbers written for people (`1,234,567`).
 //!
 //! Data flow: the builder turns AMC frames into [`db::NewPose`]s (channel values of a
 //! [`skeleton::Skeleton`]); [`db::Database`] runs forward kinematics, turns each figure to face
@@ -27,6 +28,7 @@
 
 pub mod align;
 pub mod db;
+pub mod display;
 pub mod feature;
 pub mod fit;
 pub mod fsutil;
