@@ -140,6 +140,12 @@ impl ViewSet {
     pub fn is_empty(&self) -> bool {
         self.views.is_empty()
     }
+
+    /// The view at `index` (a hit's or a feature's view number), or `None` when the set has no
+    /// such view: each caller decides what a missing view means, rather than a silent fallback.
+    pub fn get(&self, index: usize) -> Option<View> {
+        self.views.get(index).copied()
+    }
 }
 
 #[cfg(test)]
