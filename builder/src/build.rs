@@ -18,11 +18,11 @@
 //! machine: the same input gives the same bytes.
 
 use crate::acclaim::{self, AcclaimError, Asf};
-use kamae_core::display::thousands;
 use crate::cmu::{self, FileFacts, Manifest, TrialIndex};
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use kamae_core::db::{BuildParams, DbMeta, NewPose, Note, Trial};
+use kamae_core::display::thousands;
 use kamae_core::{Database, ViewSet};
 use rayon::prelude::*;
 use sha2::{Digest, Sha256};
