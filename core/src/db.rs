@@ -23,11 +23,13 @@
 //! and never allocates by an unchecked length field: the payload is decoded from the borrowed
 //! slice, where every claimed length is checked against the bytes that are really there.
 
+pub use crate::columns::JointColumns;
+use crate::columns::MILLIMETRES_PER_METRE;
 use crate::feature::Feature;
-use crate::joints::{JOINT_COUNT, Joint};
+use crate::joints::JOINT_COUNT;
 use crate::query::{Query, QueryOptions, Sketch};
 use crate::search::{FeatureIndex, SearchOptions, SearchResult};
-use crate::skeleton::{Dof, PosedSkeleton, Skeleton, SkeletonError, unturn};
+use crate::skeleton::{Dof, PosedSkeleton, Skeleton, SkeletonError, normalised_joints, unturn};
 use crate::view::{Camera, ViewSet};
 use glam::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
@@ -50,22 +52,21 @@ pub const MAX_FEATURES: u64 = 1 << 25;
 
 const TURN_STEPS: f32 = 65536.0;
 const MICROMETRES_PER_METRE: f64 = 1e6;
-const MILLIMETRES_PER_METRE: f32 = 1000.0;
 
 /// Where the data came from and under what terms.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct DbMeta {
     /// A title for the About box ("CMU Graphics Lab Motion Capture, 201 trials").
-    #[serde(deserialize_with = "crate::db::bounded_string")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_string")]
     pub title: String,
     /// Provenance: the source of the data, how it was gathered.
-    #[serde(deserialize_with = "crate::db::bounded_string")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_string")]
     pub provenance: String,
     /// Licence / usage terms of the data.
-    #[serde(deserialize_with = "crate::db::bounded_string")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_string")]
     pub licence: String,
     /// The attribution line the data's owners require.
-    #[serde(deserialize_with = "crate::db::bounded_string")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_string")]
     pub attribution: String,
     /// How the database was built.
     pub build: BuildParams,
@@ -79,10 +80,10 @@ pub struct BuildParams {
     /// The paper's greedy dedup threshold, if it was used.
     pub dedup_threshold: Option<u32>,
     /// The tool and version that built it ("kamae-builder 0.1.0").
-    #[serde(deserialize_with = "crate::db::bounded_string")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_string")]
     pub builder: String,
     /// Further facts (frames read, trials skipped, ...).
-    #[serde(deserialize_with = "crate::db::bounded_vec")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_vec")]
     pub notes: Vec<Note>,
 }
 
@@ -90,73 +91,31 @@ pub struct BuildParams {
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Note {
     /// What the fact is about ("frames read").
-    #[serde(deserialize_with = "crate::db::bounded_string")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_string")]
     pub key: String,
     /// The fact ("295883").
-    #[serde(deserialize_with = "crate::db::bounded_string")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_string")]
     pub value: String,
-}
-
-/// Deserialises a string through `deserialize_str`, so that a binary decoder borrows it from the
-/// input and allocates only its real length, never a length field's claim.
-pub fn bounded_string<'de, D: serde::Deserializer<'de>>(d: D) -> Result<String, D::Error> {
-    struct StrVisitor;
-    impl serde::de::Visitor<'_> for StrVisitor {
-        type Value = String;
-        fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-            f.write_str("a string")
-        }
-        fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<String, E> {
-            Ok(v.to_owned())
-        }
-    }
-    d.deserialize_str(StrVisitor)
-}
-
-/// Deserialises a sequence without trusting its length field: elements are pushed as they
-/// decode, so a binary decoder allocates only for elements really present in the input. (serde's
-/// own `Vec` impl pre-allocates up to 1 MiB from the claimed length, which let a 2 KB file with a
-/// length field of 2^60 allocate a megabyte before failing.)
-pub fn bounded_vec<'de, D, T>(d: D) -> Result<Vec<T>, D::Error>
-where
-    D: serde::Deserializer<'de>,
-    T: Deserialize<'de>,
-{
-    struct SeqVisitor<T>(std::marker::PhantomData<T>);
-    impl<'de, T: Deserialize<'de>> serde::de::Visitor<'de> for SeqVisitor<T> {
-        type Value = Vec<T>;
-        fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-            f.write_str("a sequence")
-        }
-        fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Vec<T>, A::Error> {
-            let mut out = Vec::new();
-            while let Some(element) = seq.next_element()? {
-                out.push(element);
-            }
-            Ok(out)
-        }
-    }
-    d.deserialize_seq(SeqVisitor(std::marker::PhantomData))
 }
 
 /// One motion-capture trial.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Trial {
     /// Subject id as in the CMU naming ("01", "118").
-    #[serde(deserialize_with = "crate::db::bounded_string")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_string")]
     pub subject: String,
     /// Trial id ("01").
-    #[serde(deserialize_with = "crate::db::bounded_string")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_string")]
     pub trial: String,
     /// Description from the index file, or empty.
-    #[serde(deserialize_with = "crate::db::bounded_string")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_string")]
     pub description: String,
     /// Index of the subject's skeleton.
     pub skeleton: u16,
     /// Frames in the source file.
     pub frame_count: u32,
     /// Source file name relative to the input folder.
-    #[serde(deserialize_with = "crate::db::bounded_string")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_string")]
     pub file: String,
 }
 
@@ -175,28 +134,28 @@ pub struct NewPose {
 struct StoredDb {
     meta: DbMeta,
     views: ViewSet,
-    #[serde(deserialize_with = "bounded_vec")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_vec")]
     skeletons: Vec<Skeleton>,
-    #[serde(deserialize_with = "bounded_vec")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_vec")]
     trials: Vec<Trial>,
-    #[serde(deserialize_with = "bounded_vec")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_vec")]
     pose_trial: Vec<u16>,
-    #[serde(deserialize_with = "bounded_vec")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_vec")]
     pose_frame: Vec<u32>,
     /// Facing turn of each pose in 1/65536 of a turn.
-    #[serde(deserialize_with = "bounded_vec")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_vec")]
     pose_yaw: Vec<u16>,
     /// 30 values a pose: joints in millimetres relative to the pelvis, figure facing +z.
-    #[serde(deserialize_with = "bounded_vec")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_vec")]
     pose_joints_mm: Vec<i16>,
     /// Rotation channels of every pose, in 1/65536 of a turn.
-    #[serde(deserialize_with = "bounded_vec")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_vec")]
     rotations: Vec<u16>,
     /// Translation and length channels of every pose, in micrometres.
-    #[serde(deserialize_with = "bounded_vec")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_vec")]
     translations: Vec<i32>,
     /// Bit `pose * views + view` says whether that feature is kept; empty keeps every feature.
-    #[serde(deserialize_with = "bounded_vec")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_vec")]
     kept: Vec<u64>,
 }
 
@@ -306,187 +265,6 @@ pub struct PoseRef<'a> {
     pub joints: &'a [Vec3; JOINT_COUNT],
     /// The turn about y (radians) that was removed to make the figure face +z.
     pub yaw: f32,
-}
-
-/// Every pose's normalised joints (as [`PoseRef::joints`]) stored column by column: for each
-/// joint and axis, one value per pose, padded with zeros to whole [`JointColumns::LANES`]. Scans
-/// over all poses then read contiguous runs that the compiler turns into vector arithmetic.
-///
-/// Values are 16-bit integers, half the memory of `f32`, because the scan that reads them (the
-/// affine pool) is bound by memory bandwidth: joints in millimetres, which is exactly how the
-/// file stores them, and the whitened joints in units of 1 / [`JointColumns::WHITENED_SCALE`]
-/// (they lie within ±1).
-#[derive(Clone, Debug, PartialEq)]
-pub struct JointColumns {
-    /// `values[(3 * joint + axis) * padded + pose]`, millimetres.
-    values: Vec<i16>,
-    /// The whitened joints of every pose for each set of joints a sketch drawn in the app's
-    /// input order can have placed: the first 5 to 10 joints of [`crate::joints::INPUT_ORDER`].
-    /// See [`WhitenedSet`].
-    whitened: Vec<WhitenedSet>,
-    poses: usize,
-    padded: usize,
-}
-
-/// The whitened joints of every pose for one set of placed joints, which turn the affine
-/// residual into six sums per pose (the kernel in [`crate::kernels`]).
-///
-/// `runs[((run * count + k) * 3 + row) * LANES + lane]` for pose `run * LANES + lane` (a run's
-/// values contiguous) is row `row` of `L⁻¹ X` at the set's `k`-th joint, where `X` is the pose's
-/// joints of the set, centred (3 × count), and `L` the Cholesky factor of `X Xᵀ`, times
-/// [`JointColumns::WHITENED_SCALE`]; zero for a pose whose joints of the set are (nearly)
-/// coplanar (then nothing is explained and the pose ranks last). For any sketch `s` of those
-/// joints, `|L⁻¹ X s|²` is `bᵀ (X Xᵀ)⁻¹ b` with `b = X s`, what the affine fit explains. The
-/// rows of `L⁻¹ X` are orthonormal, so every entry lies within ±1.
-#[derive(Clone, Debug, PartialEq)]
-struct WhitenedSet {
-    /// The joints' indices, ascending (the order in which a sketch lists its placed joints).
-    joints: Vec<usize>,
-    runs: Vec<i16>,
-}
-
-impl JointColumns {
-    /// Poses per run: the column length is a multiple of it.
-    pub const LANES: usize = 16;
-    /// The whitened joints' unit: a stored value `v` stands for `v / WHITENED_SCALE`.
-    pub const WHITENED_SCALE: f32 = 32767.0;
-    /// The fewest placed joints with whitened columns: the fewest the affine pool ranks.
-    const FEWEST_WHITENED: usize = crate::fit::AFFINE_MIN_JOINTS;
-
-    fn of(joints: &[[Vec3; JOINT_COUNT]]) -> JointColumns {
-        let poses = joints.len();
-        let padded = poses.next_multiple_of(Self::LANES);
-        let mut values = vec![0i16; 3 * JOINT_COUNT * padded];
-        // Both conversions saturate (`as` from f32), and NaN becomes 0.
-        let millimetres = |v: f32| (v * MILLIMETRES_PER_METRE).round() as i16;
-        for (p, pose) in joints.iter().enumerate() {
-            for (j, point) in pose.iter().enumerate() {
-                for (axis, v) in point.to_array().into_iter().enumerate() {
-                    values[(3 * j + axis) * padded + p] = millimetres(v);
-                }
-            }
-        }
-        // Each set is a pass over all poses: on both cores.
-        use rayon::prelude::*;
-        let whitened = (Self::FEWEST_WHITENED..=JOINT_COUNT)
-            .into_par_iter()
-            .map(|count| {
-                let mut set: Vec<usize> = crate::joints::INPUT_ORDER[..count]
-                    .iter()
-                    .map(|j| j.index())
-                    .collect();
-                set.sort_unstable();
-                Self::whitened_set(joints, padded, set)
-            })
-            .collect();
-        JointColumns {
-            values,
-            whitened,
-            poses,
-            padded,
-        }
-    }
-
-    fn whitened_set(joints: &[[Vec3; JOINT_COUNT]], padded: usize, set: Vec<usize>) -> WhitenedSet {
-        let count = set.len();
-        let mut runs = vec![0i16; 3 * count * padded];
-        let unit = |v: f32| (v * Self::WHITENED_SCALE).round() as i16;
-        for (p, pose) in joints.iter().enumerate() {
-            let Some(rows) = whiten(pose, &set) else {
-                continue;
-            };
-            let (run, lane) = (p / Self::LANES, p % Self::LANES);
-            for (k, column) in rows[..count].iter().enumerate() {
-                for (row, v) in column.to_array().into_iter().enumerate() {
-                    runs[((run * count + k) * 3 + row) * Self::LANES + lane] = unit(v);
-                }
-            }
-        }
-        WhitenedSet { joints: set, runs }
-    }
-
-    /// Poses described (the columns hold zeros after them).
-    pub fn poses(&self) -> usize {
-        self.poses
-    }
-
-    /// Length of every column: poses rounded up to whole [`JointColumns::LANES`].
-    pub fn padded(&self) -> usize {
-        self.padded
-    }
-
-    /// The whitened joints of every pose ([`WhitenedSet`]'s layout) for exactly the placed
-    /// joints `placed` (indices, ascending), if that set is one the columns keep: the first 5
-    /// to 10 joints of the app's input order. `None` for any other set (the affine kernel then
-    /// works from the plain columns).
-    pub fn whitened_runs(&self, placed: &[usize]) -> Option<&[i16]> {
-        self.whitened
-            .iter()
-            .find(|set| set.joints == placed)
-            .map(|set| set.runs.as_slice())
-    }
-
-    /// Coordinate `axis` (0 = x, 1 = y, 2 = z) of joint `joint` for every pose, padded, in
-    /// millimetres.
-    pub fn column(&self, joint: Joint, axis: usize) -> &[i16] {
-        let start = (3 * joint.index() + axis.min(2)) * self.padded;
-        &self.values[start..start + self.padded]
-    }
-}
-
-/// `L⁻¹ (x_j − x̄)` for each joint `j` of `set` (in the first `set.len()` entries), with
-/// `L Lᵀ = Σ (x_j − x̄)(x_j − x̄)ᵀ` over the set (Cholesky); `None` when that matrix is not
-/// clearly positive definite (the joints nearly coplanar) or the set is empty or out of range.
-fn whiten(joints: &[Vec3; JOINT_COUNT], set: &[usize]) -> Option<[Vec3; JOINT_COUNT]> {
-    // In f64: a nearly coplanar set (an arm held straight beside the torso) makes the Cholesky
-    // factor ill-conditioned, and f32 would leave rows that are no longer orthonormal.
-    let mut centred = [glam::DVec3::ZERO; JOINT_COUNT];
-    for (slot, &j) in centred.iter_mut().zip(set) {
-        *slot = joints.get(j)?.as_dvec3();
-    }
-    let n = set.len().min(JOINT_COUNT);
-    if n == 0 {
-        return None;
-    }
-    let centred = &mut centred[..n];
-    let mean = centred.iter().copied().sum::<glam::DVec3>() / n as f64;
-    for x in centred.iter_mut() {
-        *x -= mean;
-    }
-    let (mut c11, mut c12, mut c13, mut c22, mut c23, mut c33) = (0.0f64, 0.0, 0.0, 0.0, 0.0, 0.0);
-    for x in centred.iter() {
-        c11 += x.x * x.x;
-        c12 += x.x * x.y;
-        c13 += x.x * x.z;
-        c22 += x.y * x.y;
-        c23 += x.y * x.z;
-        c33 += x.z * x.z;
-    }
-    let trace = c11 + c22 + c33;
-    // The same bound as the general affine kernel's determinant test, on the pivots.
-    let det = c11 * (c22 * c33 - c23 * c23) - c12 * (c12 * c33 - c13 * c23)
-        + c13 * (c12 * c23 - c13 * c22);
-    if det.partial_cmp(&(1e-9 * trace * trace * trace)) != Some(std::cmp::Ordering::Greater) {
-        return None;
-    }
-    let l11 = c11.sqrt();
-    let l21 = c12 / l11;
-    let l31 = c13 / l11;
-    let l22 = (c22 - l21 * l21).max(0.0).sqrt();
-    let l32 = (c23 - l31 * l21) / l22;
-    let l33 = (c33 - l31 * l31 - l32 * l32).max(0.0).sqrt();
-    if !(l11 > 0.0 && l22 > 0.0 && l33 > 0.0) {
-        return None;
-    }
-    // Forward substitution: y = L⁻¹ x.
-    let mut rows = [Vec3::ZERO; JOINT_COUNT];
-    for (row, x) in rows.iter_mut().zip(centred.iter()) {
-        let y1 = x.x / l11;
-        let y2 = (x.y - l21 * y1) / l22;
-        let y3 = (x.z - l31 * y1 - l32 * y2) / l33;
-        *row = glam::DVec3::new(y1, y2, y3).as_vec3();
-    }
-    rows.iter().all(|y| y.is_finite()).then_some(rows)
 }
 
 /// The pose database: stored poses plus the feature index derived from them.
@@ -967,13 +745,6 @@ impl Database {
     pub fn search(&self, query: &Query, options: &SearchOptions) -> SearchResult {
         self.index.search(query, options)
     }
-}
-
-fn normalised_joints(skeleton: &Skeleton, posed: &PosedSkeleton, yaw: f32) -> [Vec3; JOINT_COUNT] {
-    let joints = skeleton.major_joints(posed);
-    let pelvis = joints[Joint::Pelvis.index()];
-    let turn = unturn(yaw);
-    joints.map(|j| turn * (j - pelvis))
 }
 
 fn channel_offsets(stored: &StoredDb, kinds: &[Vec<Dof>]) -> Result<(Vec<u32>, Vec<u32>), DbError> {

@@ -13,7 +13,7 @@
 //! so it misses a pose drawn from between the views; [`affine_pool`] ranks *every* pose by how
 //! well any affine camera (a 2×3 projection, which includes every orthographic view) explains
 //! the sketch, in closed form and with no view at all, using columns of joints laid out for
-//! vector arithmetic ([`crate::db::JointColumns`], the kernel in [`crate::kernels`]). The two
+//! vector arithmetic ([`crate::columns::JointColumns`], the kernel in [`crate::kernels`]). The two
 //! pools together find the drawn pose far more often than either (EVALUATION.md).
 
 use crate::align::{Similarity, fit_similarity};
@@ -531,9 +531,7 @@ pub fn rerank(
     diversify(db, fitted, options)
 }
 
-/// The fewest placed joints for which the affine residual ranks anything: an affine camera
-/// (eight unknowns) fits four points or fewer exactly, so every pose would score 0.
-pub const AFFINE_MIN_JOINTS: usize = 5;
+pub use crate::columns::AFFINE_MIN_JOINTS;
 
 /// The `n` poses (not among `exclude`) whose ten joints fit the sketch best through an affine
 /// camera (`sketch ≈ A · joint + t`, any 2×3 `A`): the residual `Σ|s|² − Σ_c b_cᵀ C⁻¹ b_c` of
@@ -553,7 +551,7 @@ pub fn affine_pool(
 
 /// The affine kernel's view of a sketch: the columns of its placed joints.
 fn affine_sketch<'a>(
-    columns: &'a crate::db::JointColumns,
+    columns: &'a crate::columns::JointColumns,
     centred: &CentredSketch,
 ) -> crate::kernels::AffineSketch<'a> {
     let mut placed_columns: [[&[i16]; 3]; JOINT_COUNT] = [[&[]; 3]; JOINT_COUNT];
@@ -612,7 +610,7 @@ fn affine_residuals_into(
     residuals: &mut Vec<f32>,
 ) {
     let columns = db.joint_columns();
-    let lanes = crate::db::JointColumns::LANES;
+    let lanes = crate::columns::JointColumns::LANES;
     let runs = columns.padded() / lanes;
     let affine = affine_sketch(columns, centred);
     residuals.clear();
@@ -1072,8 +1070,8 @@ mod tests {
             let placed = placed_of(&sketch).unwrap();
             let centred = CentredSketch::of(&placed);
             let columns = db.joint_columns();
-            for run in 0..columns.padded() / crate::db::JointColumns::LANES {
-                let first = run * crate::db::JointColumns::LANES;
+            for run in 0..columns.padded() / crate::columns::JointColumns::LANES {
+                let first = run * crate::columns::JointColumns::LANES;
                 for (lane, &fast) in affine_run(&db, &centred, first).iter().enumerate() {
                     let p = first + lane;
                     // Padding lanes are cut off by `affine_pool`; their values mean nothing.
@@ -1101,7 +1099,7 @@ mod tests {
             // The traced pose fits exactly.
             let fast = affine_run(&db, &centred, 0);
             let traced_pose = (trial % 37) as usize;
-            if traced_pose < crate::db::JointColumns::LANES {
+            if traced_pose < crate::columns::JointColumns::LANES {
                 assert!(
                     fast[traced_pose] < 1e-4 * (1.0 + centred.ss),
                     "{}",
@@ -1230,7 +1228,7 @@ mod tests {
     /// (which must agree).
     fn affine_run(db: &Database, centred: &CentredSketch, first: usize) -> Vec<f32> {
         let affine = affine_sketch(db.joint_columns(), centred);
-        let lanes = crate::db::JointColumns::LANES;
+        let lanes = crate::columns::JointColumns::LANES;
         let mut first_answer = None;
         for kernel in crate::Kernel::available() {
             let mut out = vec![0.0; lanes];

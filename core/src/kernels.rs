@@ -19,7 +19,9 @@
 //! what each variant pays back.
 #![allow(unsafe_code)]
 
+use crate::columns::{JointColumns, MIN_RELATIVE_DETERMINANT};
 use crate::feature::Feature;
+use crate::joints::JOINT_COUNT;
 use std::sync::OnceLock;
 
 /// A variant of the scoring loop.
@@ -197,20 +199,23 @@ impl Kernel {
     }
 }
 
-/// Poses per run of the affine kernel (the columns' padding, [`crate::db::JointColumns::LANES`]).
-const LANES: usize = crate::db::JointColumns::LANES;
+/// Poses per run of the affine kernel (the columns' padding, [`JointColumns::LANES`]).
+const LANES: usize = JointColumns::LANES;
+
+/// [`MIN_RELATIVE_DETERMINANT`] in the kernel's `f32` arithmetic.
+const MIN_RELATIVE_DETERMINANT_F32: f32 = MIN_RELATIVE_DETERMINANT as f32;
 
 /// A sketch as the affine kernel reads it: for each placed joint its three coordinate columns
 /// (over all poses) and its point, centred over the placed joints.
 pub(crate) struct AffineSketch<'a> {
     /// `columns[k]` = the x, y and z columns of the `k`-th placed joint (millimetres; the
     /// residual does not depend on the joints' unit).
-    pub columns: [[&'a [i16]; 3]; crate::joints::JOINT_COUNT],
-    /// [`crate::db::JointColumns::whitened_runs`] for the placed joints, when the columns keep
+    pub columns: [[&'a [i16]; 3]; JOINT_COUNT],
+    /// [`JointColumns::whitened_runs`] for the placed joints, when the columns keep
     /// that set (then the kernel reads these instead of `columns`).
     pub whitened: Option<&'a [i16]>,
     /// The placed points, centred (they sum to zero).
-    pub sketch: [glam::Vec2; crate::joints::JOINT_COUNT],
+    pub sketch: [glam::Vec2; JOINT_COUNT],
     /// Placed joints.
     pub count: usize,
     /// `Σ |sketch|²`.
@@ -288,7 +293,7 @@ fn affine_run(sketch: &AffineSketch<'_>, first: usize) -> [f32; LANES] {
         let explained = (form(ax[l], ay[l], az[l]) + form(bx[l], by[l], bz[l])) / det;
         let residual = (sketch.ss - explained).max(0.0);
         // Coplanar joints (or padding) leave C singular: no affine camera is determined.
-        out[l] = if det > 1e-9 * trace * trace * trace {
+        out[l] = if det > MIN_RELATIVE_DETERMINANT_F32 * trace * trace * trace {
             residual
         } else {
             f32::INFINITY
@@ -298,11 +303,11 @@ fn affine_run(sketch: &AffineSketch<'_>, first: usize) -> [f32; LANES] {
 }
 
 /// [`affine_run`] from the whitened columns of the placed joints (`whitened`, laid out as
-/// [`crate::db::JointColumns::whitened_runs`] says): `Σ|s|² − |L⁻¹ X s|²`, six sums per pose.
+/// [`JointColumns::whitened_runs`] says): `Σ|s|² − |L⁻¹ X s|²`, six sums per pose.
 #[inline(always)]
 fn affine_run_whitened(sketch: &AffineSketch<'_>, whitened: &[i16], first: usize) -> [f32; LANES] {
     const L: usize = LANES;
-    let count = sketch.count.min(crate::joints::JOINT_COUNT);
+    let count = sketch.count.min(JOINT_COUNT);
     let start = first / L * 3 * count * L;
     let Some(block) = whitened.get(start..start + 3 * count * L) else {
         return [f32::INFINITY; L];
@@ -325,8 +330,7 @@ fn affine_run_whitened(sketch: &AffineSketch<'_>, whitened: &[i16], first: usize
             y3[l] += w3 * s.y;
         }
     }
-    let unit =
-        1.0 / (crate::db::JointColumns::WHITENED_SCALE * crate::db::JointColumns::WHITENED_SCALE);
+    let unit = 1.0 / (JointColumns::WHITENED_SCALE * JointColumns::WHITENED_SCALE);
     let mut out = [0.0f32; L];
     for l in 0..L {
         let explained = x1[l] * x1[l]
@@ -372,7 +376,7 @@ fn affine_avx512(sketch: &AffineSketch<'_>, first: usize, out: &mut [f32]) {
 
 impl Kernel {
     /// The affine residuals of poses `first..first + out.len()` (`first` a multiple of
-    /// [`crate::db::JointColumns::LANES`]) with the vector width of this kernel: 4 lanes on
+    /// [`JointColumns::LANES`]) with the vector width of this kernel: 4 lanes on
     /// the portable (SSE2) build, 8 with AVX2, 16 with AVX-512.
     pub(crate) fn affine_residuals(self, sketch: &AffineSketch<'_>, first: usize, out: &mut [f32]) {
         let kernel = if self.is_available() {

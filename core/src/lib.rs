@@ -27,6 +27,7 @@
 //! returns [`search::Hit`]s; [`render`] draws each hit's figure from its view.
 
 pub mod align;
+pub mod columns;
 pub mod db;
 pub mod display;
 pub mod feature;
@@ -37,6 +38,7 @@ pub mod kernels;
 pub mod query;
 pub mod render;
 pub mod search;
+pub mod serde_bounds;
 pub mod skeleton;
 pub mod synthetic;
 pub mod view;

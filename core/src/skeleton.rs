@@ -86,7 +86,7 @@ impl Axis {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Root {
     /// The root's channels, in the order of the AMC values.
-    #[serde(deserialize_with = "crate::db::bounded_vec")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_vec")]
     pub order: Vec<Dof>,
     /// Order of the `orientation` angles.
     pub axis: AxisOrder,
@@ -100,7 +100,7 @@ pub struct Root {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Bone {
     /// Name from the ASF file ("lhumerus").
-    #[serde(deserialize_with = "crate::db::bounded_string")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_string")]
     pub name: String,
     /// Parent bone index, or `None` when attached to the root.
     pub parent: Option<u16>,
@@ -113,7 +113,7 @@ pub struct Bone {
     /// Order of the `axis` angles.
     pub axis_order: AxisOrder,
     /// Degrees of freedom, in the order of the AMC values.
-    #[serde(deserialize_with = "crate::db::bounded_vec")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_vec")]
     pub dofs: Vec<Dof>,
     /// Which side of the figure the bone is on (for colouring).
     pub side: Side,
@@ -134,12 +134,12 @@ pub enum JointSite {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Skeleton {
     /// Name ("01" for CMU subject 01).
-    #[serde(deserialize_with = "crate::db::bounded_string")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_string")]
     pub name: String,
     /// The root.
     pub root: Root,
     /// The bones, parents first.
-    #[serde(deserialize_with = "crate::db::bounded_vec")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_vec")]
     pub bones: Vec<Bone>,
     /// Where each major joint is, by joint index.
     pub major: [JointSite; JOINT_COUNT],
@@ -403,6 +403,19 @@ fn fixed_axis_rotation(axes: &[Axis], angles: &[f32]) -> Mat3 {
 /// it makes the figure face +z.
 pub fn unturn(yaw: f32) -> Mat3 {
     Mat3::from_rotation_y(-yaw)
+}
+
+/// The ten major joints of a posed figure as the database stores them: relative to the pelvis
+/// and turned by [`unturn`]`(yaw)` (with `yaw` its [`Skeleton::facing_yaw`]) to face +z.
+pub fn normalised_joints(
+    skeleton: &Skeleton,
+    posed: &PosedSkeleton,
+    yaw: f32,
+) -> [Vec3; JOINT_COUNT] {
+    let joints = skeleton.major_joints(posed);
+    let pelvis = joints[Joint::Pelvis.index()];
+    let turn = unturn(yaw);
+    joints.map(|j| turn * (j - pelvis))
 }
 
 #[cfg(test)]

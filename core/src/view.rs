@@ -98,10 +98,10 @@ impl Camera {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ViewSet {
     /// A short name for `info` and the About box ("paper-24").
-    #[serde(deserialize_with = "crate::db::bounded_string")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_string")]
     pub name: String,
     /// The views, in feature order.
-    #[serde(deserialize_with = "crate::db::bounded_vec")]
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_vec")]
     pub views: Vec<View>,
 }
 

@@ -1,0 +1,204 @@
+//! Every pose's joints laid out column by column for scans over all poses, and the whitening
+//! that turns the affine residual into a handful of sums per pose.
+//!
+//! The database builds one [`JointColumns`] at load time; the affine kernel
+//! ([`crate::kernels`]) reads it and the affine pool of the re-ranking ranks every pose with it.
+//! The constants both sides must agree on live here: the run length ([`JointColumns::LANES`]),
+//! the whitened joints' unit ([`JointColumns::WHITENED_SCALE`]), the fewest joints with
+//! whitened columns ([`AFFINE_MIN_JOINTS`]) and the bound under which a set of joints counts as
+//! coplanar ([`MIN_RELATIVE_DETERMINANT`]).
+
+use crate::joints::{INPUT_ORDER, JOINT_COUNT, Joint};
+use glam::Vec3;
+
+/// Millimetres in a metre: the columns, like the database file, store joints in millimetres.
+pub const MILLIMETRES_PER_METRE: f32 = 1000.0;
+
+/// The fewest placed joints for which the affine residual ranks anything: an affine camera
+/// (eight unknowns) fits four points or fewer exactly, so every pose would score 0. The
+/// columns keep whitened joints from this many joints up, and the affine pool ranks no sketch
+/// with fewer.
+pub const AFFINE_MIN_JOINTS: usize = 5;
+
+/// A set of joints whose centred second moments `C` (3 × 3) have `det C` at most this times
+/// `(trace C)³` counts as coplanar: no affine camera is determined, and the pose ranks last.
+/// The whitening ([`JointColumns`]) and the general affine kernel ([`crate::kernels`]) apply
+/// the same bound, so that both kernels rank the same poses.
+pub const MIN_RELATIVE_DETERMINANT: f64 = 1e-9;
+
+/// Every pose's normalised joints (as [`crate::db::PoseRef::joints`]) stored column by column: for each
+/// joint and axis, one value per pose, padded with zeros to whole [`JointColumns::LANES`]. Scans
+/// over all poses then read contiguous runs that the compiler turns into vector arithmetic.
+///
+/// Values are 16-bit integers, half the memory of `f32`, because the scan that reads them (the
+/// affine pool) is bound by memory bandwidth: joints in millimetres, which is exactly how the
+/// file stores them, and the whitened joints in units of 1 / [`JointColumns::WHITENED_SCALE`]
+/// (they lie within ±1).
+#[derive(Clone, Debug, PartialEq)]
+pub struct JointColumns {
+    /// `values[(3 * joint + axis) * padded + pose]`, millimetres.
+    values: Vec<i16>,
+    /// The whitened joints of every pose for each set of joints a sketch drawn in the app's
+    /// input order can have placed: the first 5 to 10 joints of [`INPUT_ORDER`].
+    /// See [`WhitenedSet`].
+    whitened: Vec<WhitenedSet>,
+    poses: usize,
+    padded: usize,
+}
+
+/// The whitened joints of every pose for one set of placed joints, which turn the affine
+/// residual into six sums per pose (the kernel in [`crate::kernels`]).
+///
+/// `runs[((run * count + k) * 3 + row) * LANES + lane]` for pose `run * LANES + lane` (a run's
+/// values contiguous) is row `row` of `L⁻¹ X` at the set's `k`-th joint, where `X` is the pose's
+/// joints of the set, centred (3 × count), and `L` the Cholesky factor of `X Xᵀ`, times
+/// [`JointColumns::WHITENED_SCALE`]; zero for a pose whose joints of the set are (nearly)
+/// coplanar (then nothing is explained and the pose ranks last). For any sketch `s` of those
+/// joints, `|L⁻¹ X s|²` is `bᵀ (X Xᵀ)⁻¹ b` with `b = X s`, what the affine fit explains. The
+/// rows of `L⁻¹ X` are orthonormal, so every entry lies within ±1.
+#[derive(Clone, Debug, PartialEq)]
+struct WhitenedSet {
+    /// The joints' indices, ascending (the order in which a sketch lists its placed joints).
+    joints: Vec<usize>,
+    runs: Vec<i16>,
+}
+
+impl JointColumns {
+    /// Poses per run: the column length is a multiple of it.
+    pub const LANES: usize = 16;
+    /// The whitened joints' unit: a stored value `v` stands for `v / WHITENED_SCALE`.
+    pub const WHITENED_SCALE: f32 = 32767.0;
+    /// The columns of every pose's joints (metres, as [`crate::db::PoseRef::joints`]).
+    pub(crate) fn of(joints: &[[Vec3; JOINT_COUNT]]) -> JointColumns {
+        let poses = joints.len();
+        let padded = poses.next_multiple_of(Self::LANES);
+        let mut values = vec![0i16; 3 * JOINT_COUNT * padded];
+        // Both conversions saturate (`as` from f32), and NaN becomes 0.
+        let millimetres = |v: f32| (v * MILLIMETRES_PER_METRE).round() as i16;
+        for (p, pose) in joints.iter().enumerate() {
+            for (j, point) in pose.iter().enumerate() {
+                for (axis, v) in point.to_array().into_iter().enumerate() {
+                    values[(3 * j + axis) * padded + p] = millimetres(v);
+                }
+            }
+        }
+        // Each set is a pass over all poses: on both cores.
+        use rayon::prelude::*;
+        let whitened = (AFFINE_MIN_JOINTS..=JOINT_COUNT)
+            .into_par_iter()
+            .map(|count| {
+                let mut set: Vec<usize> = INPUT_ORDER[..count].iter().map(|j| j.index()).collect();
+                set.sort_unstable();
+                Self::whitened_set(joints, padded, set)
+            })
+            .collect();
+        JointColumns {
+            values,
+            whitened,
+            poses,
+            padded,
+        }
+    }
+
+    fn whitened_set(joints: &[[Vec3; JOINT_COUNT]], padded: usize, set: Vec<usize>) -> WhitenedSet {
+        let count = set.len();
+        let mut runs = vec![0i16; 3 * count * padded];
+        let unit = |v: f32| (v * Self::WHITENED_SCALE).round() as i16;
+        for (p, pose) in joints.iter().enumerate() {
+            let Some(rows) = whiten(pose, &set) else {
+                continue;
+            };
+            let (run, lane) = (p / Self::LANES, p % Self::LANES);
+            for (k, column) in rows[..count].iter().enumerate() {
+                for (row, v) in column.to_array().into_iter().enumerate() {
+                    runs[((run * count + k) * 3 + row) * Self::LANES + lane] = unit(v);
+                }
+            }
+        }
+        WhitenedSet { joints: set, runs }
+    }
+
+    /// Poses described (the columns hold zeros after them).
+    pub fn poses(&self) -> usize {
+        self.poses
+    }
+
+    /// Length of every column: poses rounded up to whole [`JointColumns::LANES`].
+    pub fn padded(&self) -> usize {
+        self.padded
+    }
+
+    /// The whitened joints of every pose ([`WhitenedSet`]'s layout) for exactly the placed
+    /// joints `placed` (indices, ascending), if that set is one the columns keep: the first 5
+    /// to 10 joints of the app's input order. `None` for any other set (the affine kernel then
+    /// works from the plain columns).
+    pub fn whitened_runs(&self, placed: &[usize]) -> Option<&[i16]> {
+        self.whitened
+            .iter()
+            .find(|set| set.joints == placed)
+            .map(|set| set.runs.as_slice())
+    }
+
+    /// Coordinate `axis` (0 = x, 1 = y, 2 = z) of joint `joint` for every pose, padded, in
+    /// millimetres.
+    pub fn column(&self, joint: Joint, axis: usize) -> &[i16] {
+        let start = (3 * joint.index() + axis.min(2)) * self.padded;
+        &self.values[start..start + self.padded]
+    }
+}
+
+/// `L⁻¹ (x_j − x̄)` for each joint `j` of `set` (in the first `set.len()` entries), with
+/// `L Lᵀ = Σ (x_j − x̄)(x_j − x̄)ᵀ` over the set (Cholesky); `None` when that matrix is not
+/// clearly positive definite (the joints nearly coplanar) or the set is empty or out of range.
+fn whiten(joints: &[Vec3; JOINT_COUNT], set: &[usize]) -> Option<[Vec3; JOINT_COUNT]> {
+    // In f64: a nearly coplanar set (an arm held straight beside the torso) makes the Cholesky
+    // factor ill-conditioned, and f32 would leave rows that are no longer orthonormal.
+    let mut centred = [glam::DVec3::ZERO; JOINT_COUNT];
+    for (slot, &j) in centred.iter_mut().zip(set) {
+        *slot = joints.get(j)?.as_dvec3();
+    }
+    let n = set.len().min(JOINT_COUNT);
+    if n == 0 {
+        return None;
+    }
+    let centred = &mut centred[..n];
+    let mean = centred.iter().copied().sum::<glam::DVec3>() / n as f64;
+    for x in centred.iter_mut() {
+        *x -= mean;
+    }
+    let (mut c11, mut c12, mut c13, mut c22, mut c23, mut c33) = (0.0f64, 0.0, 0.0, 0.0, 0.0, 0.0);
+    for x in centred.iter() {
+        c11 += x.x * x.x;
+        c12 += x.x * x.y;
+        c13 += x.x * x.z;
+        c22 += x.y * x.y;
+        c23 += x.y * x.z;
+        c33 += x.z * x.z;
+    }
+    let trace = c11 + c22 + c33;
+    let det = c11 * (c22 * c33 - c23 * c23) - c12 * (c12 * c33 - c13 * c23)
+        + c13 * (c12 * c23 - c13 * c22);
+    if det.partial_cmp(&(MIN_RELATIVE_DETERMINANT * trace * trace * trace))
+        != Some(std::cmp::Ordering::Greater)
+    {
+        return None;
+    }
+    let l11 = c11.sqrt();
+    let l21 = c12 / l11;
+    let l31 = c13 / l11;
+    let l22 = (c22 - l21 * l21).max(0.0).sqrt();
+    let l32 = (c23 - l31 * l21) / l22;
+    let l33 = (c33 - l31 * l31 - l32 * l32).max(0.0).sqrt();
+    if !(l11 > 0.0 && l22 > 0.0 && l33 > 0.0) {
+        return None;
+    }
+    // Forward substitution: y = L⁻¹ x.
+    let mut rows = [Vec3::ZERO; JOINT_COUNT];
+    for (row, x) in rows.iter_mut().zip(centred.iter()) {
+        let y1 = x.x / l11;
+        let y2 = (x.y - l21 * y1) / l22;
+        let y3 = (x.z - l31 * y1 - l32 * y2) / l33;
+        *row = glam::DVec3::new(y1, y2, y3).as_vec3();
+    }
+    rows.iter().all(|y| y.is_finite()).then_some(rows)
+}
