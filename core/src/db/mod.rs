@@ -1,0 +1,503 @@
+//! The pose database.
+//!
+//! # What is stored
+//! For each pose: its trial (subject, trial, description, skeleton), its AMC frame number, its
+//! channel values (every joint angle, so the whole skeleton can be drawn and exported), the turn
+//! that makes it face +z, and its ten major joints. Features are *not* stored: they are derived
+//! at load time from the stored joints, which keeps the file small (about 190 bytes a pose).
+//! [`Database::new`] quantises first and derives everything from the quantised values, so a
+//! database saved and loaded back is equal to the one built.
+//!
+//! Loading validates everything (magic, version, lengths, checksum, indices, finite numbers)
+//! and never allocates by an unchecked length field.
+//!
+//! # Where things are
+//! * `format`: the file's header, the payload's tables and their encoding, the checksum and
+//!   the quantisation ([`MAGIC`], [`FORMAT_VERSION`], [`HEADER_LEN`]).
+//! * `validate`: the checks the decoded tables pass ([`MAX_VIEWS`], [`MAX_FEATURES`]).
+//! * `error`: [`DbError`] and [`FileError`].
+//! * `meta`: [`DbMeta`], [`BuildParams`], [`Note`] and [`Trial`].
+//! * here: [`Database`], built from [`NewPose`]s or read from a file, and its accessors.
+
+mod error;
+mod format;
+mod meta;
+mod validate;
+
+pub use error::{DbError, FileError};
+pub use format::{FORMAT_VERSION, HEADER_LEN, MAGIC};
+pub use meta::{BuildParams, DbMeta, Note, Trial};
+pub use validate::{MAX_FEATURES, MAX_VIEWS};
+// The columns were defined here before core had layers; `db::JointColumns` stays a path to them.
+pub use crate::columns::JointColumns;
+
+use crate::columns::MILLIMETRES_PER_METRE;
+use crate::feature::Feature;
+use crate::joints::JOINT_COUNT;
+use crate::query::{Query, QueryOptions, Sketch};
+use crate::search::{FeatureIndex, SearchOptions, SearchResult};
+use crate::skeleton::{Dof, PosedSkeleton, Skeleton, normalised_joints, unturn};
+use crate::view::{Camera, ViewSet};
+use format::{
+    StoredDb, dequantise_micrometres, dequantise_turn, kept_bit, quantise_micrometres, quantise_mm,
+    quantise_turn,
+};
+use glam::{Vec2, Vec3};
+use std::path::Path;
+use validate::{channel_offsets, validate};
+
+/// A pose to add to a new database.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NewPose {
+    /// Index of the pose's trial.
+    pub trial: u16,
+    /// Frame number as in the AMC file.
+    pub frame: u32,
+    /// Channel values in the skeleton's channel order (radians, metres).
+    pub channels: Vec<f32>,
+}
+
+/// A pose as stored, with the derived ten joints.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PoseRef<'a> {
+    /// Pose index.
+    pub id: u32,
+    /// Its trial.
+    pub trial: &'a Trial,
+    /// Frame number in the AMC file.
+    pub frame: u32,
+    /// Ten major joints, metres, pelvis at the origin, figure facing +z.
+    pub joints: &'a [Vec3; JOINT_COUNT],
+    /// The turn about y (radians) that was removed to make the figure face +z.
+    pub yaw: f32,
+}
+
+/// The pose database: stored poses plus the feature index derived from them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Database {
+    stored: StoredDb,
+    joints: Vec<[Vec3; JOINT_COUNT]>,
+    columns: JointColumns,
+    rotation_start: Vec<u32>,
+    translation_start: Vec<u32>,
+    index: FeatureIndex,
+}
+
+/// The features of ten joints seen from each camera, in view order.
+pub fn joint_features(
+    joints: &[Vec3; JOINT_COUNT],
+    cameras: &[Camera],
+) -> impl Iterator<Item = Feature> {
+    cameras.iter().map(move |cam| {
+        let projected: [Vec2; JOINT_COUNT] = std::array::from_fn(|j| cam.project(joints[j]));
+        Feature::from_points(&projected)
+    })
+}
+
+impl Database {
+    /// Builds a database from poses, quantising them exactly as the file stores them.
+    ///
+    /// `kept`, when given, holds one flag per (pose, view) in pose-major order: which features
+    /// to index (the paper's dedup keeps only some). Poses keep their ids either way.
+    pub fn new(
+        meta: DbMeta,
+        views: ViewSet,
+        skeletons: Vec<Skeleton>,
+        trials: Vec<Trial>,
+        poses: &[NewPose],
+        kept: Option<&[bool]>,
+    ) -> Result<Database, DbError> {
+        for (index, s) in skeletons.iter().enumerate() {
+            s.validate()
+                .map_err(|source| DbError::Skeleton { index, source })?;
+        }
+        let channel_kinds: Vec<Vec<Dof>> =
+            skeletons.iter().map(|s| s.channels().collect()).collect();
+        let mut stored = StoredDb {
+            meta,
+            views,
+            skeletons,
+            trials,
+            pose_trial: Vec::with_capacity(poses.len()),
+            pose_frame: Vec::with_capacity(poses.len()),
+            pose_yaw: Vec::with_capacity(poses.len()),
+            pose_joints_mm: Vec::with_capacity(poses.len() * 3 * JOINT_COUNT),
+            rotations: Vec::new(),
+            translations: Vec::new(),
+            kept: Vec::new(),
+        };
+        // Quantise channels first; everything else derives from the quantised values.
+        for (i, pose) in poses.iter().enumerate() {
+            let trial = stored.trials.get(pose.trial as usize).ok_or_else(|| {
+                DbError::Invalid(format!(
+                    "pose {i} names trial {} of {}",
+                    pose.trial,
+                    stored.trials.len()
+                ))
+            })?;
+            let kinds = channel_kinds.get(trial.skeleton as usize).ok_or_else(|| {
+                DbError::Invalid(format!("trial {} names a missing skeleton", pose.trial))
+            })?;
+            if pose.channels.len() != kinds.len() {
+                return Err(DbError::Invalid(format!(
+                    "pose {i} has {} channel values; its skeleton has {} channels",
+                    pose.channels.len(),
+                    kinds.len()
+                )));
+            }
+            if let Some(bad) = pose.channels.iter().position(|v| !v.is_finite()) {
+                return Err(DbError::Invalid(format!(
+                    "pose {i} channel {bad} is not finite"
+                )));
+            }
+            for (&kind, &v) in kinds.iter().zip(&pose.channels) {
+                if kind.is_rotation() {
+                    stored.rotations.push(quantise_turn(v));
+                } else {
+                    stored.translations.push(quantise_micrometres(v));
+                }
+            }
+            stored.pose_trial.push(pose.trial);
+            stored.pose_frame.push(pose.frame);
+        }
+        let (rotation_start, translation_start) = channel_offsets(&stored, &channel_kinds)?;
+        // Joints and facing from the quantised channels.
+        let derived: Vec<([Vec3; JOINT_COUNT], f32)> = {
+            use rayon::prelude::*;
+            (0..poses.len())
+                .into_par_iter()
+                .map(|p| {
+                    let skeleton = &stored.skeletons
+                        [stored.trials[stored.pose_trial[p] as usize].skeleton as usize];
+                    let channels = decode_channels(
+                        &stored,
+                        &channel_kinds,
+                        &rotation_start,
+                        &translation_start,
+                        p,
+                    );
+                    let posed = skeleton.pose(&channels);
+                    let yaw = skeleton.facing_yaw(&posed);
+                    (normalised_joints(skeleton, &posed, yaw), yaw)
+                })
+                .collect()
+        };
+        for (joints, yaw) in &derived {
+            stored.pose_yaw.push(quantise_turn(*yaw));
+            for j in joints {
+                stored.pose_joints_mm.extend([
+                    quantise_mm(j.x),
+                    quantise_mm(j.y),
+                    quantise_mm(j.z),
+                ]);
+            }
+        }
+        if let Some(kept) = kept {
+            let expected = poses.len() * stored.views.len();
+            if kept.len() != expected {
+                return Err(DbError::Invalid(format!(
+                    "kept flags: {} given, {expected} expected",
+                    kept.len()
+                )));
+            }
+            stored.kept = vec![0u64; expected.div_ceil(64)];
+            for (bit, _) in kept.iter().enumerate().filter(|(_, k)| **k) {
+                stored.kept[bit / 64] |= 1 << (bit % 64);
+            }
+        }
+        Database::from_stored(stored)
+    }
+
+    fn from_stored(stored: StoredDb) -> Result<Database, DbError> {
+        validate(&stored)?;
+        let channel_kinds: Vec<Vec<Dof>> = stored
+            .skeletons
+            .iter()
+            .map(|s| s.channels().collect())
+            .collect();
+        let (rotation_start, translation_start) = channel_offsets(&stored, &channel_kinds)?;
+        let joints: Vec<[Vec3; JOINT_COUNT]> = stored
+            .pose_joints_mm
+            .chunks_exact(3 * JOINT_COUNT)
+            .map(|c| {
+                std::array::from_fn(|j| {
+                    Vec3::new(
+                        f32::from(c[3 * j]),
+                        f32::from(c[3 * j + 1]),
+                        f32::from(c[3 * j + 2]),
+                    ) / MILLIMETRES_PER_METRE
+                })
+            })
+            .collect();
+        let cameras: Vec<Camera> = stored.views.views.iter().map(|v| v.camera()).collect();
+        let view_count = cameras.len();
+        let per_pose: Vec<Vec<(u16, Feature)>> = {
+            use rayon::prelude::*;
+            joints
+                .par_iter()
+                .enumerate()
+                .map(|(p, j)| {
+                    joint_features(j, &cameras)
+                        .enumerate()
+                        .filter(|(v, _)| kept_bit(&stored.kept, p * view_count + v))
+                        .map(|(v, f)| (v as u16, f))
+                        .collect()
+                })
+                .collect()
+        };
+        let index = FeatureIndex::from_poses(per_pose.iter().map(|p| p.as_slice()))
+            .map_err(|e| DbError::Invalid(e.to_string()))?;
+        let columns = JointColumns::of(&joints);
+        Ok(Database {
+            stored,
+            joints,
+            columns,
+            rotation_start,
+            translation_start,
+            index,
+        })
+    }
+
+    /// Reads a database from bytes, validating everything.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Database, DbError> {
+        Database::from_stored(format::decode(format::payload_of(bytes)?)?)
+    }
+
+    /// Decodes a payload without the header checks (used by [`from_bytes`](Self::from_bytes),
+    /// and by the fuzzers to reach the decoder past the checksum).
+    pub fn from_payload(payload: &[u8]) -> Result<Database, DbError> {
+        Database::from_stored(format::decode(payload)?)
+    }
+
+    /// Reads and validates a database file.
+    ///
+    /// The header is checked before the rest is read, so that opening a large file that is not
+    /// a database (a video, a disk image) fails at once instead of reading it all into memory.
+    pub fn load(path: &Path) -> Result<Database, FileError> {
+        use std::io::Read;
+        let io = |error| FileError::Io {
+            path: path.to_path_buf(),
+            error,
+        };
+        let db = |error| FileError::Db {
+            path: path.to_path_buf(),
+            error,
+        };
+        let mut file = std::fs::File::open(path).map_err(io)?;
+        let mut bytes = Vec::with_capacity(HEADER_LEN);
+        (&mut file)
+            .take(HEADER_LEN as u64)
+            .read_to_end(&mut bytes)
+            .map_err(io)?;
+        let payload_len = file
+            .metadata()
+            .map_err(io)?
+            .len()
+            .saturating_sub(HEADER_LEN as u64);
+        // The header alone fails with the error the whole file would give, except for the
+        // length, which is checked against the file's size here.
+        match Database::from_bytes(&bytes) {
+            Err(DbError::LengthMismatch { declared, .. }) if declared != payload_len => {
+                return Err(db(DbError::LengthMismatch {
+                    declared,
+                    actual: payload_len,
+                }));
+            }
+            Err(
+                e @ (DbError::TooShort { .. }
+                | DbError::BadMagic { .. }
+                | DbError::NewerVersion { .. }
+                | DbError::UnsupportedVersion { .. }),
+            ) => return Err(db(e)),
+            _ => {}
+        }
+        file.read_to_end(&mut bytes).map_err(io)?;
+        Database::from_bytes(&bytes).map_err(db)
+    }
+
+    /// The file bytes of this database.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        format::encode(&self.stored)
+    }
+
+    /// Writes the database to `path` atomically (temporary file, then rename).
+    pub fn save(&self, path: &Path) -> Result<(), FileError> {
+        crate::fsutil::write_atomically(path, &self.to_bytes()).map_err(|error| FileError::Io {
+            path: path.to_path_buf(),
+            error,
+        })
+    }
+
+    /// Provenance, licence and build parameters.
+    pub fn meta(&self) -> &DbMeta {
+        &self.stored.meta
+    }
+
+    /// The view set features were made for.
+    pub fn views(&self) -> &ViewSet {
+        &self.stored.views
+    }
+
+    /// The skeletons.
+    pub fn skeletons(&self) -> &[Skeleton] {
+        &self.stored.skeletons
+    }
+
+    /// The trials.
+    pub fn trials(&self) -> &[Trial] {
+        &self.stored.trials
+    }
+
+    /// Number of poses.
+    pub fn pose_count(&self) -> usize {
+        self.joints.len()
+    }
+
+    /// Every pose's ten joints, column by column, for scans over all poses.
+    pub fn joint_columns(&self) -> &JointColumns {
+        &self.columns
+    }
+
+    /// Number of features (indexed (pose, view) pairs).
+    pub fn feature_count(&self) -> usize {
+        self.index.len()
+    }
+
+    /// The feature index.
+    pub fn index(&self) -> &FeatureIndex {
+        &self.index
+    }
+
+    /// Pose `id`.
+    pub fn pose(&self, id: u32) -> Option<PoseRef<'_>> {
+        let p = id as usize;
+        let joints = self.joints.get(p)?;
+        let trial = self
+            .stored
+            .trials
+            .get(*self.stored.pose_trial.get(p)? as usize)?;
+        Some(PoseRef {
+            id,
+            trial,
+            frame: self.stored.pose_frame[p],
+            joints,
+            yaw: dequantise_turn(self.stored.pose_yaw[p]),
+        })
+    }
+
+    /// The skeleton of pose `id`.
+    pub fn skeleton_of(&self, id: u32) -> Option<&Skeleton> {
+        let pose = self.pose(id)?;
+        self.stored.skeletons.get(pose.trial.skeleton as usize)
+    }
+
+    /// Channel values of pose `id` (radians, metres), in its skeleton's channel order.
+    pub fn channels(&self, id: u32) -> Option<Vec<f32>> {
+        let skeleton = self.skeleton_of(id)?;
+        let kinds: Vec<Dof> = skeleton.channels().collect();
+        let p = id as usize;
+        let mut rot = self.stored.rotations[self.rotation_start[p] as usize..].iter();
+        let mut trans = self.stored.translations[self.translation_start[p] as usize..].iter();
+        kinds
+            .iter()
+            .map(|k| {
+                if k.is_rotation() {
+                    rot.next().map(|&r| dequantise_turn(r))
+                } else {
+                    trans.next().map(|&t| dequantise_micrometres(t))
+                }
+            })
+            .collect()
+    }
+
+    /// The whole skeleton of pose `id` posed, turned to face +z with the pelvis at the origin:
+    /// the same frame as [`PoseRef::joints`].
+    pub fn posed_skeleton(&self, id: u32) -> Option<PosedSkeleton> {
+        let skeleton = self.skeleton_of(id)?;
+        let pose = self.pose(id)?;
+        let channels = self.channels(id)?;
+        let posed = skeleton.pose(&channels);
+        let turn = unturn(pose.yaw);
+        let origin = posed.root;
+        let place = |p: Vec3| turn * (p - origin);
+        Some(PosedSkeleton {
+            root: Vec3::ZERO,
+            bone_start: posed.bone_start.iter().map(|&p| place(p)).collect(),
+            bone_end: posed.bone_end.iter().map(|&p| place(p)).collect(),
+        })
+    }
+
+    /// Searches the database for a sketch.
+    pub fn search_sketch(
+        &self,
+        sketch: &Sketch,
+        query_options: &QueryOptions,
+        options: &SearchOptions,
+    ) -> SearchResult {
+        self.index
+            .search(&Query::from_sketch(sketch, query_options), options)
+    }
+
+    /// Searches the database for a query.
+    pub fn search(&self, query: &Query, options: &SearchOptions) -> SearchResult {
+        self.index.search(query, options)
+    }
+}
+
+/// The channel values of pose `p` from the stored tables (`kinds`: each skeleton's channels).
+fn decode_channels(
+    stored: &StoredDb,
+    kinds: &[Vec<Dof>],
+    rotation_start: &[u32],
+    translation_start: &[u32],
+    p: usize,
+) -> Vec<f32> {
+    let skeleton = stored.trials[stored.pose_trial[p] as usize].skeleton as usize;
+    let mut r = rotation_start[p] as usize;
+    let mut t = translation_start[p] as usize;
+    kinds[skeleton]
+        .iter()
+        .map(|k| {
+            if k.is_rotation() {
+                r += 1;
+                dequantise_turn(stored.rotations[r - 1])
+            } else {
+                t += 1;
+                dequantise_micrometres(stored.translations[t - 1])
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synthetic;
+
+    #[test]
+    fn kept_flags_select_features() {
+        let db = synthetic::random_database(4, 3);
+        let stored = db.stored.clone();
+        let poses: Vec<NewPose> = (0..4)
+            .map(|p| NewPose {
+                trial: stored.pose_trial[p],
+                frame: stored.pose_frame[p],
+                channels: db.channels(p as u32).unwrap_or_default(),
+            })
+            .collect();
+        let kept: Vec<bool> = (0..4 * 24).map(|i| i % 3 == 0).collect();
+        let small = Database::new(
+            stored.meta,
+            stored.views,
+            stored.skeletons,
+            stored.trials,
+            &poses,
+            Some(&kept),
+        )
+        .unwrap();
+        assert_eq!(small.feature_count(), 32);
+        assert_eq!(small.pose_count(), 4);
+        let back = Database::from_bytes(&small.to_bytes()).unwrap();
+        assert_eq!(back, small);
+    }
+}
