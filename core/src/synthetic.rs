@@ -5,10 +5,11 @@
 
 use crate::db::{BuildParams, Database, DbMeta, NewPose, Trial};
 use crate::feature::Feature;
-use crate::joints::{JOINT_COUNT, Side};
+use crate::joints::{INPUT_ORDER, JOINT_COUNT, Side};
+use crate::query::Sketch;
 use crate::search::FeatureIndex;
 use crate::skeleton::{AxisOrder, Bone, Dof, JointSite, Root, Skeleton};
-use crate::view::ViewSet;
+use crate::view::{View, ViewSet};
 use glam::Vec3;
 
 /// SplitMix64: a tiny, fast, well-distributed generator; the same seed gives the same stream on
@@ -193,6 +194,21 @@ pub fn random_database(poses: usize, seed: u64) -> Database {
         Ok(db) => db,
         Err(e) => unreachable!("synthetic database is invalid: {e}"),
     }
+}
+
+/// The sketch a user would draw if they traced pose `pose` of `db` from `view` exactly, with the
+/// first `placed` joints of the app's input order ([`INPUT_ORDER`]), in the view's own units
+/// (metres on screen). No joint is placed for a pose the database does not have.
+pub fn traced_sketch(db: &Database, pose: u32, view: &View, placed: usize) -> Sketch {
+    let mut sketch: Sketch = [None; JOINT_COUNT];
+    let Some(p) = db.pose(pose) else {
+        return sketch;
+    };
+    let camera = view.camera();
+    for joint in INPUT_ORDER.iter().take(placed) {
+        sketch[joint.index()] = Some(camera.project(p.joints[joint.index()]));
+    }
+    sketch
 }
 
 /// An index of `features` random features in poses of `views_per_pose` (for speed tests, where

@@ -1,0 +1,428 @@
+//! The affine candidate pool: every pose ranked by how well any affine camera explains the
+//! sketch, in closed form and with no view at all.
+//!
+//! The bit search ranks poses by their best stored view, so it misses a pose drawn from between
+//! the views. An affine camera (a 2×3 projection) includes every orthographic view, so the
+//! residual of the best one bounds every view fit from below; it is computed for all poses at
+//! once from the database's [`JointColumns`] by the affine kernel ([`crate::kernels`]).
+
+use super::view_fit::{CentredSketch, Placed, placed_of};
+use crate::columns::{AFFINE_MIN_JOINTS, JointColumns};
+use crate::db::Database;
+use crate::joints::{JOINT_COUNT, Joint};
+use crate::kernels::{AffineSketch, Kernel};
+use crate::query::{Query, Sketch};
+use crate::search::Hit;
+
+/// Affine-pool poses per parallel task when scoring their stored views (a few hundred
+/// nanoseconds a pose).
+const PARALLEL_MIN_SCORED: usize = 16;
+
+/// The `n` poses (not among `exclude`) whose ten joints fit the sketch best through an affine
+/// camera (`sketch ≈ A · joint + t`, any 2×3 `A`): the residual `Σ|s|² − Σ_c b_cᵀ C⁻¹ b_c` of
+/// [`Moments`](super::view_fit::Moments) in closed form, with no view at all. An orthographic camera is an affine one, so
+/// this residual never exceeds the view fit's: a pose drawn from any angle ranks near the top
+/// whatever the stored views. Each comes back as a [`Hit`] at its best-scoring stored view under
+/// `query`. Empty for fewer than [`AFFINE_MIN_JOINTS`] placed joints.
+pub fn affine_pool(
+    db: &Database,
+    sketch: &Sketch,
+    query: &Query,
+    n: usize,
+    exclude: &[Hit],
+) -> Vec<Hit> {
+    affine_pool_with_kernel(db, sketch, query, n, exclude, Kernel::detect())
+}
+
+/// The affine kernel's view of a sketch: the columns of its placed joints.
+fn affine_sketch<'a>(columns: &'a JointColumns, centred: &CentredSketch) -> AffineSketch<'a> {
+    let mut placed_columns: [[&[i16]; 3]; JOINT_COUNT] = [[&[]; 3]; JOINT_COUNT];
+    for (slot, &index) in placed_columns
+        .iter_mut()
+        .zip(&centred.joints[..centred.count])
+    {
+        // Placed joints are valid indices by construction (`placed_of`).
+        if let Some(joint) = Joint::from_index(index) {
+            *slot = [0, 1, 2].map(|axis| columns.column(joint, axis));
+        }
+    }
+    AffineSketch {
+        columns: placed_columns,
+        whitened: columns.whitened_runs(&centred.joints[..centred.count]),
+        sketch: centred.sketch,
+        count: centred.count,
+        ss: centred.ss,
+    }
+}
+
+thread_local! {
+    /// The residual buffer of this thread's last [`affine_pool`].
+    static RESIDUALS: std::cell::Cell<Vec<f32>> = const { std::cell::Cell::new(Vec::new()) };
+}
+
+/// Every pose's affine residual (see [`affine_pool`]) for a sketch, in pose order: the sum of
+/// squared distances left by the best affine camera, in units of the sketch's scale squared.
+/// Never more than the residual of any view's similarity fit, so a bound on it is a necessary
+/// condition for a fit. `None` for fewer than [`AFFINE_MIN_JOINTS`] placed joints or a
+/// degenerate sketch.
+pub fn affine_residuals(db: &Database, sketch: &Sketch) -> Option<Vec<f32>> {
+    let placed = affine_placed(sketch)?;
+    let mut residuals = Vec::new();
+    affine_residuals_into(
+        db,
+        &CentredSketch::of(&placed),
+        Kernel::detect(),
+        &mut residuals,
+    );
+    Some(residuals)
+}
+
+/// The placed joints of a sketch the affine residual can rank: at least
+/// [`AFFINE_MIN_JOINTS`] of them.
+fn affine_placed(sketch: &Sketch) -> Option<Placed> {
+    placed_of(sketch).filter(|p| p.count >= AFFINE_MIN_JOINTS)
+}
+
+/// Fills `residuals` with every pose's affine residual in pose order, the two halves on the two
+/// cores.
+fn affine_residuals_into(
+    db: &Database,
+    centred: &CentredSketch,
+    kernel: Kernel,
+    residuals: &mut Vec<f32>,
+) {
+    let columns = db.joint_columns();
+    let lanes = JointColumns::LANES;
+    let runs = columns.padded() / lanes;
+    let affine = affine_sketch(columns, centred);
+    residuals.clear();
+    residuals.resize(runs * lanes, 0.0);
+    if runs >= 512 {
+        let (a, b) = residuals.split_at_mut(runs / 2 * lanes);
+        rayon::join(
+            || kernel.affine_residuals(&affine, 0, a),
+            || kernel.affine_residuals(&affine, runs / 2 * lanes, b),
+        );
+    } else {
+        kernel.affine_residuals(&affine, 0, residuals);
+    }
+    residuals.truncate(columns.poses());
+}
+
+/// [`affine_pool`] with a given kernel for the residuals (for benchmarks; one this CPU cannot
+/// run falls back to the portable one).
+pub fn affine_pool_with_kernel(
+    db: &Database,
+    sketch: &Sketch,
+    query: &Query,
+    n: usize,
+    exclude: &[Hit],
+    kernel: Kernel,
+) -> Vec<Hit> {
+    if n == 0 {
+        return Vec::new();
+    }
+    let Some(placed) = affine_placed(sketch) else {
+        return Vec::new();
+    };
+    // The buffer is kept per thread: at 200 KB a fresh one per query would be fresh pages
+    // from the kernel every time.
+    let mut residuals = RESIDUALS.with(|r| r.take());
+    affine_residuals_into(db, &CentredSketch::of(&placed), kernel, &mut residuals);
+    for hit in exclude {
+        if let Some(r) = residuals.get_mut(hit.pose as usize) {
+            *r = f32::INFINITY;
+        }
+    }
+    // A bar that about 2n poses pass, from every 16th residual, so that only those few are
+    // collected and ordered (a selection over all of them costs as much as the scan).
+    let bar = {
+        let mut sample: Vec<f32> = residuals
+            .iter()
+            .step_by(16)
+            .copied()
+            .filter(|r| r.is_finite())
+            .collect();
+        let rank = (2 * n).div_ceil(16) + 4;
+        if sample.len() > rank {
+            *sample.select_nth_unstable_by(rank, f32::total_cmp).1
+        } else {
+            f32::INFINITY
+        }
+    };
+    let collect = |bar: f32| -> Vec<(f32, u32)> {
+        const CHUNK: usize = 64;
+        let mut passed = Vec::with_capacity(4 * n);
+        for (c, chunk) in residuals.chunks(CHUNK).enumerate() {
+            // Most chunks hold no pose under the bar: a branch-free count (which vectorises)
+            // rules them out before any pose is looked at.
+            if chunk.iter().map(|&r| u32::from(r <= bar)).sum::<u32>() == 0 {
+                continue;
+            }
+            for (i, &r) in chunk.iter().enumerate() {
+                if r <= bar && r.is_finite() {
+                    passed.push((r, (c * CHUNK + i) as u32));
+                }
+            }
+        }
+        passed
+    };
+    let mut ranked = collect(bar);
+    if ranked.len() < n && bar.is_finite() {
+        // The sample misjudged the spread (or many of the best were excluded): take them all.
+        ranked = collect(f32::INFINITY);
+    }
+    if ranked.len() > n {
+        ranked.select_nth_unstable_by(n, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        ranked.truncate(n);
+    }
+    RESIDUALS.with(|r| r.set(residuals));
+    ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let index = db.index();
+    // Each pose's stored views scored on both cores.
+    use rayon::prelude::*;
+    ranked
+        .into_par_iter()
+        .with_min_len(PARALLEL_MIN_SCORED)
+        .filter_map(|(_, p)| {
+            let features = index.pose_features(p as usize);
+            let (score, feature) = features
+                .clone()
+                .filter_map(|i| Some((query.score(index.feature(i)?), i)))
+                .min_by_key(|&(score, i)| (std::cmp::Reverse(score), i))?;
+            Some(Hit {
+                pose: p,
+                feature: feature as u32,
+                view: index.view_of(feature)?,
+                score,
+            })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fit::ViewFit;
+    use crate::fit::test_sketch::traced_in_pixels;
+    use crate::fit::view_fit::{Moments, fit_placed};
+    use crate::synthetic::random_database;
+    use crate::view::View;
+    use glam::{Vec2, Vec3};
+
+    #[test]
+    fn the_affine_residual_bounds_the_view_fit_from_below() {
+        let db = random_database(37, 12);
+        let mut rng = crate::synthetic::SplitMix64::new(5);
+        for trial in 0..12u32 {
+            let drawn = View {
+                azimuth_deg: rng.range(0.0, 360.0),
+                elevation_deg: rng.range(-40.0, 40.0),
+                roll_deg: rng.range(-10.0, 10.0),
+            };
+            let mut sketch = traced_in_pixels(&db, trial % 37, &drawn);
+            // The first joints of the input order (with whitened columns), and for odd trials
+            // a set without them (the plain columns' kernel).
+            for j in 0..(trial as usize % 5) {
+                sketch[JOINT_COUNT - 1 - j] = None;
+            }
+            if trial % 2 == 1 {
+                sketch[crate::Joint::RightWrist.index()] = None;
+            }
+            let placed = placed_of(&sketch).unwrap();
+            let centred = CentredSketch::of(&placed);
+            let columns = db.joint_columns();
+            for run in 0..columns.padded() / crate::columns::JointColumns::LANES {
+                let first = run * crate::columns::JointColumns::LANES;
+                for (lane, &fast) in affine_run(&db, &centred, first).iter().enumerate() {
+                    let p = first + lane;
+                    // Padding lanes are cut off by `affine_pool`; their values mean nothing.
+                    let Some(pose) = db.pose(p as u32) else {
+                        continue;
+                    };
+                    // The same residual from the moments, in the scalar way.
+                    let m = Moments::of(pose.joints, &centred);
+                    let inverse = m.xx.inverse();
+                    let slow = m.ss - m.bx.dot(inverse * m.bx) - m.by.dot(inverse * m.by);
+                    assert!(
+                        (fast - slow.max(0.0)).abs() < 1e-3 * (1.0 + slow.abs()),
+                        "{fast} vs {slow}"
+                    );
+                    // An orthographic camera is an affine one: the view fit can only do worse
+                    // (up to the 16-bit storage of the whitened joints: a few 1e-5 of Σ|s|²).
+                    let fit = fit_placed(pose.joints, &placed, &centred, View::default()).unwrap();
+                    let fitted_sum = moments_residual_at_fit(pose.joints, &placed, &fit);
+                    assert!(
+                        fast <= fitted_sum + 1e-4 * (1.0 + centred.ss),
+                        "pose {p}: affine {fast} > fitted {fitted_sum}"
+                    );
+                }
+            }
+            // The traced pose fits exactly.
+            let fast = affine_run(&db, &centred, 0);
+            let traced_pose = (trial % 37) as usize;
+            if traced_pose < crate::columns::JointColumns::LANES {
+                assert!(
+                    fast[traced_pose] < 1e-4 * (1.0 + centred.ss),
+                    "{}",
+                    fast[traced_pose]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_affine_pool_is_the_best_of_all_poses_by_the_affine_residual() {
+        // Enough poses for the two-core split of the residuals.
+        let db = random_database(9000, 2);
+        let mut rng = crate::synthetic::SplitMix64::new(3);
+        for trial in 0..4u32 {
+            let drawn = View::new(rng.range(0.0, 360.0), rng.range(-30.0, 30.0));
+            let mut sketch = traced_in_pixels(&db, trial * 1000 + 7, &drawn);
+            for (j, point) in sketch.iter_mut().enumerate() {
+                // Jitter, so that no residual is zero; and some joints left out.
+                *point = point.map(|p| p + Vec2::new(rng.range(-9.0, 9.0), rng.range(-9.0, 9.0)));
+                if j >= JOINT_COUNT - trial as usize {
+                    *point = None;
+                }
+            }
+            let residuals = affine_residuals(&db, &sketch).unwrap();
+            assert_eq!(residuals.len(), db.pose_count());
+            let query = crate::Query::from_sketch(&sketch, &crate::QueryOptions::default());
+            let exclude: Vec<Hit> = db
+                .search(&query, &crate::SearchOptions::default())
+                .hits
+                .into_iter()
+                .take(5)
+                .collect();
+            let mut expected: Vec<(f32, u32)> = residuals
+                .iter()
+                .enumerate()
+                .map(|(p, &r)| (r, p as u32))
+                .filter(|&(_, p)| exclude.iter().all(|h| h.pose != p))
+                .collect();
+            expected.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            for n in [1, 10, 100, 700] {
+                let pool = affine_pool(&db, &sketch, &query, n, &exclude);
+                let poses: Vec<u32> = pool.iter().map(|h| h.pose).collect();
+                let best: Vec<u32> = expected.iter().take(n).map(|e| e.1).collect();
+                assert_eq!(poses, best, "n = {n}");
+                // Each comes at its best-scoring stored view.
+                for hit in &pool {
+                    let features = db.index().pose_features(hit.pose as usize);
+                    assert!(features.contains(&(hit.feature as usize)));
+                    let best_score = features
+                        .filter_map(|i| Some(query.score(db.index().feature(i)?)))
+                        .max();
+                    assert_eq!(Some(hit.score), best_score);
+                }
+            }
+        }
+        // Three joints: any affine camera fits exactly, so there is no ranking.
+        let mut three = traced_in_pixels(&db, 1, &View::default());
+        for point in three.iter_mut().skip(3) {
+            *point = None;
+        }
+        assert!(affine_residuals(&db, &three).is_none());
+    }
+
+    #[test]
+    fn whitened_columns_give_the_affine_residual_for_every_input_order_prefix() {
+        let db = random_database(70, 2);
+        let mut rng = crate::synthetic::SplitMix64::new(8);
+        let columns = db.joint_columns();
+        for count in AFFINE_MIN_JOINTS..=JOINT_COUNT {
+            let drawn = View::new(rng.range(0.0, 360.0), rng.range(-30.0, 30.0));
+            let mut sketch = traced_in_pixels(&db, count as u32, &drawn);
+            for (j, point) in sketch.iter_mut().enumerate() {
+                *point =
+                    point.map(|p| p + Vec2::new(rng.range(-20.0, 20.0), rng.range(-20.0, 20.0)));
+                let placed = crate::joints::INPUT_ORDER[..count]
+                    .iter()
+                    .any(|p| p.index() == j);
+                if !placed {
+                    *point = None;
+                }
+            }
+            let placed = placed_of(&sketch).unwrap();
+            let centred = CentredSketch::of(&placed);
+            let whitened = affine_sketch(columns, &centred);
+            assert!(whitened.whitened.is_some(), "{count} joints");
+            let mut fast = vec![0.0; columns.padded()];
+            for kernel in crate::Kernel::available() {
+                kernel.affine_residuals(&whitened, 0, &mut fast);
+                for (p, &value) in fast.iter().enumerate().take(columns.poses()) {
+                    let reference = affine_residual_f64(&db, p, &centred);
+                    assert!(
+                        (value - reference).abs() < 1e-4 * (1.0 + centred.ss),
+                        "{kernel:?}, {count} joints, pose {p}: {value} vs {reference}"
+                    );
+                }
+            }
+        }
+        // Other sets have none: the plain columns serve them.
+        assert!(columns.whitened_runs(&[0, 1, 2, 4, 5]).is_none());
+        assert!(columns.whitened_runs(&[0, 1, 2, 3]).is_none());
+        assert!(columns.whitened_runs(&[0, 1, 2, 3, 4]).is_some());
+    }
+
+    /// The affine residual of one pose in `f64` from its joints, by the normal equations.
+    fn affine_residual_f64(db: &Database, pose: usize, centred: &CentredSketch) -> f32 {
+        let joints = db.pose(pose as u32).unwrap().joints;
+        let n = centred.count;
+        let points: Vec<glam::DVec3> = (0..n)
+            .map(|k| joints[centred.joints[k]].as_dvec3())
+            .collect();
+        let mean = points.iter().copied().sum::<glam::DVec3>() / n as f64;
+        let (mut xx, mut bx, mut by) = (glam::DMat3::ZERO, glam::DVec3::ZERO, glam::DVec3::ZERO);
+        for (x, s) in points.iter().zip(&centred.sketch[..n]) {
+            let x = *x - mean;
+            xx += glam::DMat3::from_cols(x * x.x, x * x.y, x * x.z);
+            bx += x * f64::from(s.x);
+            by += x * f64::from(s.y);
+        }
+        let inverse = xx.inverse();
+        let explained = bx.dot(inverse * bx) + by.dot(inverse * by);
+        (f64::from(centred.ss) - explained).max(0.0) as f32
+    }
+
+    /// The affine residuals of poses `first..first + LANES`, on every kernel this CPU has
+    /// (which must agree).
+    fn affine_run(db: &Database, centred: &CentredSketch, first: usize) -> Vec<f32> {
+        let affine = affine_sketch(db.joint_columns(), centred);
+        let lanes = crate::columns::JointColumns::LANES;
+        let mut first_answer = None;
+        for kernel in crate::Kernel::available() {
+            let mut out = vec![0.0; lanes];
+            kernel.affine_residuals(&affine, first, &mut out);
+            match &first_answer {
+                None => first_answer = Some(out),
+                Some(expected) => {
+                    for (a, b) in out.iter().zip(expected) {
+                        assert!(
+                            a == b || (a - b).abs() < 1e-4 * (1.0 + b.abs()),
+                            "{kernel:?}: {a} vs {b}"
+                        );
+                    }
+                }
+            }
+        }
+        first_answer.unwrap()
+    }
+
+    /// The sum of squared distances of a view fit (what the pattern search minimises).
+    fn moments_residual_at_fit(
+        joints: &[Vec3; JOINT_COUNT],
+        placed: &Placed,
+        fit: &ViewFit,
+    ) -> f32 {
+        let camera = fit.view.camera();
+        (0..placed.count)
+            .map(|k| {
+                let a = fit.overlay.apply(camera.project(joints[placed.joints[k]]));
+                let s = placed.sketch[k] * placed.scale + placed.origin;
+                (a - s).length_squared() / (placed.scale * placed.scale)
+            })
+            .sum()
+    }
+}

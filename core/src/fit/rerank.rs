@@ -1,0 +1,256 @@
+//! Re-ranking: the bit search's candidates and the affine pool's screened and fitted, ordered
+//! by fit error and kept diverse; and the product's whole retrieval, [`search_and_rerank`].
+
+use super::affine_pool::affine_pool;
+use super::pose_distance::diversify;
+use super::view_fit::{CentredSketch, fit_placed, placed_of, screen_axes};
+use super::{FittedHit, RerankOptions};
+use crate::db::Database;
+use crate::query::{Query, QueryOptions, Sketch, sides_swapped};
+use crate::search::{Hit, SearchOptions, SearchResult};
+use glam::Vec3;
+
+/// Screened candidates per parallel task: a task costs a few microseconds to hand over, and
+/// screening a candidate about 0.1 µs.
+const PARALLEL_MIN_SCREENED: usize = 512;
+/// Fitted candidates per parallel task (a full fit costs a few microseconds).
+const PARALLEL_MIN_FITTED: usize = 16;
+
+/// Re-ranks bit-search hits by fitted view error, best first, keeping results diverse.
+pub fn rerank(
+    db: &Database,
+    sketch: &Sketch,
+    hits: &[Hit],
+    options: &RerankOptions,
+) -> Vec<FittedHit> {
+    let fitted = fit_candidates(db, sketch, hits, &[], options, false);
+    diversify(db, fitted, options)
+}
+
+/// The screening and the full fit of [`rerank`], best first (equal errors in the bit ranking's
+/// order), before diversity.
+fn fit_candidates(
+    db: &Database,
+    sketch: &Sketch,
+    hits: &[Hit],
+    extra: &[Hit],
+    options: &RerankOptions,
+    mirrored: bool,
+) -> Vec<FittedHit> {
+    let Some(placed) = placed_of(sketch) else {
+        return Vec::new();
+    };
+    let view_of = |hit: &Hit| {
+        db.views()
+            .views
+            .get(hit.view as usize)
+            .copied()
+            .unwrap_or_default()
+    };
+    // The stored views' screen axes, once per query rather than once per candidate.
+    let axes: Vec<(Vec3, Vec3)> = db
+        .views()
+        .views
+        .iter()
+        .map(|v| screen_axes(v.azimuth_deg, v.elevation_deg))
+        .collect();
+    let centred = CentredSketch::of(&placed);
+    // Screening: the bit score ranks poorly when the sketch's camera lies between the stored
+    // views, so a larger pool is ordered by a quick fit at each candidate's own best view.
+    // Both stages run on both cores for large pools (the order of the results does not depend
+    // on the split: `collect` keeps the input order).
+    use rayon::prelude::*;
+    let screened = &hits[..hits.len().min(options.screened.max(options.candidates))];
+    let mut pool: Vec<(f32, Hit)> = screened
+        .par_iter()
+        .with_min_len(PARALLEL_MIN_SCREENED)
+        .filter_map(|&hit| {
+            let pose = db.pose(hit.pose)?;
+            let &(u, v) = axes.get(usize::from(hit.view))?;
+            let residual = centred.residual(pose.joints, u, v)?;
+            Some((residual, hit))
+        })
+        .collect();
+    if pool.len() > options.candidates {
+        pool.select_nth_unstable_by(options.candidates, |a, b| a.0.total_cmp(&b.0));
+        pool.truncate(options.candidates);
+    }
+    pool.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.feature.cmp(&b.1.feature)));
+    // Extra candidates (not in `hits`) are fitted in full without screening.
+    pool.extend(extra.iter().map(|&hit| (f32::INFINITY, hit)));
+    let mut fitted: Vec<FittedHit> = pool
+        .par_iter()
+        .with_min_len(PARALLEL_MIN_FITTED)
+        .filter_map(|&(_, hit)| {
+            let pose = db.pose(hit.pose)?;
+            let fit = fit_placed(pose.joints, &placed, &centred, view_of(&hit))?;
+            Some(FittedHit { hit, fit, mirrored })
+        })
+        .collect();
+    // Stable: equal errors keep the bit ranking's order.
+    fitted.sort_by(|a, b| a.fit.error.total_cmp(&b.fit.error));
+    fitted
+}
+
+/// One reading of the sketch (as drawn, or with its sides swapped) fitted: the bit search's
+/// `hits` screened and fitted, and the affine pool's poses fitted, best first.
+// (Running the affine pool beside the bit candidates' fits, with `rayon::join`, measured no
+// faster: both halves are already parallel.)
+fn fit_reading(
+    db: &Database,
+    sketch: &Sketch,
+    query: &Query,
+    hits: &[Hit],
+    options: &RerankOptions,
+    mirrored: bool,
+) -> Vec<FittedHit> {
+    let extra = affine_pool(db, sketch, query, options.affine, hits);
+    fit_candidates(db, sketch, hits, &extra, options, mirrored)
+}
+
+/// The product's retrieval: the bit search for the screening pool (with the score histogram
+/// when `histogram` is set, for the app's plot), then [`rerank`]. Returns the search result (its
+/// `hits` are the bit-ranked pool) and the re-ranked results.
+pub fn search_and_rerank(
+    db: &Database,
+    sketch: &Sketch,
+    query_options: &QueryOptions,
+    options: &RerankOptions,
+    histogram: bool,
+) -> (SearchResult, Vec<FittedHit>) {
+    // The whole query runs on a thread of the pool (`scope` puts it there), so that each of
+    // its parallel steps (the bit search's halves, the affine residuals' halves, the fits)
+    // starts on the running thread at once; called from outside the pool, each would be
+    // handed over and waited for, and a worker that fell asleep in between woken
+    // (BENCHMARKS.md measures the difference).
+    rayon::scope(|_| search_and_rerank_in_pool(db, sketch, query_options, options, histogram))
+}
+
+/// [`search_and_rerank`]'s work, on whichever thread runs it.
+fn search_and_rerank_in_pool(
+    db: &Database,
+    sketch: &Sketch,
+    query_options: &QueryOptions,
+    options: &RerankOptions,
+    histogram: bool,
+) -> (SearchResult, Vec<FittedHit>) {
+    let search = SearchOptions {
+        k: options.screened.max(options.candidates).max(options.k),
+        histogram,
+        ..SearchOptions::default()
+    };
+    // One query serves both the bit search and the affine pool's best-view scores.
+    let query = Query::from_sketch(sketch, query_options);
+    let result = db.search(&query, &search);
+    let mut fitted = fit_reading(db, sketch, &query, &result.hits, options, false);
+    if options.mirrored {
+        let swapped = sides_swapped(sketch);
+        let query = Query::from_sketch(&swapped, query_options);
+        let search = SearchOptions {
+            histogram: false,
+            ..search
+        };
+        let other = db.search(&query, &search);
+        fitted.extend(fit_reading(
+            db,
+            &swapped,
+            &query,
+            &other.hits,
+            options,
+            true,
+        ));
+        // Stable: on equal errors the sketch as drawn comes first.
+        fitted.sort_by(|a, b| a.fit.error.total_cmp(&b.fit.error));
+    }
+    (result, diversify(db, fitted, options))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fit::test_sketch::traced_in_pixels;
+    use crate::synthetic::random_database;
+    use crate::view::View;
+
+    #[test]
+    fn the_traced_pose_ranks_first_after_reranking() {
+        let db = random_database(400, 8);
+        let truth = View {
+            azimuth_deg: 100.0,
+            elevation_deg: -12.0,
+            roll_deg: -5.0,
+        };
+        let sketch = traced_in_pixels(&db, 123, &truth);
+        let query = crate::Query::from_sketch(&sketch, &crate::QueryOptions::default());
+        // Every pose is a candidate, so the traced one must win on fit error alone.
+        let result = db.search(
+            &query,
+            &crate::SearchOptions {
+                k: 400,
+                ..Default::default()
+            },
+        );
+        let options = RerankOptions {
+            screened: 400,
+            candidates: 400,
+            ..RerankOptions::default()
+        };
+        let ranked = rerank(&db, &sketch, &result.hits, &options);
+        assert_eq!(ranked[0].hit.pose, 123);
+        assert!(ranked[0].fit.error < 0.01);
+        for pair in ranked.windows(2) {
+            assert!(pair[0].fit.error <= pair[1].fit.error);
+        }
+    }
+
+    #[test]
+    fn mirrored_matching_finds_a_pose_drawn_with_its_sides_swapped() {
+        let db = random_database(400, 8);
+        let truth = View {
+            azimuth_deg: 200.0,
+            elevation_deg: 10.0,
+            roll_deg: 3.0,
+        };
+        let drawn = crate::query::sides_swapped(&traced_in_pixels(&db, 77, &truth));
+        let options = RerankOptions {
+            screened: 400,
+            candidates: 400,
+            ..RerankOptions::default()
+        };
+        let (_, plain) =
+            search_and_rerank(&db, &drawn, &crate::QueryOptions::default(), &options, true);
+        assert!(plain.iter().all(|h| !h.mirrored));
+        assert!(
+            plain[0].hit.pose != 77 || plain[0].fit.error > 0.01,
+            "the swapped drawing should not fit pose 77 as drawn: {:?}",
+            plain[0]
+        );
+        let mirrored = RerankOptions {
+            mirrored: true,
+            ..options
+        };
+        let (result, ranked) = search_and_rerank(
+            &db,
+            &drawn,
+            &crate::QueryOptions::default(),
+            &mirrored,
+            true,
+        );
+        assert_eq!(ranked[0].hit.pose, 77);
+        assert!(ranked[0].mirrored);
+        assert!(ranked[0].fit.error < 0.01, "{:?}", ranked[0]);
+        // Both readings are merged best first, each pose once, and the histogram is the
+        // drawing's own.
+        for pair in ranked.windows(2) {
+            assert!(pair[0].fit.error <= pair[1].fit.error);
+        }
+        let mut poses: Vec<u32> = ranked.iter().map(|h| h.hit.pose).collect();
+        poses.sort_unstable();
+        poses.dedup();
+        assert_eq!(poses.len(), ranked.len());
+        assert_eq!(
+            result.histogram.iter().sum::<u32>() as usize,
+            db.feature_count()
+        );
+    }
+}
