@@ -4,21 +4,28 @@
 //! poses that match it, seen from the angle you drew. This crate has no GUI and no CLI; the app
 //! (`kamae`) and the maintainers' tool (`kamae-builder`) are thin layers over it.
 //!
-//! ## Brief overview
-//! * [`joints`]: the ten major joints, their names and the order the app asks for them.
-//! * [`view`]: camera directions, the paper's 24-view set and orthographic projection.
-//! * [`feature`]: the 90-bit joint-order feature (the paper's "joint-order relationships").
-//! * [`query`]: a partial sketch as a code plus mask, with the near-tie tolerance.
-//! * [`search`]: the bitset scan: top k distinct poses at their best view, plus the histogram.
-//! * [`kernels`]: the scoring loop, compiled per CPU feature and chosen at run time.
-//! * [`skeleton`]: Acclaim skeletons and forward kinematics.
-//! * [`db`]: the pose database and its versioned, validated file format.
-//! * [`render`]: the tiny-skia thumbnail renderer (off the GPU, usable from any thread).
-//! * [`align`]: similarity fits that lay a result over the sketch, and 3D Procrustes.
-//! * [`fit`]: the continuous view fit that re-ranks candidates and diversifies results.
-//! * [`synthetic`]: reproducible synthetic skeletons and databases for tests and benchmarks.
-//! * [`fsutil`]: atomic file writes.
-//! * [`display`]: numbers written for people (`1,234,567`).
+//! ## Brief overview, bottom up
+//! The modules are in layers (ARCHITECTURE.md, "Core's layers"): each uses only its own layer
+//! and those below, so the list below can be read in order.
+//! * Layer 0: [`joints`] (the ten major joints, their names and the order the app asks for
+//!   them), [`feature`] (the 90-bit joint-order feature, the paper's "joint-order
+//!   relationships"), [`view`] (camera directions, the paper's 24-view set and orthographic
+//!   projection), [`fsutil`] (atomic file writes), [`display`] (numbers written for people,
+//!   `1,234,567`) and [`serde_bounds`] (deserialisers that never trust a length field).
+//! * Layer 1: [`query`] (a partial sketch as a code plus mask, with the near-tie tolerance),
+//!   [`skeleton`] (Acclaim skeletons, forward kinematics, normalised pose joints) and [`align`]
+//!   (similarity fits that lay a result over the sketch, and 3D Procrustes).
+//! * Layer 2: [`columns`] (every pose's joints column by column, and whitened, for scans over
+//!   all poses).
+//! * Layer 3: [`kernels`] (the scoring loops, compiled per CPU feature and chosen at run time).
+//! * Layer 4: [`search`] (the bitset scan: top k distinct poses at their best view, plus the
+//!   histogram).
+//! * Layer 5: [`db`] (the pose database and its versioned, validated file format).
+//! * Layer 6: [`fit`] (the continuous view fit that re-ranks candidates, the affine pool, and
+//!   diversity).
+//! * Layer 8: [`render`] (the tiny-skia thumbnail renderer, off the GPU, usable from any
+//!   thread) and [`synthetic`] (reproducible synthetic skeletons, databases and traced sketches
+//!   for tests and benchmarks).
 //!
 //! Data flow: the builder turns AMC frames into [`db::NewPose`]s (channel values of a
 //! [`skeleton::Skeleton`]); [`db::Database`] runs forward kinematics, turns each figure to face

@@ -4,4 +4,5 @@ mod alloc_count;
 mod broken_db;
 mod database_file;
 mod hostile;
+mod layering;
 mod retrieval;
