@@ -128,7 +128,7 @@ impl JointColumns {
         self.padded
     }
 
-    /// The whitened joints of every pose ([`WhitenedSet`]'s layout) for exactly the placed
+    /// The whitened joints of every pose (in `WhitenedSet`'s layout) for exactly the placed
     /// joints `placed` (indices, ascending), if that set is one the columns keep: the first 5
     /// to 10 joints of the app's input order. `None` for any other set (the affine kernel then
     /// works from the plain columns).

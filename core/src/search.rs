@@ -6,7 +6,7 @@
 //!   pose, so a scan reads 12 bytes per feature (8 when the query leaves out the legs: see
 //!   [`kernels`](crate::kernels)) and a pose's views are contiguous.
 //! * The scan scores a block of whole poses (about 4096 features, which stays in L1) into a
-//!   byte buffer with the best [`Kernel`](crate::Kernel) for this CPU, counts the histogram from
+//!   byte buffer with the best [`Kernel`] for this CPU, counts the histogram from
 //!   the buffer, then picks the poses that can still enter the top k.
 //! * Scores are small integers (0 to 90), so the top k is a running bar over counts of admitted
 //!   scores instead of a heap. Once k poses are in, the buffer is searched eight scores at a time

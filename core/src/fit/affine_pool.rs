@@ -14,13 +14,17 @@ use crate::kernels::{AffineSketch, Kernel};
 use crate::query::{Query, Sketch};
 use crate::search::Hit;
 
+/// Runs of [`JointColumns::LANES`] poses from which the affine residuals are split over two
+/// threads (8,192 poses); below it the scan stays on one thread, where a hand-off would cost
+/// more than it saves.
+const PARALLEL_MIN_RUNS: usize = 512;
 /// Affine-pool poses per parallel task when scoring their stored views (a few hundred
 /// nanoseconds a pose).
 const PARALLEL_MIN_SCORED: usize = 16;
 
 /// The `n` poses (not among `exclude`) whose ten joints fit the sketch best through an affine
 /// camera (`sketch ≈ A · joint + t`, any 2×3 `A`): the residual `Σ|s|² − Σ_c b_cᵀ C⁻¹ b_c` of
-/// [`Moments`](super::view_fit::Moments) in closed form, with no view at all. An orthographic camera is an affine one, so
+/// the view fit's `Moments` in closed form, with no view at all. An orthographic camera is an affine one, so
 /// this residual never exceeds the view fit's: a pose drawn from any angle ranks near the top
 /// whatever the stored views. Each comes back as a [`Hit`] at its best-scoring stored view under
 /// `query`. Empty for fewer than [`AFFINE_MIN_JOINTS`] placed joints.
@@ -97,7 +101,7 @@ fn affine_residuals_into(
     let affine = affine_sketch(columns, centred);
     residuals.clear();
     residuals.resize(runs * lanes, 0.0);
-    if runs >= 512 {
+    if runs >= PARALLEL_MIN_RUNS {
         let (a, b) = residuals.split_at_mut(runs / 2 * lanes);
         rayon::join(
             || kernel.affine_residuals(&affine, 0, a),

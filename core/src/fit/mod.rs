@@ -5,7 +5,7 @@
 //! camera rarely matches one exactly. For each candidate, this module finds the scaled
 //! orthographic camera that best explains the placed joints: the camera direction (azimuth,
 //! elevation) by a short pattern search, and for each direction the in-plane rotation (roll),
-//! scale and translation in closed form ([`fit_similarity`]). The residual, as the mean distance
+//! scale and translation in closed form ([`fit_similarity`](crate::align::fit_similarity)). The residual, as the mean distance
 //! between sketch and fitted joints in units of the sketch's scale, ranks the candidates; the
 //! fitted view is where the app opens the 3D figure.
 //!
@@ -35,7 +35,7 @@ pub use affine_pool::{affine_pool, affine_pool_with_kernel, affine_residuals};
 pub use crate::columns::AFFINE_MIN_JOINTS;
 pub use pose_distance::pose_distance;
 pub use rerank::{rerank, search_and_rerank};
-pub use view_fit::{ViewFit, fit_view};
+pub use view_fit::{MAX_ELEVATION_DEG, ViewFit, fit_view};
 
 use crate::search::Hit;
 

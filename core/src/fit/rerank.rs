@@ -40,13 +40,6 @@ fn fit_candidates(
     let Some(placed) = placed_of(sketch) else {
         return Vec::new();
     };
-    let view_of = |hit: &Hit| {
-        db.views()
-            .views
-            .get(hit.view as usize)
-            .copied()
-            .unwrap_or_default()
-    };
     // The stored views' screen axes, once per query rather than once per candidate.
     let axes: Vec<(Vec3, Vec3)> = db
         .views()
@@ -83,7 +76,10 @@ fn fit_candidates(
         .with_min_len(PARALLEL_MIN_FITTED)
         .filter_map(|&(_, hit)| {
             let pose = db.pose(hit.pose)?;
-            let fit = fit_placed(pose.joints, &placed, &centred, view_of(&hit))?;
+            // A hit names a view of this database's set; one that does not is no candidate
+            // (rather than one fitted from the front view).
+            let start = db.views().get(usize::from(hit.view))?;
+            let fit = fit_placed(pose.joints, &placed, &centred, start)?;
             Some(FittedHit { hit, fit, mirrored })
         })
         .collect();

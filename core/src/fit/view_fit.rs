@@ -12,6 +12,17 @@ use crate::query::{Sketch, sketch_scale};
 use crate::view::View;
 use glam::{Vec2, Vec3};
 
+/// The steepest camera the fit considers, degrees above or below level: at ±90 the azimuth
+/// and the roll turn the picture the same way, and the pattern search would wander between
+/// them. The start is clamped to it too (the bit search's views lie well inside it).
+pub const MAX_ELEVATION_DEG: f32 = 89.5;
+
+/// The affine start is tried only when the placed joints' second moments `C` have `|det C|`
+/// above this times `(trace C)³`: its `f32` inverse must be well conditioned, and the bit
+/// search's stored view is always there to start from instead. Looser joints than this
+/// (nearly coplanar) would give a start in a direction the sketch does not determine.
+const AFFINE_START_MIN_RELATIVE_DETERMINANT: f32 = 1e-6;
+
 /// A fitted view of one pose.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ViewFit {
@@ -204,7 +215,7 @@ impl Direction {
 
     /// This direction moved by `daz_deg` in azimuth or `del_deg` in elevation (one of them 0,
     /// the other ± the step whose sine and cosine `turn` is). The elevation is clamped to
-    /// ±89.5 degrees; a clamped move is computed afresh.
+    /// ±[`MAX_ELEVATION_DEG`]; a clamped move is computed afresh.
     #[inline]
     fn moved(self, daz_deg: f32, del_deg: f32, (sin_t, cos_t): (f32, f32)) -> Direction {
         let sign = |d: f32| if d < 0.0 { -sin_t } else { sin_t };
@@ -218,8 +229,11 @@ impl Direction {
             };
         }
         let elevation_deg = self.elevation_deg + del_deg;
-        if !(-89.5..=89.5).contains(&elevation_deg) {
-            return Direction::new(self.azimuth_deg, elevation_deg.clamp(-89.5, 89.5));
+        if !(-MAX_ELEVATION_DEG..=MAX_ELEVATION_DEG).contains(&elevation_deg) {
+            return Direction::new(
+                self.azimuth_deg,
+                elevation_deg.clamp(-MAX_ELEVATION_DEG, MAX_ELEVATION_DEG),
+            );
         }
         let s = sign(del_deg);
         Direction {
@@ -273,7 +287,11 @@ fn affine_start(moments: &Moments, placed: &Placed) -> Option<(f32, f32)> {
     let det = xx.determinant();
     let scale = xx.x_axis.x + xx.y_axis.y + xx.z_axis.z;
     // Written so that NaN also fails the test.
-    if det.abs().partial_cmp(&(1e-6 * scale * scale * scale)) != Some(std::cmp::Ordering::Greater) {
+    if det
+        .abs()
+        .partial_cmp(&(AFFINE_START_MIN_RELATIVE_DETERMINANT * scale * scale * scale))
+        != Some(std::cmp::Ordering::Greater)
+    {
         return None;
     }
     let inverse = xx.inverse();
@@ -313,13 +331,24 @@ pub(super) fn fit_placed(
 ) -> Option<ViewFit> {
     let moments = Moments::of(joints, centred);
     // Start from the better of the bit search's view and the affine camera's direction.
-    let mut best = (start.azimuth_deg, start.elevation_deg.clamp(-89.0, 89.0));
+    let mut best = (
+        start.azimuth_deg,
+        start
+            .elevation_deg
+            .clamp(-MAX_ELEVATION_DEG, MAX_ELEVATION_DEG),
+    );
     let mut best_value = moments.residual_at(best.0, best.1)?;
     if let Some(affine) = affine_start(&moments, placed)
-        && let Some(v) = moments.residual_at(affine.0, affine.1.clamp(-89.5, 89.5))
+        && let Some(v) = moments.residual_at(
+            affine.0,
+            affine.1.clamp(-MAX_ELEVATION_DEG, MAX_ELEVATION_DEG),
+        )
         && v < best_value
     {
-        best = (affine.0, affine.1.clamp(-89.5, 89.5));
+        best = (
+            affine.0,
+            affine.1.clamp(-MAX_ELEVATION_DEG, MAX_ELEVATION_DEG),
+        );
         best_value = v;
     }
     // Pattern search: try the four neighbours, move to the best, halve the step when none helps;
