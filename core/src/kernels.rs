@@ -183,16 +183,23 @@ impl Kernel {
         match self {
             Kernel::Portable => score_portable(lo, hi, query, out),
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: a non-portable kernel is only ever chosen from `Kernel::available()`,
-            // which lists it only after `is_x86_feature_detected!` confirmed every feature its
-            // function enables; `score` re-checks caller-supplied values the same way.
-            Kernel::Popcnt => unsafe { score_popcnt(lo, hi, query, out) },
+            Kernel::Popcnt => {
+                // SAFETY: a non-portable kernel is only ever chosen from `Kernel::available()`,
+                // which lists it only after `is_x86_feature_detected!` confirmed every feature
+                // its function enables; `score` re-checks caller-supplied values the same way.
+                unsafe { score_popcnt(lo, hi, query, out) }
+            }
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: as above, AVX2 and POPCNT were detected.
-            Kernel::Avx2 => unsafe { score_avx2(lo, hi, query, out) },
+            Kernel::Avx2 => {
+                // SAFETY: as for Popcnt; Avx2 is listed only once AVX2 and POPCNT were detected.
+                unsafe { score_avx2(lo, hi, query, out) }
+            }
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: as above, AVX-512 F/BW/VL/VPOPCNTDQ and POPCNT were detected.
-            Kernel::Avx512 => unsafe { score_avx512(lo, hi, query, out) },
+            Kernel::Avx512 => {
+                // SAFETY: as for Popcnt; Avx512 is listed only once AVX-512 F/BW/VL/VPOPCNTDQ,
+                // AVX2 and POPCNT were detected.
+                unsafe { score_avx512(lo, hi, query, out) }
+            }
             #[cfg(not(target_arch = "x86_64"))]
             _ => score_portable(lo, hi, query, out),
         }
@@ -387,12 +394,17 @@ impl Kernel {
         match kernel {
             Kernel::Portable | Kernel::Popcnt => affine_portable(sketch, first, out),
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: `kernel` is available, so `is_x86_feature_detected!` confirmed AVX2
-            // (`Kernel::detected` lists Avx2 only then).
-            Kernel::Avx2 => unsafe { affine_avx2(sketch, first, out) },
+            Kernel::Avx2 => {
+                // SAFETY: `kernel` is available, so `is_x86_feature_detected!` confirmed AVX2
+                // (`Kernel::detected` lists Avx2 only then).
+                unsafe { affine_avx2(sketch, first, out) }
+            }
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: as above; Avx512 is listed only after AVX2 and AVX-512 F were detected.
-            Kernel::Avx512 => unsafe { affine_avx512(sketch, first, out) },
+            Kernel::Avx512 => {
+                // SAFETY: as for Avx2; Avx512 is listed only after AVX2 and AVX-512 F were
+                // detected.
+                unsafe { affine_avx512(sketch, first, out) }
+            }
             #[cfg(not(target_arch = "x86_64"))]
             _ => affine_portable(sketch, first, out),
         }
