@@ -1,5 +1,9 @@
-//! Writes the corpus of broken database files that `tests/tests/broken_db.rs` loads:
-//! `cargo run -p kamae-core --example broken_corpus -- tests/corpus/broken-db`.
+//! Writes the corpus of broken database files that `tests/tests/broken_db.rs` loads, and the
+//! synthetic seeds of the database fuzz target:
+//! `cargo run -p kamae-core --example broken_corpus -- tests/corpus/broken-db fuzz/seeds/database`.
+//!
+//! Run it in the same commit as any change of the format (`db::FORMAT_VERSION`), together with
+//! a rebuild of `assets/default.kamae`.
 //!
 //! Every file is a small valid database (3 stick-figure poses, 24 views, a kept-feature bitset,
 //! one build note) with one defect: at the header (empty, truncated at every header field, bad
@@ -13,94 +17,33 @@
 //! fail with, a fragment of the message, and what is broken. The generator is deterministic:
 //! re-running it gives the same bytes unless the format changed.
 //!
-//! The payload is the bincode encoding of the database's private `StoredDb`; this example
-//! mirrors it field by field ([`Stored`]) from the public types, and checks that the mirror
+//! The payload is the encoding of the database's `StoredDb`; this example damages it through
+//! the library's own public encoding (`db::encode_payload`, `db::encode_part`, `db::file_bytes`),
+//! so it never copies the format's structs or checksum, and it checks that the encoding
 //! re-encodes a real database's payload byte for byte and that its checksum agrees with the
 //! library's, so a change to the format fails here rather than making a silently wrong corpus.
 //!
 //! [`DbError`]: kamae_core::db::DbError
 
 use kamae_core::db::{
-    BuildParams, DbMeta, FORMAT_VERSION, HEADER_LEN, MAGIC, NewPose, Note, Trial,
+    BuildParams, DbMeta, FORMAT_VERSION, HEADER_LEN, NewPose, Note, StoredDb, Trial, encode_part,
+    encode_payload, file_bytes,
 };
-use kamae_core::skeleton::{JointSite, Skeleton};
+use kamae_core::skeleton::JointSite;
 use kamae_core::synthetic::{SplitMix64, random_channels, stick_skeleton};
 use kamae_core::{Database, ViewSet};
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// Field-for-field mirror of `kamae_core::db::StoredDb` (the file's payload).
-#[derive(Clone, Debug, Serialize, Deserialize)]
-struct Stored {
-    meta: DbMeta,
-    views: ViewSet,
-    skeletons: Vec<Skeleton>,
-    trials: Vec<Trial>,
-    pose_trial: Vec<u16>,
-    pose_frame: Vec<u32>,
-    pose_yaw: Vec<u16>,
-    pose_joints_mm: Vec<i16>,
-    rotations: Vec<u16>,
-    translations: Vec<i32>,
-    kept: Vec<u64>,
+/// The encoding of any part of the payload, as the library writes it.
+fn encode<T: Serialize + ?Sized>(value: &T) -> Result<Vec<u8>, String> {
+    Ok(encode_part(value))
 }
 
-/// The names of [`Stored`]'s tables, in file order.
-const TABLES: [&str; 11] = [
-    "meta",
-    "views",
-    "skeletons",
-    "trials",
-    "pose_trial",
-    "pose_frame",
-    "pose_yaw",
-    "pose_joints_mm",
-    "rotations",
-    "translations",
-    "kept",
-];
-
-fn config() -> impl bincode::config::Config {
-    bincode::config::standard()
-        .with_fixed_int_encoding()
-        .with_little_endian()
-}
-
-fn encode<T: Serialize>(value: &T) -> Result<Vec<u8>, String> {
-    bincode::serde::encode_to_vec(value, config()).map_err(|e| e.to_string())
-}
-
-/// The library's checksum (`db::fnv1a64`, private there), checked against a real header below.
-fn fnv1a64(bytes: &[u8]) -> u64 {
-    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut lanes = [hash; 4];
-    let mut chunks = bytes.chunks_exact(32);
-    for chunk in &mut chunks {
-        for (lane, word) in lanes.iter_mut().zip(chunk.chunks_exact(8)) {
-            let mut w = [0u8; 8];
-            w.copy_from_slice(word);
-            *lane = (*lane ^ u64::from_le_bytes(w)).wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-    for lane in lanes {
-        hash = (hash ^ lane).wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    for &b in chunks.remainder() {
-        hash = (hash ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    hash ^ bytes.len() as u64
-}
-
-/// A file around `payload` with a correct header.
+/// A file around `payload` with a correct header (the library's own header and checksum).
 fn file(payload: &[u8]) -> Vec<u8> {
-    let mut bytes = Vec::with_capacity(HEADER_LEN + payload.len());
-    bytes.extend_from_slice(&MAGIC);
-    bytes.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
-    bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
-    bytes.extend_from_slice(&fnv1a64(payload).to_le_bytes());
-    bytes.extend_from_slice(payload);
-    bytes
+    file_bytes(payload)
 }
 
 /// The base database: small, with every table non-empty.
@@ -185,39 +128,15 @@ impl Corpus {
     fn add_stored(
         &mut self,
         name: &str,
-        stored: &Stored,
+        stored: &StoredDb,
         variant: &'static str,
         message: &str,
         what: &str,
     ) -> Result<(), String> {
-        let payload = encode(stored)?;
+        let payload = encode_payload(stored);
         self.add(name, file(&payload), variant, message, what);
         Ok(())
     }
-}
-
-/// Byte offsets in the payload where each table ends.
-fn table_ends(s: &Stored) -> Result<Vec<usize>, String> {
-    let parts = [
-        encode(&s.meta)?,
-        encode(&s.views)?,
-        encode(&s.skeletons)?,
-        encode(&s.trials)?,
-        encode(&s.pose_trial)?,
-        encode(&s.pose_frame)?,
-        encode(&s.pose_yaw)?,
-        encode(&s.pose_joints_mm)?,
-        encode(&s.rotations)?,
-        encode(&s.translations)?,
-        encode(&s.kept)?,
-    ];
-    Ok(parts
-        .iter()
-        .scan(0, |end, p| {
-            *end += p.len();
-            Some(*end)
-        })
-        .collect())
 }
 
 /// `payload` with the u64 at `offset` replaced, as a file with a correct header.
@@ -231,13 +150,12 @@ fn build(corpus: &mut Corpus) -> Result<(), String> {
     let db = base()?;
     let good = db.to_bytes();
     let payload = &good[HEADER_LEN..];
-    let (stored, used): (Stored, usize) =
-        bincode::serde::borrow_decode_from_slice(payload, config()).map_err(|e| e.to_string())?;
-    if used != payload.len() || encode(&stored)? != payload || file(payload) != good {
-        return Err("the mirror of StoredDb or the checksum no longer matches the format".into());
+    let stored = db.stored().clone();
+    if encode_payload(&stored) != payload || file(payload) != good {
+        return Err("the library's public encoding no longer gives the file's bytes".into());
     }
     let n = payload.len() as u64;
-    let ends = table_ends(&stored)?;
+    let ends = stored.table_ends().to_vec();
     if ends.last() != Some(&payload.len()) {
         return Err("table boundaries do not add up to the payload".into());
     }
@@ -318,33 +236,43 @@ fn build(corpus: &mut Corpus) -> Result<(), String> {
         "not a Kamae database",
         "a valid file with its first byte changed",
     );
+    let next = FORMAT_VERSION + 1;
+    let previous = FORMAT_VERSION - 1;
     for (name, version, variant, message) in [
         (
-            "version-2-newer",
-            2u32,
+            "version-next-newer".to_owned(),
+            next,
             "NewerVersion",
-            "format version 2 (byte offset 8) is newer",
+            format!("format version {next} (byte offset 8) is newer"),
         ),
         (
-            "version-max-newer",
+            "version-max-newer".to_owned(),
             u32::MAX,
             "NewerVersion",
-            "format version 4294967295 (byte offset 8) is newer",
+            "format version 4294967295 (byte offset 8) is newer".to_owned(),
         ),
         (
-            "version-0",
+            "version-previous-older".to_owned(),
+            previous,
+            "OlderVersion",
+            format!(
+                "format version {previous} (byte offset 8) is older than this build of Kamae reads (version {FORMAT_VERSION}); rebuild it from its mocap files with `kamae-builder build"
+            ),
+        ),
+        (
+            "version-0".to_owned(),
             0,
             "UnsupportedVersion",
-            "format version 0 (byte offset 8) is not one this build reads",
+            "format version 0 (byte offset 8) is not one this build reads".to_owned(),
         ),
     ] {
         let mut b = good.clone();
         b[8..12].copy_from_slice(&version.to_le_bytes());
         corpus.add(
-            name,
+            &name,
             b,
             variant,
-            message,
+            &message,
             &format!("format version {version} in the header"),
         );
     }
@@ -415,7 +343,7 @@ fn build(corpus: &mut Corpus) -> Result<(), String> {
         let cuts: Vec<(usize, String)> = if end == payload.len() {
             vec![(end - 1, "kept-minus-one-byte".to_owned())]
         } else {
-            vec![(end, format!("after-{}", TABLES[i]))]
+            vec![(end, format!("after-{}", StoredDb::TABLES[i]))]
         };
         for (cut, label) in cuts {
             corpus.add(
@@ -425,7 +353,7 @@ fn build(corpus: &mut Corpus) -> Result<(), String> {
                 &format!("declares a payload of {n} bytes but {cut} bytes follow"),
                 &format!(
                     "cut after {cut} payload bytes (the end of table `{}`)",
-                    TABLES[i]
+                    StoredDb::TABLES[i]
                 ),
             );
             corpus.add(
@@ -436,7 +364,7 @@ fn build(corpus: &mut Corpus) -> Result<(), String> {
                 &format!(
                     "the payload cut after {cut} bytes (table `{}`), header recomputed \
                      so that the cut reaches the decoder",
-                    TABLES[i]
+                    StoredDb::TABLES[i]
                 ),
             );
         }
@@ -851,12 +779,34 @@ fn build(corpus: &mut Corpus) -> Result<(), String> {
     Ok(())
 }
 
+/// Pose counts of the synthetic fuzz seeds (`synthetic-N.kamae` and `synthetic-N.payload`).
+const FUZZ_SEED_POSES: [usize; 3] = [1, 2, 5];
+
+/// Writes the database fuzz target's synthetic seeds: each a whole file and its bare payload
+/// (the target loads both), from the library's own encoding.
+fn write_fuzz_seeds(dir: &Path) -> Result<(), String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    for poses in FUZZ_SEED_POSES {
+        let db = kamae_core::synthetic::random_database(poses, poses as u64);
+        let payload = encode_payload(db.stored());
+        write(
+            &dir.join(format!("synthetic-{poses}.kamae")),
+            &file(&payload),
+        )?;
+        write(&dir.join(format!("synthetic-{poses}.payload")), &payload)?;
+    }
+    println!("{}: {} seeds", dir.display(), 2 * FUZZ_SEED_POSES.len());
+    Ok(())
+}
+
 fn main() -> Result<(), String> {
-    let dir = PathBuf::from(
-        std::env::args()
-            .nth(1)
-            .ok_or("usage: broken_corpus OUTPUT_FOLDER (e.g. tests/corpus/broken-db)")?,
-    );
+    let mut args = std::env::args().skip(1);
+    let usage = "usage: broken_corpus OUTPUT_FOLDER [FUZZ_SEED_FOLDER] \
+                 (e.g. tests/corpus/broken-db fuzz/seeds/database)";
+    let dir = PathBuf::from(args.next().ok_or(usage)?);
+    if let Some(seeds) = args.next() {
+        write_fuzz_seeds(Path::new(&seeds))?;
+    }
     let mut corpus = Corpus { cases: Vec::new() };
     build(&mut corpus)?;
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
@@ -870,8 +820,8 @@ fn main() -> Result<(), String> {
     let mut manifest = String::from(
         "# Broken database files: FILE, the DbError variant loading must fail with (Ok: must load),\n\
          # a fragment of the error message, and what is broken. Written by\n\
-         # `cargo run -p kamae-core --example broken_corpus -- tests/corpus/broken-db`; checked by\n\
-         # tests/tests/broken_db.rs.\n\
+         # `cargo run -p kamae-core --example broken_corpus -- tests/corpus/broken-db fuzz/seeds/database`;\n\
+         # checked by tests/tests/broken_db.rs.\n\
          file\tvariant\tmessage\twhat\n",
     );
     let mut names = std::collections::BTreeSet::new();

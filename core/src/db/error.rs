@@ -28,7 +28,16 @@ pub enum DbError {
         /// The version found.
         found: u32,
     },
-    /// An old or invalid version.
+    /// A file written by an older build of Kamae: the format has changed since, and the file
+    /// is rebuilt from its mocap files.
+    #[error(
+        "format version {found} (byte offset 8) is older than this build of Kamae reads (version {FORMAT_VERSION}); rebuild it from its mocap files with `kamae-builder build --input DIR --output FILE`"
+    )]
+    OlderVersion {
+        /// The version found.
+        found: u32,
+    },
+    /// A version that no build of Kamae ever wrote (0).
     #[error(
         "format version {found} (byte offset 8) is not one this build reads (expected {FORMAT_VERSION})"
     )]

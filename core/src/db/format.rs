@@ -5,9 +5,16 @@
 //! offset 0   8 bytes  magic "KAMAEDB\0"
 //! offset 8   u32 LE   format version (FORMAT_VERSION)
 //! offset 12  u64 LE   payload length in bytes
-//! offset 20  u64 LE   FNV-1a 64 checksum of the payload
+//! offset 20  u64 LE   checksum: XXH3-64 with seed 0 of bytes 28.. (the whole payload)
 //! offset 28  payload  serde + bincode 2 (fixed-int, little endian) of the stored tables
 //! ```
+//! The checksum is the published XXH3 64-bit hash (xxHash 0.8, `XXH3_64bits`, seed 0) of every
+//! byte after the header, stored little endian, so an outside tool can check a file: in Python,
+//! `xxhash.xxh3_64_intdigest(data[28:]) == int.from_bytes(data[20:28], "little")`.
+//!
+//! Versions: 1 had a home-grown multiply-xor checksum in the same field; 2 (this one) uses
+//! XXH3-64. A file of an older version is refused with an error that names its version and the
+//! command that rebuilds it ([`DbError::OlderVersion`]).
 //! Quantisation, chosen so that a database of the whole staged CMU data stays well under 20 MB:
 //! rotations as 1/65536 of a turn (0.0055 degrees), translations in micrometres, joints in
 //! millimetres relative to the pelvis.
@@ -25,8 +32,9 @@ use serde::{Deserialize, Serialize};
 
 /// The first eight bytes of every database file.
 pub const MAGIC: [u8; 8] = *b"KAMAEDB\0";
-/// The format version this build writes and the newest it reads.
-pub const FORMAT_VERSION: u32 = 1;
+/// The format version this build writes and the only one it reads (older files are rebuilt
+/// from their mocap files; see [`DbError::OlderVersion`]).
+pub const FORMAT_VERSION: u32 = 2;
 /// Bytes before the payload.
 pub const HEADER_LEN: usize = 28;
 
@@ -36,45 +44,117 @@ const TURN_STEPS: f32 = 65536.0;
 const MICROMETRES_PER_METRE: f64 = 1e6;
 
 /// The payload: every table the file stores, in this order.
+///
+/// Public, read-only through [`Database::stored`](super::Database::stored), so that tools which
+/// make test files (the broken-file corpus, the fuzz seeds) encode exactly what the library
+/// does instead of mirroring it; a [`Database`](super::Database) is only ever built from one
+/// through validation ([`Database::from_payload`](super::Database::from_payload)).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub(super) struct StoredDb {
-    pub(super) meta: DbMeta,
-    pub(super) views: ViewSet,
+pub struct StoredDb {
+    /// Provenance, licence and build parameters.
+    pub meta: DbMeta,
+    /// The view set features are made for.
+    pub views: ViewSet,
+    /// The skeletons, referred to by trials.
     #[serde(deserialize_with = "crate::serde_bounds::bounded_vec")]
-    pub(super) skeletons: Vec<Skeleton>,
+    pub skeletons: Vec<Skeleton>,
+    /// The trials, referred to by poses.
     #[serde(deserialize_with = "crate::serde_bounds::bounded_vec")]
-    pub(super) trials: Vec<Trial>,
+    pub trials: Vec<Trial>,
+    /// The trial of each pose.
     #[serde(deserialize_with = "crate::serde_bounds::bounded_vec")]
-    pub(super) pose_trial: Vec<u16>,
+    pub pose_trial: Vec<u16>,
+    /// The frame of each pose in its trial.
     #[serde(deserialize_with = "crate::serde_bounds::bounded_vec")]
-    pub(super) pose_frame: Vec<u32>,
+    pub pose_frame: Vec<u32>,
     /// Facing turn of each pose in 1/65536 of a turn.
     #[serde(deserialize_with = "crate::serde_bounds::bounded_vec")]
-    pub(super) pose_yaw: Vec<u16>,
+    pub pose_yaw: Vec<u16>,
     /// 30 values a pose: joints in millimetres relative to the pelvis, figure facing +z.
     #[serde(deserialize_with = "crate::serde_bounds::bounded_vec")]
-    pub(super) pose_joints_mm: Vec<i16>,
+    pub pose_joints_mm: Vec<i16>,
     /// Rotation channels of every pose, in 1/65536 of a turn.
     #[serde(deserialize_with = "crate::serde_bounds::bounded_vec")]
-    pub(super) rotations: Vec<u16>,
+    pub rotations: Vec<u16>,
     /// Translation and length channels of every pose, in micrometres.
     #[serde(deserialize_with = "crate::serde_bounds::bounded_vec")]
-    pub(super) translations: Vec<i32>,
+    pub translations: Vec<i32>,
     /// Bit `pose * views + view` says whether that feature is kept; empty keeps every feature.
     #[serde(deserialize_with = "crate::serde_bounds::bounded_vec")]
-    pub(super) kept: Vec<u64>,
+    pub kept: Vec<u64>,
 }
 
-/// The file bytes of a payload: header, then the encoded tables.
-pub(super) fn encode(stored: &StoredDb) -> Vec<u8> {
-    let payload = bincode::serde::encode_to_vec(stored, bincode_config()).unwrap_or_default();
+impl StoredDb {
+    /// The tables' names, in file order.
+    pub const TABLES: [&'static str; 11] = [
+        "meta",
+        "views",
+        "skeletons",
+        "trials",
+        "pose_trial",
+        "pose_frame",
+        "pose_yaw",
+        "pose_joints_mm",
+        "rotations",
+        "translations",
+        "kept",
+    ];
+
+    /// The byte offset in the payload where each table of [`TABLES`](Self::TABLES) ends: the
+    /// boundaries a truncated copy of the file is most likely to be cut at.
+    pub fn table_ends(&self) -> [usize; 11] {
+        let lengths = [
+            encoded_len(&self.meta),
+            encoded_len(&self.views),
+            encoded_len(&self.skeletons),
+            encoded_len(&self.trials),
+            encoded_len(&self.pose_trial),
+            encoded_len(&self.pose_frame),
+            encoded_len(&self.pose_yaw),
+            encoded_len(&self.pose_joints_mm),
+            encoded_len(&self.rotations),
+            encoded_len(&self.translations),
+            encoded_len(&self.kept),
+        ];
+        let mut end = 0;
+        lengths.map(|len| {
+            end += len;
+            end
+        })
+    }
+}
+
+/// The encoded length of one table.
+fn encoded_len<T: Serialize>(table: &T) -> usize {
+    encode_part(table).len()
+}
+
+/// Any part of a payload (a table, a bone, a field) encoded as the payload encodes it: for
+/// tools that need the byte offset of a field inside a file.
+pub fn encode_part<T: Serialize + ?Sized>(part: &T) -> Vec<u8> {
+    bincode::serde::encode_to_vec(part, bincode_config()).unwrap_or_default()
+}
+
+/// The payload bytes of `stored`: its tables, encoded.
+pub fn encode_payload(stored: &StoredDb) -> Vec<u8> {
+    encode_part(stored)
+}
+
+/// A whole file around `payload`: magic, this build's version, the payload's length and
+/// checksum, then the payload.
+pub fn file_bytes(payload: &[u8]) -> Vec<u8> {
     let mut bytes = Vec::with_capacity(HEADER_LEN + payload.len());
     bytes.extend_from_slice(&MAGIC);
     bytes.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
     bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
-    bytes.extend_from_slice(&fnv1a64(&payload).to_le_bytes());
-    bytes.extend_from_slice(&payload);
+    bytes.extend_from_slice(&payload_checksum(payload).to_le_bytes());
+    bytes.extend_from_slice(payload);
     bytes
+}
+
+/// The file bytes of a payload: header, then the encoded tables.
+pub(super) fn encode(stored: &StoredDb) -> Vec<u8> {
+    file_bytes(&encode_payload(stored))
 }
 
 /// The payload of a file's bytes, once the header checks out: magic, version, length and
@@ -100,6 +180,9 @@ pub(super) fn payload_of(bytes: &[u8]) -> Result<&[u8], DbError> {
     if version > FORMAT_VERSION {
         return Err(DbError::NewerVersion { found: version });
     }
+    if (1..FORMAT_VERSION).contains(&version) {
+        return Err(DbError::OlderVersion { found: version });
+    }
     if version != FORMAT_VERSION {
         return Err(DbError::UnsupportedVersion { found: version });
     }
@@ -112,7 +195,7 @@ pub(super) fn payload_of(bytes: &[u8]) -> Result<&[u8], DbError> {
         });
     }
     let expected = u64_at(20);
-    let actual = fnv1a64(payload);
+    let actual = payload_checksum(payload);
     if expected != actual {
         return Err(DbError::Checksum { expected, actual });
     }
@@ -130,27 +213,10 @@ pub(super) fn decode(payload: &[u8]) -> Result<StoredDb, DbError> {
     Ok(stored)
 }
 
-/// The payload's checksum (the header's bytes 20..28).
-fn fnv1a64(bytes: &[u8]) -> u64 {
-    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
-    // Eight lanes over 8-byte words keep this fast enough for a 10 MB file (about 5 ms) while
-    // still catching any flipped bit.
-    let mut lanes = [hash; 4];
-    let mut chunks = bytes.chunks_exact(32);
-    for chunk in &mut chunks {
-        for (lane, word) in lanes.iter_mut().zip(chunk.chunks_exact(8)) {
-            let mut w = [0u8; 8];
-            w.copy_from_slice(word);
-            *lane = (*lane ^ u64::from_le_bytes(w)).wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-    for lane in lanes {
-        hash = (hash ^ lane).wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    for &b in chunks.remainder() {
-        hash = (hash ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    hash ^ bytes.len() as u64
+/// The payload's checksum, as the header's bytes 20..28 store it: XXH3-64 with seed 0 (see the
+/// module docs for how an outside tool checks it).
+pub fn payload_checksum(payload: &[u8]) -> u64 {
+    xxhash_rust::xxh3::xxh3_64(payload)
 }
 
 /// bincode 2, fixed-int, little endian.
@@ -256,6 +322,50 @@ mod tests {
             Database::from_bytes(&flipped),
             Err(DbError::Checksum { .. })
         ));
+    }
+
+    #[test]
+    fn checksum_is_xxh3_64_with_seed_0() {
+        // Reference values of XXH3_64bits (seed 0) from xxHash's own test vectors and from
+        // Python's `xxhash.xxh3_64_intdigest`.
+        assert_eq!(payload_checksum(b""), 0x2d06_8005_38d3_94c2);
+        assert_eq!(payload_checksum(b"a"), 0xe6c6_32b6_1e96_4e1f);
+        assert_eq!(
+            xxhash_rust::xxh3::xxh3_64_with_seed(b"kamae", 0),
+            payload_checksum(b"kamae")
+        );
+        let db = synthetic::random_database(3, 1);
+        let bytes = db.to_bytes();
+        let stored = u64::from_le_bytes(bytes[20..28].try_into().unwrap());
+        assert_eq!(stored, payload_checksum(&bytes[HEADER_LEN..]));
+    }
+
+    #[test]
+    fn an_older_version_names_itself_and_the_rebuild_command() {
+        let mut bytes = synthetic::random_database(3, 1).to_bytes();
+        bytes[8..12].copy_from_slice(&1u32.to_le_bytes());
+        let error = Database::from_bytes(&bytes).unwrap_err();
+        assert!(
+            matches!(error, DbError::OlderVersion { found: 1 }),
+            "{error:?}"
+        );
+        let message = error.to_string();
+        assert!(message.contains("format version 1"), "{message}");
+        assert!(message.contains("kamae-builder build"), "{message}");
+        bytes[8..12].copy_from_slice(&0u32.to_le_bytes());
+        assert!(matches!(
+            Database::from_bytes(&bytes),
+            Err(DbError::UnsupportedVersion { found: 0 })
+        ));
+    }
+
+    #[test]
+    fn the_public_encoding_is_the_files() {
+        let db = synthetic::random_database(4, 2);
+        let bytes = db.to_bytes();
+        let payload = encode_payload(db.stored());
+        assert_eq!(file_bytes(&payload), bytes);
+        assert_eq!(db.stored().table_ends().last(), Some(&payload.len()));
     }
 
     #[test]

@@ -25,7 +25,10 @@ mod meta;
 mod validate;
 
 pub use error::{DbError, FileError};
-pub use format::{FORMAT_VERSION, HEADER_LEN, MAGIC};
+pub use format::{
+    FORMAT_VERSION, HEADER_LEN, MAGIC, StoredDb, encode_part, encode_payload, file_bytes,
+    payload_checksum,
+};
 pub use meta::{BuildParams, DbMeta, Note, Trial};
 pub use validate::{MAX_FEATURES, MAX_VIEWS};
 // The columns were defined here before core had layers; `db::JointColumns` stays a path to them.
@@ -39,7 +42,7 @@ use crate::search::{FeatureIndex, SearchOptions, SearchResult};
 use crate::skeleton::{Dof, PosedSkeleton, Skeleton, normalised_joints, unturn};
 use crate::view::{Camera, ViewSet};
 use format::{
-    StoredDb, dequantise_micrometres, dequantise_turn, kept_bit, quantise_micrometres, quantise_mm,
+    dequantise_micrometres, dequantise_turn, kept_bit, quantise_micrometres, quantise_mm,
     quantise_turn,
 };
 use glam::{Vec2, Vec3};
@@ -307,12 +310,18 @@ impl Database {
                 e @ (DbError::TooShort { .. }
                 | DbError::BadMagic { .. }
                 | DbError::NewerVersion { .. }
+                | DbError::OlderVersion { .. }
                 | DbError::UnsupportedVersion { .. }),
             ) => return Err(db(e)),
             _ => {}
         }
         file.read_to_end(&mut bytes).map_err(io)?;
         Database::from_bytes(&bytes).map_err(db)
+    }
+
+    /// The payload's tables as the file stores them (for tools that make test files).
+    pub fn stored(&self) -> &StoredDb {
+        &self.stored
     }
 
     /// The file bytes of this database.
