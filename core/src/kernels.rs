@@ -19,7 +19,9 @@
 //! what each variant pays back.
 #![allow(unsafe_code)]
 
+use crate::columns::{JointColumns, MIN_RELATIVE_DETERMINANT};
 use crate::feature::Feature;
+use crate::joints::JOINT_COUNT;
 use std::sync::OnceLock;
 
 /// A variant of the scoring loop.
@@ -181,36 +183,46 @@ impl Kernel {
         match self {
             Kernel::Portable => score_portable(lo, hi, query, out),
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: a non-portable kernel is only ever chosen from `Kernel::available()`,
-            // which lists it only after `is_x86_feature_detected!` confirmed every feature its
-            // function enables; `score` re-checks caller-supplied values the same way.
-            Kernel::Popcnt => unsafe { score_popcnt(lo, hi, query, out) },
+            Kernel::Popcnt => {
+                // SAFETY: a non-portable kernel is only ever chosen from `Kernel::available()`,
+                // which lists it only after `is_x86_feature_detected!` confirmed every feature
+                // its function enables; `score` re-checks caller-supplied values the same way.
+                unsafe { score_popcnt(lo, hi, query, out) }
+            }
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: as above, AVX2 and POPCNT were detected.
-            Kernel::Avx2 => unsafe { score_avx2(lo, hi, query, out) },
+            Kernel::Avx2 => {
+                // SAFETY: as for Popcnt; Avx2 is listed only once AVX2 and POPCNT were detected.
+                unsafe { score_avx2(lo, hi, query, out) }
+            }
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: as above, AVX-512 F/BW/VL/VPOPCNTDQ and POPCNT were detected.
-            Kernel::Avx512 => unsafe { score_avx512(lo, hi, query, out) },
+            Kernel::Avx512 => {
+                // SAFETY: as for Popcnt; Avx512 is listed only once AVX-512 F/BW/VL/VPOPCNTDQ,
+                // AVX2 and POPCNT were detected.
+                unsafe { score_avx512(lo, hi, query, out) }
+            }
             #[cfg(not(target_arch = "x86_64"))]
             _ => score_portable(lo, hi, query, out),
         }
     }
 }
 
-/// Poses per run of the affine kernel (the columns' padding, [`crate::db::JointColumns::LANES`]).
-const LANES: usize = crate::db::JointColumns::LANES;
+/// Poses per run of the affine kernel (the columns' padding, [`JointColumns::LANES`]).
+const LANES: usize = JointColumns::LANES;
+
+/// [`MIN_RELATIVE_DETERMINANT`] in the kernel's `f32` arithmetic.
+const MIN_RELATIVE_DETERMINANT_F32: f32 = MIN_RELATIVE_DETERMINANT as f32;
 
 /// A sketch as the affine kernel reads it: for each placed joint its three coordinate columns
 /// (over all poses) and its point, centred over the placed joints.
 pub(crate) struct AffineSketch<'a> {
     /// `columns[k]` = the x, y and z columns of the `k`-th placed joint (millimetres; the
     /// residual does not depend on the joints' unit).
-    pub columns: [[&'a [i16]; 3]; crate::joints::JOINT_COUNT],
-    /// [`crate::db::JointColumns::whitened_runs`] for the placed joints, when the columns keep
+    pub columns: [[&'a [i16]; 3]; JOINT_COUNT],
+    /// [`JointColumns::whitened_runs`] for the placed joints, when the columns keep
     /// that set (then the kernel reads these instead of `columns`).
     pub whitened: Option<&'a [i16]>,
     /// The placed points, centred (they sum to zero).
-    pub sketch: [glam::Vec2; crate::joints::JOINT_COUNT],
+    pub sketch: [glam::Vec2; JOINT_COUNT],
     /// Placed joints.
     pub count: usize,
     /// `Σ |sketch|²`.
@@ -288,7 +300,7 @@ fn affine_run(sketch: &AffineSketch<'_>, first: usize) -> [f32; LANES] {
         let explained = (form(ax[l], ay[l], az[l]) + form(bx[l], by[l], bz[l])) / det;
         let residual = (sketch.ss - explained).max(0.0);
         // Coplanar joints (or padding) leave C singular: no affine camera is determined.
-        out[l] = if det > 1e-9 * trace * trace * trace {
+        out[l] = if det > MIN_RELATIVE_DETERMINANT_F32 * trace * trace * trace {
             residual
         } else {
             f32::INFINITY
@@ -298,11 +310,11 @@ fn affine_run(sketch: &AffineSketch<'_>, first: usize) -> [f32; LANES] {
 }
 
 /// [`affine_run`] from the whitened columns of the placed joints (`whitened`, laid out as
-/// [`crate::db::JointColumns::whitened_runs`] says): `Σ|s|² − |L⁻¹ X s|²`, six sums per pose.
+/// [`JointColumns::whitened_runs`] says): `Σ|s|² − |L⁻¹ X s|²`, six sums per pose.
 #[inline(always)]
 fn affine_run_whitened(sketch: &AffineSketch<'_>, whitened: &[i16], first: usize) -> [f32; LANES] {
     const L: usize = LANES;
-    let count = sketch.count.min(crate::joints::JOINT_COUNT);
+    let count = sketch.count.min(JOINT_COUNT);
     let start = first / L * 3 * count * L;
     let Some(block) = whitened.get(start..start + 3 * count * L) else {
         return [f32::INFINITY; L];
@@ -325,8 +337,7 @@ fn affine_run_whitened(sketch: &AffineSketch<'_>, whitened: &[i16], first: usize
             y3[l] += w3 * s.y;
         }
     }
-    let unit =
-        1.0 / (crate::db::JointColumns::WHITENED_SCALE * crate::db::JointColumns::WHITENED_SCALE);
+    let unit = 1.0 / (JointColumns::WHITENED_SCALE * JointColumns::WHITENED_SCALE);
     let mut out = [0.0f32; L];
     for l in 0..L {
         let explained = x1[l] * x1[l]
@@ -372,7 +383,7 @@ fn affine_avx512(sketch: &AffineSketch<'_>, first: usize, out: &mut [f32]) {
 
 impl Kernel {
     /// The affine residuals of poses `first..first + out.len()` (`first` a multiple of
-    /// [`crate::db::JointColumns::LANES`]) with the vector width of this kernel: 4 lanes on
+    /// [`JointColumns::LANES`]) with the vector width of this kernel: 4 lanes on
     /// the portable (SSE2) build, 8 with AVX2, 16 with AVX-512.
     pub(crate) fn affine_residuals(self, sketch: &AffineSketch<'_>, first: usize, out: &mut [f32]) {
         let kernel = if self.is_available() {
@@ -383,12 +394,17 @@ impl Kernel {
         match kernel {
             Kernel::Portable | Kernel::Popcnt => affine_portable(sketch, first, out),
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: `kernel` is available, so `is_x86_feature_detected!` confirmed AVX2
-            // (`Kernel::detected` lists Avx2 only then).
-            Kernel::Avx2 => unsafe { affine_avx2(sketch, first, out) },
+            Kernel::Avx2 => {
+                // SAFETY: `kernel` is available, so `is_x86_feature_detected!` confirmed AVX2
+                // (`Kernel::detected` lists Avx2 only then).
+                unsafe { affine_avx2(sketch, first, out) }
+            }
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: as above; Avx512 is listed only after AVX2 and AVX-512 F were detected.
-            Kernel::Avx512 => unsafe { affine_avx512(sketch, first, out) },
+            Kernel::Avx512 => {
+                // SAFETY: as for Avx2; Avx512 is listed only after AVX2 and AVX-512 F were
+                // detected.
+                unsafe { affine_avx512(sketch, first, out) }
+            }
             #[cfg(not(target_arch = "x86_64"))]
             _ => affine_portable(sketch, first, out),
         }
