@@ -63,14 +63,6 @@ pub struct FileDialog {
     pub error: Option<String>,
 }
 
-/// The user's home folder, from the environment.
-pub fn home_dir() -> Option<PathBuf> {
-    std::env::var_os("HOME")
-        .or_else(|| std::env::var_os("USERPROFILE"))
-        .filter(|h| !h.is_empty())
-        .map(PathBuf::from)
-}
-
 impl FileDialog {
     /// A dialog in `mode` starting in `start` (or the home folder when it is not a folder).
     pub fn new(
@@ -82,7 +74,7 @@ impl FileDialog {
         let dir = start
             .filter(|d| d.is_dir())
             .map(Path::to_path_buf)
-            .or_else(home_dir)
+            .or_else(std::env::home_dir)
             .or_else(|| std::env::current_dir().ok())
             .unwrap_or_else(|| PathBuf::from("."));
         let mut dialog = FileDialog {
@@ -193,7 +185,7 @@ impl FileDialog {
                     self.navigate(&parent);
                 }
                 if ui.button("Home").clicked()
-                    && let Some(home) = home_dir()
+                    && let Some(home) = std::env::home_dir()
                 {
                     self.navigate(&home);
                 }
