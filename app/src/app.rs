@@ -4,6 +4,7 @@
 //! takes microseconds to about a millisecond); thumbnails, database and image loading, and file
 //! writes run on other threads, so a frame never waits for them.
 
+use crate::background::{FileLoad, Poll};
 use crate::canvas::{CanvasGesture, CanvasParams, CanvasTransform, ReferenceImage, canvas_ui};
 use crate::file_dialog::{DialogMode, DialogOutcome, FileDialog};
 use crate::persist::{LoadedState, PersistedState, SearchSettings, Settings};
@@ -18,11 +19,13 @@ use kamae_core::search::{Hit, SearchResult};
 use kamae_core::{Database, JOINT_COUNT, QueryOptions, SearchOptions};
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::sync::mpsc::{Receiver, channel};
 use std::time::{Duration, Instant};
 
 /// How long after the last change the state is saved.
 const SAVE_DELAY: Duration = Duration::from_millis(700);
+
+/// How often a frame looks again at a load still running.
+const LOAD_POLL_INTERVAL: Duration = Duration::from_millis(50);
 
 /// The database file extension.
 pub const DB_EXTENSIONS: &[&str] = &["kamae"];
@@ -115,8 +118,6 @@ struct SearchState {
     count: u64,
 }
 
-type Loaded<T> = Receiver<Result<T, String>>;
-
 /// The Kamae app.
 pub struct KamaeApp {
     db: Arc<Database>,
@@ -131,8 +132,8 @@ pub struct KamaeApp {
     viewer: Option<Viewer>,
     viewer_size: Vec2,
     reference: Option<ReferenceImage>,
-    reference_loading: Option<(PathBuf, Loaded<egui::ColorImage>)>,
-    db_loading: Option<(PathBuf, Loaded<Database>)>,
+    reference_loading: Option<FileLoad<egui::ColorImage>>,
+    db_loading: Option<FileLoad<Database>>,
     dialog: Option<(DialogPurpose, FileDialog)>,
     show_about: bool,
     notices: Vec<Notice>,
@@ -345,17 +346,13 @@ impl KamaeApp {
 
     /// Starts loading a database file in the background; on failure the current one stays.
     pub fn open_database(&mut self, path: PathBuf) {
-        let (sender, receiver) = channel();
-        let thread_path = path.clone();
-        let spawned = std::thread::Builder::new()
-            .name("kamae-db-loader".to_owned())
-            .spawn(move || {
-                let _ = sender.send(Database::load(&thread_path).map_err(|e| e.to_string()));
-            });
-        match spawned {
-            Ok(_) => {
-                self.notices = vec![Notice::info(format!("Opening {}…", path.display()))];
-                self.db_loading = Some((path, receiver));
+        let load = FileLoad::spawn("kamae-db-loader", path, |path| {
+            Database::load(path).map_err(|e| e.to_string())
+        });
+        match load {
+            Ok(load) => {
+                self.notices = vec![Notice::info(format!("Opening {}…", load.path.display()))];
+                self.db_loading = Some(load);
             }
             Err(e) => self.notice(Notice::error(format!("Could not start loading: {e}"))),
         }
@@ -363,15 +360,11 @@ impl KamaeApp {
 
     /// Starts loading a reference image in the background.
     pub fn open_reference_image(&mut self, path: PathBuf, max_side_px: usize) {
-        let (sender, receiver) = channel();
-        let thread_path = path.clone();
-        let spawned = std::thread::Builder::new()
-            .name("kamae-image-loader".to_owned())
-            .spawn(move || {
-                let _ = sender.send(reference::load_reference_image(&thread_path, max_side_px));
-            });
-        match spawned {
-            Ok(_) => self.reference_loading = Some((path, receiver)),
+        let load = FileLoad::spawn("kamae-image-loader", path, move |path| {
+            reference::load_reference_image(path, max_side_px)
+        });
+        match load {
+            Ok(load) => self.reference_loading = Some(load),
             Err(e) => self.notice(Notice::error(format!("Could not start loading: {e}"))),
         }
     }
@@ -396,7 +389,7 @@ impl KamaeApp {
         settings.reference_image = self.reference.as_ref().map(|r| r.path.clone()).or_else(|| {
             self.reference_loading
                 .as_ref()
-                .map(|(p, _)| p.clone())
+                .map(|load| load.path.clone())
                 .or(settings.reference_image)
         });
         PersistedState::new(self.model.joints(), &settings)
@@ -547,10 +540,10 @@ impl KamaeApp {
     }
 
     fn poll_loaders(&mut self, ctx: &egui::Context) {
-        if let Some((path, receiver)) = &self.db_loading {
-            match receiver.try_recv() {
-                Ok(Ok(db)) => {
-                    let path = path.clone();
+        if let Some(load) = &self.db_loading {
+            match load.task.poll() {
+                Poll::Ready(Ok(db)) => {
+                    let path = load.path.clone();
                     self.db_loading = None;
                     self.notices.clear();
                     self.notice(Notice::info(format!(
@@ -564,7 +557,7 @@ impl KamaeApp {
                     self.thumbnails = Some(Thumbnails::new(Arc::clone(&self.db), ctx.clone()));
                     self.viewer = None;
                 }
-                Ok(Err(e)) => {
+                Poll::Ready(Err(e)) => {
                     self.db_loading = None;
                     self.notices.clear();
                     self.notice(Notice::error(format!(
@@ -572,30 +565,26 @@ impl KamaeApp {
                         self.db.meta().title
                     )));
                 }
-                Err(std::sync::mpsc::TryRecvError::Empty) => {
-                    ctx.request_repaint_after(Duration::from_millis(50));
-                }
-                Err(std::sync::mpsc::TryRecvError::Disconnected) => self.db_loading = None,
+                Poll::Pending => ctx.request_repaint_after(LOAD_POLL_INTERVAL),
+                Poll::Lost => self.db_loading = None,
             }
         }
-        if let Some((path, receiver)) = &self.reference_loading {
-            match receiver.try_recv() {
-                Ok(Ok(image)) => {
-                    let path = path.clone();
+        if let Some(load) = &self.reference_loading {
+            match load.task.poll() {
+                Poll::Ready(Ok(image)) => {
+                    let path = load.path.clone();
                     let texture =
                         ctx.load_texture("reference-image", image, egui::TextureOptions::LINEAR);
                     self.reference = Some(ReferenceImage::new(texture, path));
                     self.reference_loading = None;
                 }
-                Ok(Err(e)) => {
+                Poll::Ready(Err(e)) => {
                     self.reference_loading = None;
                     self.settings.reference_image = self.reference.as_ref().map(|r| r.path.clone());
                     self.notice(Notice::error(format!("Could not open the image: {e}")));
                 }
-                Err(std::sync::mpsc::TryRecvError::Empty) => {
-                    ctx.request_repaint_after(Duration::from_millis(50));
-                }
-                Err(std::sync::mpsc::TryRecvError::Disconnected) => self.reference_loading = None,
+                Poll::Pending => ctx.request_repaint_after(LOAD_POLL_INTERVAL),
+                Poll::Lost => self.reference_loading = None,
             }
         }
     }

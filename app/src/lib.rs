@@ -6,6 +6,7 @@
 //!
 //! ## Brief overview
 //! * [`app`]: [`KamaeApp`], the state of the whole app and its top-level UI.
+//! * [`background`]: work on a thread of its own, polled once a frame (database and image loads).
 //! * [`sketch`]: the sketch editing model (placed joints, next joint, undo/redo), UI-free.
 //! * [`canvas`]: the sketch canvas (tap, drag, pinch, wheel) and its zoom/pan transform.
 //! * [`template`]: the template figure that shows and chooses the next joint.
@@ -23,6 +24,7 @@
 //! mouse.
 
 pub mod app;
+pub mod background;
 pub mod canvas;
 pub mod export;
 pub mod file_dialog;
