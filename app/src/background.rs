@@ -6,6 +6,10 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{Receiver, TryRecvError, channel};
+use std::time::Duration;
+
+/// How often a frame looks again at a task still running.
+pub const POLL_INTERVAL: Duration = Duration::from_millis(50);
 
 /// The outcome of polling a [`BackgroundTask`].
 #[must_use]

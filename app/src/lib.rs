@@ -7,6 +7,9 @@
 //! ## Brief overview
 //! * [`app`]: [`KamaeApp`], the state of the whole app and its top-level UI.
 //! * [`background`]: work on a thread of its own, polled once a frame (database and image loads).
+//! * [`library`]: the database in use and a load replacing it.
+//! * [`search`]: which search runs when, and its last results.
+//! * [`notices`]: messages to the artist, shown in the status bar.
 //! * [`sketch`]: the sketch editing model (placed joints, next joint, undo/redo), UI-free.
 //! * [`canvas`]: the sketch canvas (tap, drag, pinch, wheel) and its zoom/pan transform.
 //! * [`template`]: the template figure that shows and chooses the next joint.
@@ -14,7 +17,7 @@
 //! * [`viewer`]: the 3D view of a selected result, and its exports.
 //! * [`export`]: pose JSON and atomic file writes.
 //! * [`file_dialog`]: a pure-egui file dialog (no portal needed).
-//! * [`reference`]: reference images decoded with limits and downscaled.
+//! * [`reference`](mod@reference): reference images decoded with limits and downscaled.
 //! * [`persist`]: the sketch and settings kept between runs.
 //! * [`status`]: background file writes and the status file for end-to-end tests.
 //! * [`tokens`]: design tokens: sizes and colours.
@@ -28,8 +31,11 @@ pub mod background;
 pub mod canvas;
 pub mod export;
 pub mod file_dialog;
+pub mod library;
+pub mod notices;
 pub mod persist;
 pub mod reference;
+pub mod search;
 pub mod sketch;
 pub mod status;
 pub mod template;

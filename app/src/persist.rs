@@ -5,10 +5,12 @@
 //! fields are ignored and missing ones take their defaults, so older and newer builds can share
 //! a state file.
 
+use crate::status::BackgroundWriter;
 use glam::Vec2;
 use kamae_core::{JOINT_COUNT, Sketch};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 /// Environment variable that overrides the state file's path (for tests).
 pub const STATE_FILE_ENV: &str = "KAMAE_STATE_FILE";
@@ -223,6 +225,80 @@ pub fn save_state(path: &Path, state: &PersistedState) -> std::io::Result<()> {
     // processes' files of this very path are), so crashes never pile files up.
     let _ = kamae_core::fsutil::remove_stale_temp_files(path);
     kamae_core::fsutil::write_atomically(path, &state.to_json())
+}
+
+/// How long after the last change the state is saved.
+pub const SAVE_DELAY: Duration = Duration::from_millis(700);
+
+/// Keeping the state file up to date: where it is, what it holds, and since when the app's
+/// state differs from it.
+#[derive(Debug, Default)]
+pub struct Persistence {
+    path: Option<PathBuf>,
+    saved: Option<PersistedState>,
+    last_change: Option<Instant>,
+}
+
+impl Persistence {
+    /// The state kept at `path`; `None` keeps nothing.
+    pub fn new(path: Option<PathBuf>) -> Persistence {
+        Persistence {
+            path,
+            saved: None,
+            last_change: None,
+        }
+    }
+
+    /// Whether there is a state file.
+    pub fn is_enabled(&self) -> bool {
+        self.path.is_some()
+    }
+
+    /// Reads the state file (missing when there is none).
+    pub fn load(&self) -> LoadedState {
+        match &self.path {
+            Some(path) => load_state(path),
+            None => LoadedState::Missing,
+        }
+    }
+
+    /// Records that the file holds `state` (as restored from it).
+    pub fn mark_saved(&mut self, state: PersistedState) {
+        self.saved = Some(state);
+    }
+
+    /// Writes `state` now, waiting for the disk (on exit).
+    pub fn save_now(&mut self, state: PersistedState) -> std::io::Result<()> {
+        let Some(path) = &self.path else {
+            return Ok(());
+        };
+        save_state(path, &state)?;
+        self.saved = Some(state);
+        Ok(())
+    }
+
+    /// Writes `state` through `writer` once it has differed from the file for [`SAVE_DELAY`].
+    /// Returns when to look again, if the state is waiting to be written.
+    #[must_use]
+    pub fn save_when_settled(
+        &mut self,
+        state: PersistedState,
+        writer: &BackgroundWriter,
+    ) -> Option<Duration> {
+        let path = self.path.as_ref()?;
+        if self.saved.as_ref() == Some(&state) {
+            return None;
+        }
+        let now = Instant::now();
+        let since = *self.last_change.get_or_insert(now);
+        if now.duration_since(since) < SAVE_DELAY {
+            return Some(SAVE_DELAY);
+        }
+        writer.write(path.clone(), state.to_json());
+        self.saved = Some(state);
+        self.last_change = None;
+        None
+    }
 }
 
 /// The state file's path: `KAMAE_STATE_FILE` if set, else `state.json` in the platform's

@@ -1,9 +1,11 @@
 //! Reference images (PNG or JPEG) to sketch over: decoded with limits, so a huge or broken file
 //! is an error message and never a crash or an out-of-memory, and downscaled to the GPU's
-//! texture limit.
+//! texture limit. [`Reference`] holds the image shown and the one loading.
 
+use crate::background::{FileLoad, POLL_INTERVAL, Poll};
+use crate::canvas::ReferenceImage;
 use egui::ColorImage;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Largest file read, bytes.
 pub const MAX_FILE_BYTES: u64 = 256 * 1024 * 1024;
@@ -63,6 +65,79 @@ pub fn decode_reference_image(bytes: &[u8], max_side_px: usize) -> Result<ColorI
     let rgba = fitted.to_rgba8();
     let size = [rgba.width() as usize, rgba.height() as usize];
     Ok(ColorImage::from_rgba_unmultiplied(size, rgba.as_raw()))
+}
+
+/// The reference image under the sketch: the one shown, and one being read in the background.
+#[derive(Default)]
+pub struct Reference {
+    shown: Option<ReferenceImage>,
+    loading: Option<FileLoad<ColorImage>>,
+}
+
+impl Reference {
+    /// Starts reading `path` in the background, downscaled to `max_side_px` (the GPU's limit);
+    /// the image shown stays until it is ready. The error is the thread's failure to start.
+    pub fn open(&mut self, path: PathBuf, max_side_px: usize) -> std::io::Result<()> {
+        self.loading = Some(FileLoad::spawn("kamae-image-loader", path, move |path| {
+            load_reference_image(path, max_side_px)
+        })?);
+        Ok(())
+    }
+
+    /// Shows the image once read. Returns why a load failed, if it did this frame.
+    #[must_use]
+    pub fn poll(&mut self, ctx: &egui::Context) -> Option<String> {
+        let load = self.loading.as_ref()?;
+        match load.task.poll() {
+            Poll::Ready(Ok(image)) => {
+                let path = load.path.clone();
+                let texture =
+                    ctx.load_texture("reference-image", image, egui::TextureOptions::LINEAR);
+                self.shown = Some(ReferenceImage::new(texture, path));
+                self.loading = None;
+                None
+            }
+            Poll::Ready(Err(e)) => {
+                self.loading = None;
+                Some(e)
+            }
+            Poll::Pending => {
+                ctx.request_repaint_after(POLL_INTERVAL);
+                None
+            }
+            Poll::Lost => {
+                self.loading = None;
+                None
+            }
+        }
+    }
+
+    /// The image shown, if any.
+    pub fn shown(&self) -> Option<&ReferenceImage> {
+        self.shown.as_ref()
+    }
+
+    /// The file of the image shown, if any.
+    pub fn path(&self) -> Option<&Path> {
+        self.shown.as_ref().map(|r| r.path.as_path())
+    }
+
+    /// The image to restore next time: the one shown, else the one loading.
+    pub fn wanted_path(&self) -> Option<PathBuf> {
+        self.path()
+            .map(Path::to_path_buf)
+            .or_else(|| self.loading.as_ref().map(|load| load.path.clone()))
+    }
+
+    /// Hides the image shown.
+    pub fn hide(&mut self) {
+        self.shown = None;
+    }
+
+    /// True while an image is being read.
+    pub fn is_loading(&self) -> bool {
+        self.loading.is_some()
+    }
 }
 
 #[cfg(test)]

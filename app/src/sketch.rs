@@ -11,6 +11,22 @@ use kamae_core::{INPUT_ORDER, JOINT_COUNT, Joint, Sketch};
 /// Most undo steps kept.
 pub const MAX_UNDO_STEPS: usize = 200;
 
+/// An edit of the whole sketch asked for by a button or a key (each one undo step).
+#[must_use]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SketchEdit {
+    /// Undo the last step.
+    Undo,
+    /// Redo the last undone step.
+    Redo,
+    /// Remove every joint.
+    Clear,
+    /// Mirror the figure left-right.
+    Mirror,
+    /// Remove one joint.
+    Remove(Joint),
+}
+
 /// The editing model of a sketch.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SketchModel {
@@ -189,6 +205,21 @@ impl SketchModel {
             && before != self.joints
         {
             self.push_undo(before);
+        }
+    }
+
+    /// Applies `edit`.
+    pub fn apply(&mut self, edit: SketchEdit) {
+        match edit {
+            SketchEdit::Undo => {
+                self.undo();
+            }
+            SketchEdit::Redo => {
+                self.redo();
+            }
+            SketchEdit::Clear => self.clear(),
+            SketchEdit::Mirror => self.mirror(),
+            SketchEdit::Remove(joint) => self.remove(joint),
         }
     }
 

@@ -35,6 +35,45 @@ pub struct Status {
     pub searches: u64,
 }
 
+/// The status file: where it goes, and what was written last, so that a frame writes it only
+/// when something a script waits for changed.
+#[derive(Debug, Default)]
+pub struct StatusFile {
+    path: Option<PathBuf>,
+    last: Option<Status>,
+}
+
+impl StatusFile {
+    /// A status file at `path`; `None` writes nothing.
+    pub fn new(path: Option<PathBuf>) -> StatusFile {
+        StatusFile { path, last: None }
+    }
+
+    /// Whether there is a file to write.
+    pub fn is_enabled(&self) -> bool {
+        self.path.is_some()
+    }
+
+    /// Writes `status` through `writer` after a search (`searched`), or when the joints placed,
+    /// the results shown or the canvas changed since the last write.
+    pub fn report(&mut self, status: Status, searched: bool, writer: &BackgroundWriter) {
+        let Some(path) = &self.path else {
+            return;
+        };
+        let changed = self.last.as_ref().is_none_or(|last| {
+            last.joints_placed != status.joints_placed
+                || last.results_shown != status.results_shown
+                || last.canvas_rect != status.canvas_rect
+        });
+        if searched || changed {
+            if let Ok(bytes) = serde_json::to_vec_pretty(&status) {
+                writer.write(path.clone(), bytes);
+            }
+            self.last = Some(status);
+        }
+    }
+}
+
 /// Writes files on a background thread, newest content per path winning, so the UI thread
 /// never waits for a disk.
 pub struct BackgroundWriter {
