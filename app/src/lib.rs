@@ -7,6 +7,8 @@
 //! ## Brief overview
 //! * [`app`]: [`KamaeApp`], the state of the whole app and its top-level UI.
 //! * [`background`]: work on a thread of its own, polled once a frame (database and image loads).
+//! * [`panels`]: each panel and modal in a file: toolbar, template, canvas, results, 3D view,
+//!   status bar, About box, file dialogs.
 //! * [`library`]: the database in use and a load replacing it.
 //! * [`search`]: which search runs when, and its last results.
 //! * [`notices`]: messages to the artist, shown in the status bar.
@@ -33,6 +35,7 @@ pub mod export;
 pub mod file_dialog;
 pub mod library;
 pub mod notices;
+pub mod panels;
 pub mod persist;
 pub mod reference;
 pub mod search;

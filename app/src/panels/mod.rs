@@ -1,0 +1,72 @@
+//! The app's panels and modals, one a file, each drawn by a `..._ui` function or method. A
+//! panel changes its own state; what it asks of the rest of the app it returns as an
+//! [`Action`], which [`crate::app::KamaeApp`] applies.
+//!
+//! * [`toolbar`]: undo, redo, clear, mirror, the reference image, the database, About.
+//! * [`template_panel`]: the template figure with the next joint and "Remove".
+//! * [`canvas_panel`]: the sketch canvas with its zoom buttons.
+//! * [`results`]: the search settings, the result grid and the score plot; [`result_card`]
+//!   draws one result.
+//! * [`viewer_panel`]: the 3D view of a result, with its controls and exports.
+//! * [`status_bar`]: timings, the database's size and the newest notice.
+//! * [`about`]: the About box.
+//! * [`dialogs`]: the file dialog, for what it is open for.
+
+pub mod about;
+pub mod canvas_panel;
+pub mod dialogs;
+pub mod result_card;
+pub mod results;
+pub mod status_bar;
+pub mod template_panel;
+pub mod toolbar;
+pub mod viewer_panel;
+
+use crate::sketch::SketchEdit;
+use dialogs::DialogPurpose;
+use kamae_core::search::Hit;
+use std::path::PathBuf;
+
+/// What a panel asks of the app.
+#[must_use]
+#[derive(Clone, Debug, PartialEq)]
+pub enum Action {
+    /// Edit the sketch.
+    Edit(SketchEdit),
+    /// Open the file dialog for a purpose.
+    OpenDialog(DialogPurpose),
+    /// Stop showing the reference image.
+    HideReference,
+    /// Show the About box.
+    ShowAbout,
+    /// Open the 3D view of a result.
+    SelectResult(Hit),
+    /// Close the 3D view.
+    CloseViewer,
+    /// Put an image of the 3D view on the clipboard.
+    CopyImage,
+    /// Start reading a database file; the one in use stays until it is ready.
+    OpenDatabase(PathBuf),
+    /// Start reading a reference image.
+    OpenReferenceImage {
+        /// The image file.
+        path: PathBuf,
+        /// Longest side kept, pixels (the GPU's texture limit).
+        max_side_px: usize,
+    },
+    /// Save the 3D view as a PNG file.
+    SavePng(PathBuf),
+    /// Save the shown pose's joints as a JSON file.
+    SaveJson(PathBuf),
+}
+
+/// A button that stays down while `value` is true; framed either way, so that it reads as a
+/// button without hovering.
+pub fn toggle_button(ui: &mut egui::Ui, value: &mut bool, text: &str) -> egui::Response {
+    let mut response = ui.add(egui::Button::new(text).selected(*value));
+    if response.clicked() {
+        *value = !*value;
+        response.mark_changed();
+    }
+    response
+}

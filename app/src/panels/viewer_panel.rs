@@ -1,0 +1,191 @@
+//! The 3D view panel beside the canvas: the selected result's source, the 3D view
+//! ([`crate::viewer`]) with the sketch over it if asked, and its controls: reset, the overlays,
+//! and the exports (PNG, clipboard, joints as JSON).
+
+use super::{Action, toggle_button};
+use crate::persist::Settings;
+use crate::sketch::SketchModel;
+use crate::tokens;
+use crate::viewer::{Viewer, viewer_ui};
+use egui::{Align, Layout, RichText, Vec2};
+use kamae_core::search::Hit;
+use kamae_core::{Database, JOINT_COUNT, Sketch, View};
+
+/// The long sides offered for exported images, pixels.
+pub const EXPORT_SIDES_PX: [u32; 4] = [512, 1024, 2048, 4096];
+
+/// Shortest long side of an exported image, pixels.
+pub const MIN_EXPORT_SIDE_PX: u32 = 16;
+
+/// The 3D view panel's state.
+#[derive(Clone, Debug)]
+pub struct ViewerPanel {
+    /// The result shown, if any.
+    pub shown: Option<Viewer>,
+    /// The 3D view's size when last drawn, logical pixels (exports keep its aspect).
+    size: Vec2,
+}
+
+impl Default for ViewerPanel {
+    fn default() -> Self {
+        ViewerPanel {
+            shown: None,
+            size: tokens::VIEWER_INITIAL_SIZE,
+        }
+    }
+}
+
+impl ViewerPanel {
+    /// Shows `hit` of `db`, from `fitted` (its fitted view) when given; `mirrored` when it
+    /// matched the sketch with its sides swapped. The result already shown stays as it is.
+    pub fn show(&mut self, db: &Database, hit: Hit, fitted: Option<View>, mirrored: bool) {
+        if self.shown.as_ref().is_some_and(|v| v.pose == hit.pose) {
+            return;
+        }
+        self.shown = Viewer::new(db, hit.pose, hit.view, fitted);
+        if let Some(viewer) = self.shown.as_mut() {
+            viewer.mirrored = mirrored;
+        }
+    }
+
+    /// The pose shown, if any.
+    pub fn pose(&self) -> Option<u32> {
+        self.shown.as_ref().map(|v| v.pose)
+    }
+
+    /// The sketch the way the shown result matched it: as drawn, or with its sides swapped.
+    pub fn sketch_as_matched(&self, sketch: &Sketch) -> Sketch {
+        if self.shown.as_ref().is_some_and(|v| v.mirrored) {
+            kamae_core::query::sides_swapped(sketch)
+        } else {
+            *sketch
+        }
+    }
+
+    /// The shown result's joints from its matched view, fitted onto `sketch_as_matched`.
+    pub fn match_overlay(&self, sketch_as_matched: &Sketch) -> Option<[glam::Vec2; JOINT_COUNT]> {
+        let viewer = self.shown.as_ref()?;
+        let camera = viewer.start.camera();
+        let projected = viewer.joints.map(|j| camera.project(j));
+        let (mapped, _) = kamae_core::align::overlay_on_sketch(&projected, sketch_as_matched);
+        Some(mapped)
+    }
+
+    /// The export size: the 3D view's aspect, with a long side of `long_side_px`.
+    pub fn export_size(&self, long_side_px: u32) -> (u32, u32) {
+        let long = long_side_px.max(MIN_EXPORT_SIDE_PX) as f32;
+        let (w, h) = (self.size.x.max(1.0), self.size.y.max(1.0));
+        let k = long / w.max(h);
+        (
+            (w * k).round().max(1.0) as u32,
+            (h * k).round().max(1.0) as u32,
+        )
+    }
+
+    /// The panel, when a result is shown: its source, the 3D view with the sketch over it
+    /// when asked (and at least two of its joints are placed), and the controls, which edit
+    /// `settings`. Returns what was asked.
+    pub fn ui(
+        &mut self,
+        ui: &mut egui::Ui,
+        db: &Database,
+        settings: &mut Settings,
+        sketch: &SketchModel,
+    ) -> Option<Action> {
+        let pose = self.shown.as_ref()?.pose;
+        let source = db.pose(pose).map(|p| {
+            let description = if p.trial.description.is_empty() {
+                "(no description)".to_owned()
+            } else {
+                p.trial.description.clone()
+            };
+            format!(
+                "{description} · subject {} trial {} · frame {}",
+                p.trial.subject, p.trial.trial, p.frame
+            )
+        });
+        let mut action = None;
+        let mut reset = false;
+        ui.horizontal(|ui| {
+            ui.with_layout(Layout::right_to_left(Align::Center), |ui| {
+                if ui.button("Close view").clicked() {
+                    action = Some(Action::CloseViewer);
+                }
+                ui.with_layout(Layout::left_to_right(Align::Center), |ui| {
+                    ui.add(
+                        egui::Label::new(RichText::new(source.unwrap_or_default()).strong())
+                            .truncate(),
+                    );
+                });
+            });
+        });
+        egui::Panel::bottom("viewer-controls")
+            .resizable(false)
+            .show_separator_line(false)
+            .frame(egui::Frame::NONE.inner_margin(tokens::CONTROL_STRIP_MARGIN))
+            .show(ui, |ui| {
+                ui.horizontal_wrapped(|ui| {
+                    reset = ui.button("Reset view").clicked();
+                    toggle_button(ui, &mut settings.show_sketch_in_3d, "Sketch on 3D")
+                        .on_hover_text("Draw the sketch over this pose");
+                    toggle_button(ui, &mut settings.show_match_on_sketch, "Match on sketch")
+                        .on_hover_text("Lay this pose over the sketch");
+                    if let Some(export) = export_menu_ui(ui, &mut settings.export_side_px) {
+                        action = Some(export);
+                    }
+                });
+            });
+        let sketch_placed = sketch.placed_count();
+        let sketch = self.sketch_as_matched(sketch.joints());
+        let show_sketch = settings.show_sketch_in_3d && sketch_placed >= 2;
+        if let Some(viewer) = self.shown.as_mut() {
+            self.size = ui.available_size();
+            viewer_ui(ui, viewer, show_sketch.then_some(&sketch));
+            if reset {
+                viewer.reset();
+            }
+        }
+        action
+    }
+}
+
+/// The export menu: the image size, and the three exports.
+fn export_menu_ui(ui: &mut egui::Ui, export_side_px: &mut u32) -> Option<Action> {
+    let mut action = None;
+    let keep_open = egui::containers::menu::MenuConfig::new()
+        .close_behavior(egui::PopupCloseBehavior::CloseOnClickOutside);
+    egui::containers::menu::MenuButton::new("Export")
+        .config(keep_open)
+        .ui(ui, |ui| {
+            ui.set_min_width(tokens::EXPORT_MENU_MIN_WIDTH_PX);
+            ui.label(RichText::new("Image size (long side)").weak());
+            ui.horizontal(|ui| {
+                for side in EXPORT_SIDES_PX {
+                    let chosen = *export_side_px == side;
+                    let button = egui::Button::selectable(chosen, side.to_string())
+                        .min_size(tokens::MIN_TARGET);
+                    if ui.add(button).clicked() {
+                        *export_side_px = side;
+                    }
+                }
+            });
+            let exports = [
+                (
+                    "Save PNG…",
+                    Action::OpenDialog(super::dialogs::DialogPurpose::SavePng),
+                ),
+                ("Copy image", Action::CopyImage),
+                (
+                    "Save joints as JSON…",
+                    Action::OpenDialog(super::dialogs::DialogPurpose::SaveJson),
+                ),
+            ];
+            for (text, export) in exports {
+                if ui.button(text).clicked() {
+                    action = Some(export);
+                    ui.close();
+                }
+            }
+        });
+    action
+}
