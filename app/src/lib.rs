@@ -5,13 +5,14 @@
 //! sketch. Built on [`kamae_core`] with egui/eframe.
 //!
 //! ## Brief overview
-//! * [`app`]: [`KamaeApp`], the state of the whole app and its top-level UI.
-//! * [`background`]: work on a thread of its own, polled once a frame (database and image loads).
+//! * [`app`]: [`KamaeApp`], the state of the whole app in a few parts, and the frame: it draws
+//!   the panels and applies the actions they return.
 //! * [`panels`]: each panel and modal in a file: toolbar, template, canvas, results, 3D view,
 //!   status bar, About box, file dialogs.
 //! * [`library`]: the database in use and a load replacing it.
 //! * [`search`]: which search runs when, and its last results.
 //! * [`notices`]: messages to the artist, shown in the status bar.
+//! * [`background`]: work on a thread of its own, polled once a frame (database and image loads).
 //! * [`sketch`]: the sketch editing model (placed joints, next joint, undo/redo), UI-free.
 //! * [`canvas`]: the sketch canvas (tap, drag, pinch, wheel) and its zoom/pan transform.
 //! * [`template`]: the template figure that shows and chooses the next joint.
@@ -46,7 +47,8 @@ pub mod thumbs;
 pub mod tokens;
 pub mod viewer;
 
-pub use app::{AppConfig, KamaeApp, Notice};
+pub use app::{AppConfig, KamaeApp};
+pub use notices::Notice;
 
 /// The database compiled into the binary.
 pub static DEFAULT_DATABASE: &[u8] = include_bytes!("../../assets/default.kamae");

@@ -10,8 +10,7 @@
 //! Environment: `KAMAE_STATE_FILE` overrides where the sketch and settings are kept;
 //! `KAMAE_STATUS_FILE` names a file to write a JSON status to after each search (for tests).
 
-use kamae_app::app::{AppConfig, Notice};
-use kamae_app::{KamaeApp, persist, status};
+use kamae_app::{AppConfig, KamaeApp, Notice, persist, status};
 use std::path::PathBuf;
 use std::sync::Arc;
 

@@ -9,7 +9,10 @@ use egui::{Event, Key, Modifiers, PointerButton, Pos2, vec2};
 use egui_kittest::kittest::{NodeT, Queryable};
 use egui_kittest::{Harness, SnapshotOptions};
 use glam::Vec2;
-use kamae_app::app::{AppConfig, Severity};
+use kamae_app::AppConfig;
+use kamae_app::notices::Severity;
+use kamae_app::panels::Action;
+use kamae_app::panels::about::CMU_ATTRIBUTION;
 use kamae_app::template::template_label;
 use kamae_app::{KamaeApp, tokens};
 use kamae_core::{INPUT_ORDER, JOINT_COUNT, Joint};
@@ -87,7 +90,10 @@ fn settle(harness: &mut Harness<'_, KamaeApp>) {
     loop {
         harness.step();
         let state = harness.state();
-        if state.thumbnails_pending() == 0 && !state.is_loading() {
+        if state.results.thumbnails_pending() == 0
+            && !state.library.is_loading()
+            && !state.reference.is_loading()
+        {
             break;
         }
         assert!(Instant::now() < deadline, "thumbnails did not finish");
@@ -97,8 +103,24 @@ fn settle(harness: &mut Harness<'_, KamaeApp>) {
     harness.step();
 }
 
+/// Asks the app to open a database file, as the file dialog does.
+fn open_database(harness: &mut Harness<'_, KamaeApp>, path: std::path::PathBuf) {
+    let ctx = harness.ctx.clone();
+    harness.state_mut().apply(&ctx, Action::OpenDatabase(path));
+}
+
+/// Asks the app to open a reference image, as the file dialog does.
+fn open_reference_image(harness: &mut Harness<'_, KamaeApp>, path: std::path::PathBuf) {
+    let ctx = harness.ctx.clone();
+    let action = Action::OpenReferenceImage {
+        path,
+        max_side_px: 4096,
+    };
+    harness.state_mut().apply(&ctx, action);
+}
+
 fn screen(harness: &Harness<'_, KamaeApp>, p: (f32, f32)) -> Pos2 {
-    harness.state().canvas_to_screen(Vec2::new(p.0, p.1))
+    harness.state().sketch.canvas.to_screen(Vec2::new(p.0, p.1))
 }
 
 fn press(harness: &mut Harness<'_, KamaeApp>, pos: Pos2, pressed: bool) {
@@ -147,13 +169,18 @@ fn place_figure(harness: &mut Harness<'_, KamaeApp>) {
 fn placing_all_ten_joints_shows_results() {
     let mut harness = harness();
     harness.run_ok();
-    assert!(harness.state().search_result().hits.is_empty());
+    assert!(harness.state().search.result().hits.is_empty());
     for (i, p) in FIGURE.into_iter().enumerate() {
         let pos = screen(&harness, p);
         tap(&mut harness, pos);
-        assert_eq!(harness.state().model().placed_count(), i + 1);
+        assert_eq!(harness.state().sketch.model.placed_count(), i + 1);
         let joint = INPUT_ORDER[i];
-        let placed = harness.state().model().position(joint).expect("placed");
+        let placed = harness
+            .state()
+            .sketch
+            .model
+            .position(joint)
+            .expect("placed");
         assert!(
             placed.distance(Vec2::new(p.0, p.1)) < 0.5,
             "{joint:?} at {placed}"
@@ -161,25 +188,25 @@ fn placing_all_ten_joints_shows_results() {
     }
     settle(&mut harness);
     let app = harness.state();
-    assert_eq!(app.search_result().max_score, 90);
+    assert_eq!(app.search.result().max_score, 90);
     // Re-ranked and diverse: at most the number asked for, each pose once, each with the
     // fitted view it is drawn from.
-    let hits = &app.search_result().hits;
-    assert!(!hits.is_empty() && hits.len() <= app.settings().search.result_count);
+    let hits = &app.search.result().hits;
+    assert!(!hits.is_empty() && hits.len() <= app.settings.search.result_count);
     let mut poses: Vec<u32> = hits.iter().map(|h| h.pose).collect();
     poses.sort_unstable();
     poses.dedup();
     assert_eq!(poses.len(), hits.len());
-    assert!(app.fitted_views().iter().all(|v| v.is_some()));
-    assert_eq!(app.fitted_views().len(), hits.len());
+    assert!(app.search.fitted_views().iter().all(|v| v.is_some()));
+    assert_eq!(app.search.fitted_views().len(), hits.len());
     // The grid shows them, best first.
     let first = harness.get_by_label_contains("Result 1: score");
     assert!(first.rect().width() >= tokens::MIN_TARGET_PX);
     // Every pose appears once.
-    let mut poses: Vec<u32> = app.search_result().hits.iter().map(|h| h.pose).collect();
+    let mut poses: Vec<u32> = app.search.result().hits.iter().map(|h| h.pose).collect();
     poses.sort_unstable();
     poses.dedup();
-    assert_eq!(poses.len(), app.search_result().hits.len());
+    assert_eq!(poses.len(), app.search.result().hits.len());
 }
 
 #[test]
@@ -188,8 +215,8 @@ fn dragging_a_joint_changes_the_results_and_is_one_undo_step() {
     harness.run_ok();
     place_figure(&mut harness);
     settle(&mut harness);
-    let before_hits = harness.state().search_result().hits.clone();
-    let before_sketch = *harness.state().model().joints();
+    let before_hits = harness.state().search.result().hits.clone();
+    let before_sketch = *harness.state().sketch.model.joints();
     // Drag the right wrist up over the head, through many frames: the results follow.
     let from = screen(&harness, FIGURE[3]);
     let to = screen(&harness, (-70.0, -260.0));
@@ -197,16 +224,17 @@ fn dragging_a_joint_changes_the_results_and_is_one_undo_step() {
     settle(&mut harness);
     let wrist = harness
         .state()
-        .model()
+        .sketch
+        .model
         .position(Joint::RightWrist)
         .expect("still placed");
     assert!(wrist.distance(Vec2::new(-70.0, -260.0)) < 1.0, "{wrist}");
-    assert_eq!(harness.state().model().placed_count(), JOINT_COUNT);
-    assert_ne!(harness.state().search_result().hits, before_hits);
+    assert_eq!(harness.state().sketch.model.placed_count(), JOINT_COUNT);
+    assert_ne!(harness.state().search.result().hits, before_hits);
     // The whole drag is one step.
     harness.get_by_label("Undo").click();
     harness.run_ok();
-    assert_eq!(harness.state().model().joints(), &before_sketch);
+    assert_eq!(harness.state().sketch.model.joints(), &before_sketch);
 }
 
 #[test]
@@ -217,68 +245,71 @@ fn undo_restores_the_previous_sketch_by_button_and_keys() {
         let pos = screen(&harness, *p);
         tap(&mut harness, pos);
     }
-    let three = *harness.state().model().joints();
+    let three = *harness.state().sketch.model.joints();
     harness.get_by_label("Undo").click();
     harness.run_ok();
-    assert_eq!(harness.state().model().placed_count(), 2);
+    assert_eq!(harness.state().sketch.model.placed_count(), 2);
     assert_eq!(
-        harness.state().model().position(Joint::Neck),
+        harness.state().sketch.model.position(Joint::Neck),
         three[Joint::Neck.index()]
     );
     harness.key_press_modifiers(Modifiers::COMMAND, Key::Z);
     harness.run_ok();
-    assert_eq!(harness.state().model().placed_count(), 1);
+    assert_eq!(harness.state().sketch.model.placed_count(), 1);
     harness.key_press_modifiers(Modifiers::COMMAND | Modifiers::SHIFT, Key::Z);
     harness.run_ok();
-    assert_eq!(harness.state().model().placed_count(), 2);
+    assert_eq!(harness.state().sketch.model.placed_count(), 2);
     harness.key_press_modifiers(Modifiers::COMMAND, Key::Y);
     harness.run_ok();
-    assert_eq!(harness.state().model().joints(), &three);
+    assert_eq!(harness.state().sketch.model.joints(), &three);
     harness.get_by_label("Redo").click();
     harness.run_ok();
-    assert_eq!(harness.state().model().joints(), &three);
+    assert_eq!(harness.state().sketch.model.joints(), &three);
     // Clear and mirror are undoable too.
     harness.get_by_label("Clear").click();
     harness.run_ok();
-    assert!(harness.state().model().is_empty());
+    assert!(harness.state().sketch.model.is_empty());
     harness.get_by_label("Undo").click();
     harness.run_ok();
-    assert_eq!(harness.state().model().joints(), &three);
+    assert_eq!(harness.state().sketch.model.joints(), &three);
     harness.get_by_label("Mirror").click();
     harness.run_ok();
-    let mirrored = *harness.state().model().joints();
+    let mirrored = *harness.state().sketch.model.joints();
     assert_ne!(mirrored, three);
     assert!(mirrored[Joint::LeftElbow.index()].is_some());
     assert!(mirrored[Joint::RightElbow.index()].is_none());
     harness.get_by_label("Undo").click();
     harness.run_ok();
-    assert_eq!(harness.state().model().joints(), &three);
+    assert_eq!(harness.state().sketch.model.joints(), &three);
 }
 
 #[test]
 fn the_template_chooses_the_next_joint() {
     let mut harness = harness();
     harness.run_ok();
-    assert_eq!(harness.state().model().next_joint(), Some(Joint::Neck));
+    assert_eq!(harness.state().sketch.model.next_joint(), Some(Joint::Neck));
     harness
         .get_by_label(&template_label(Joint::LeftKnee))
         .click();
     harness.run_ok();
-    assert_eq!(harness.state().model().next_joint(), Some(Joint::LeftKnee));
+    assert_eq!(
+        harness.state().sketch.model.next_joint(),
+        Some(Joint::LeftKnee)
+    );
     let pos = screen(&harness, (40.0, 100.0));
     tap(&mut harness, pos);
     let app = harness.state();
-    assert_eq!(app.model().placed_count(), 1);
+    assert_eq!(app.sketch.model.placed_count(), 1);
     assert_eq!(
-        app.model().position(Joint::LeftKnee),
+        app.sketch.model.position(Joint::LeftKnee),
         Some(Vec2::new(40.0, 100.0))
     );
     // The next one continues after it in input order.
-    assert_eq!(app.model().next_joint(), Some(Joint::LeftAnkle));
+    assert_eq!(app.sketch.model.next_joint(), Some(Joint::LeftAnkle));
     // A placed joint can be removed.
     harness.get_by_label("Remove left knee").click();
     harness.run_ok();
-    assert!(harness.state().model().is_empty());
+    assert!(harness.state().sketch.model.is_empty());
 }
 
 /// Every node a user can act on, with its role, label and size.
@@ -351,7 +382,7 @@ fn every_control_has_an_accessible_label_and_a_large_target() {
     settle(&mut harness);
     harness.get_by_label_contains("Result 1: score").click();
     settle(&mut harness);
-    assert!(harness.state().viewer().is_some());
+    assert!(harness.state().viewer.shown.as_ref().is_some());
     for label in [
         "Close view",
         "Reset view",
@@ -383,21 +414,11 @@ fn every_control_has_an_accessible_label_and_a_large_target() {
     // The About box names the data's source.
     harness.get_by_label("About").click();
     harness.run_ok();
-    assert!(
-        harness
-            .query_all_by_label(kamae_app::app::CMU_ATTRIBUTION)
-            .next()
-            .is_some()
-    );
+    assert!(harness.query_all_by_label(CMU_ATTRIBUTION).next().is_some());
     assert_labelled_and_large(&harness, "about");
     harness.get_by_label("Close").click();
     harness.run_ok();
-    assert!(
-        harness
-            .query_all_by_label(kamae_app::app::CMU_ATTRIBUTION)
-            .next()
-            .is_none()
-    );
+    assert!(harness.query_all_by_label(CMU_ATTRIBUTION).next().is_none());
 
     // The file dialog.
     harness.get_by_label("Image…").click();
@@ -424,13 +445,13 @@ fn the_3d_view_orbits_and_resets() {
     harness.run_ok();
     place_figure(&mut harness);
     settle(&mut harness);
-    let best = harness.state().search_result().hits[0];
+    let best = harness.state().search.result().hits[0];
     harness.get_by_label_contains("Result 1: score").click();
     settle(&mut harness);
-    let viewer = harness.state().viewer().expect("open").clone();
+    let viewer = harness.state().viewer.shown.as_ref().expect("open").clone();
     assert_eq!(viewer.pose, best.pose);
     // With re-ranking on (the default) the 3D view opens at the fitted view.
-    let matched = harness.state().fitted_views()[0].expect("fitted");
+    let matched = harness.state().search.fitted_views()[0].expect("fitted");
     assert_eq!(viewer.view, matched, "starts at the fitted view");
     let rect = harness.get_by_label_contains("3D view").rect();
     drag(
@@ -439,16 +460,19 @@ fn the_3d_view_orbits_and_resets() {
         rect.center() + vec2(80.0, 30.0),
         6,
     );
-    let turned = harness.state().viewer().expect("open").view;
+    let turned = harness.state().viewer.shown.as_ref().expect("open").view;
     assert_ne!(turned, matched);
     // The drag orbited the 3D view, and left the sketch alone.
-    assert_eq!(harness.state().model().placed_count(), JOINT_COUNT);
+    assert_eq!(harness.state().sketch.model.placed_count(), JOINT_COUNT);
     harness.get_by_label("Reset view").click();
     harness.run_ok();
-    assert_eq!(harness.state().viewer().expect("open").view, matched);
+    assert_eq!(
+        harness.state().viewer.shown.as_ref().expect("open").view,
+        matched
+    );
     harness.get_by_label("Close view").click();
     harness.run_ok();
-    assert!(harness.state().viewer().is_none());
+    assert!(harness.state().viewer.shown.as_ref().is_none());
 }
 
 #[test]
@@ -462,21 +486,33 @@ fn sketch_and_settings_survive_a_restart_and_bad_state_starts_clean() {
     harness.run_ok();
     place_figure(&mut harness);
     harness.state_mut().save_state_now();
-    let sketch = *harness.state().model().joints();
+    let sketch = *harness.state().sketch.model.joints();
     drop(harness);
 
     let mut second = config();
     second.state_path = Some(path.clone());
     let app = app_with(second);
-    assert_eq!(app.model().joints(), &sketch);
-    assert!(app.notices().iter().all(|n| n.severity != Severity::Error));
+    assert_eq!(app.sketch.model.joints(), &sketch);
+    assert!(
+        app.status
+            .notices
+            .all()
+            .iter()
+            .all(|n| n.severity != Severity::Error)
+    );
 
     std::fs::write(&path, b"{ this is not json").expect("write");
     let mut third = config();
     third.state_path = Some(path.clone());
     let app = app_with(third);
-    assert!(app.model().is_empty());
-    assert!(app.notices().iter().any(|n| n.severity == Severity::Error));
+    assert!(app.sketch.model.is_empty());
+    assert!(
+        app.status
+            .notices
+            .all()
+            .iter()
+            .any(|n| n.severity == Severity::Error)
+    );
 
     // Binary garbage, valid JSON of the wrong shape, and a folder where the file should be.
     for bad in [
@@ -488,15 +524,25 @@ fn sketch_and_settings_survive_a_restart_and_bad_state_starts_clean() {
         let mut config = config();
         config.state_path = Some(path.clone());
         let app = app_with(config);
-        assert!(app.model().is_empty(), "{:?}", String::from_utf8_lossy(bad));
+        assert!(
+            app.sketch.model.is_empty(),
+            "{:?}",
+            String::from_utf8_lossy(bad)
+        );
     }
     std::fs::remove_file(&path).expect("remove");
     std::fs::create_dir_all(&path).expect("a folder in its place");
     let mut config = config();
     config.state_path = Some(path.clone());
     let app = app_with(config);
-    assert!(app.model().is_empty());
-    assert!(app.notices().iter().any(|n| n.severity == Severity::Error));
+    assert!(app.sketch.model.is_empty());
+    assert!(
+        app.status
+            .notices
+            .all()
+            .iter()
+            .any(|n| n.severity == Severity::Error)
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -508,21 +554,21 @@ fn a_bad_database_file_keeps_the_current_one() {
     std::fs::write(&bad, b"KAMAEDB\0 but not really a database").expect("write");
     let mut harness = harness();
     harness.run_ok();
-    let poses = harness.state().database().pose_count();
-    harness.state_mut().open_database(bad);
+    let poses = harness.state().library.database().pose_count();
+    open_database(&mut harness, bad);
     settle(&mut harness);
     let app = harness.state();
-    assert_eq!(app.database().pose_count(), poses);
-    let last = app.notices().last().expect("a notice");
+    assert_eq!(app.library.database().pose_count(), poses);
+    let last = app.status.notices.all().last().expect("a notice");
     assert_eq!(last.severity, Severity::Error, "{last:?}");
     // A good one replaces it.
     let good = dir.join("good.kamae");
     kamae_core::synthetic::random_database(50, 3)
         .save(&good)
         .expect("save");
-    harness.state_mut().open_database(good);
+    open_database(&mut harness, good);
     settle(&mut harness);
-    assert_eq!(harness.state().database().pose_count(), 50);
+    assert_eq!(harness.state().library.database().pose_count(), 50);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -545,17 +591,22 @@ fn every_file_of_the_broken_database_corpus_is_refused_with_a_message() {
     harness.run_ok();
     for file in files {
         let control = file.file_stem().is_some_and(|s| s == "valid-control");
-        let poses = harness.state().database().pose_count();
-        harness.state_mut().open_database(file.clone());
+        let poses = harness.state().library.database().pose_count();
+        open_database(&mut harness, file.clone());
         settle(&mut harness);
         let app = harness.state();
         if control {
             // The undamaged 3-pose database of the corpus does replace the current one.
-            assert_eq!(app.database().pose_count(), 3, "{}", file.display());
+            assert_eq!(app.library.database().pose_count(), 3, "{}", file.display());
             continue;
         }
-        assert_eq!(app.database().pose_count(), poses, "{}", file.display());
-        let last = app.notices().last().expect("a notice");
+        assert_eq!(
+            app.library.database().pose_count(),
+            poses,
+            "{}",
+            file.display()
+        );
+        let last = app.status.notices.all().last().expect("a notice");
         assert_eq!(
             last.severity,
             Severity::Error,
@@ -614,13 +665,13 @@ fn temp_dir(name: &str) -> std::path::PathBuf {
 fn exports_write_a_png_and_the_joints_through_the_file_dialog() {
     let dir = temp_dir("export");
     let mut harness = harness();
-    harness.state_mut().settings_mut().last_folder = Some(dir.clone());
+    harness.state_mut().settings.last_folder = Some(dir.clone());
     harness.run_ok();
     place_figure(&mut harness);
     settle(&mut harness);
     harness.get_by_label_contains("Result 1: score").click();
     settle(&mut harness);
-    let pose = harness.state().viewer().expect("open").pose;
+    let pose = harness.state().viewer.shown.as_ref().expect("open").pose;
 
     harness.get_by_label("Export").click();
     harness.run_ok();
@@ -669,11 +720,13 @@ fn exports_write_a_png_and_the_joints_through_the_file_dialog() {
     assert!(
         harness
             .state()
-            .notices()
+            .status
+            .notices
+            .all()
             .iter()
             .any(|n| n.text.starts_with("Copied")),
         "{:?}",
-        harness.state().notices()
+        harness.state().status.notices.all()
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -690,21 +743,27 @@ fn a_reference_image_loads_and_a_broken_one_is_an_error() {
 
     let mut harness = harness();
     harness.run_ok();
-    harness.state_mut().open_reference_image(bad, 4096);
+    open_reference_image(&mut harness, bad);
     settle(&mut harness);
-    assert!(harness.state().reference_image().is_none());
+    assert!(harness.state().reference.path().is_none());
     assert_eq!(
-        harness.state().notices().last().map(|n| n.severity),
+        harness
+            .state()
+            .status
+            .notices
+            .all()
+            .last()
+            .map(|n| n.severity),
         Some(Severity::Error)
     );
 
-    harness.state_mut().open_reference_image(good.clone(), 4096);
+    open_reference_image(&mut harness, good.clone());
     settle(&mut harness);
-    assert_eq!(harness.state().reference_image(), Some(good.as_path()));
+    assert_eq!(harness.state().reference.path(), Some(good.as_path()));
     harness.get_by_role_and_label(Role::Slider, "Opacity");
     harness.get_by_label("Hide image").click();
     harness.run_ok();
-    assert!(harness.state().reference_image().is_none());
+    assert!(harness.state().reference.path().is_none());
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -712,7 +771,7 @@ fn a_reference_image_loads_and_a_broken_one_is_an_error() {
 fn wheel_and_pinch_zoom_and_pan_the_canvas_without_placing_joints() {
     let mut harness = harness();
     harness.run_ok();
-    let centre = harness.state().canvas_rect().center();
+    let centre = harness.state().sketch.canvas.rect.center();
     harness.hover_at(centre);
     harness.run_ok();
     // The wheel pans.
@@ -724,15 +783,15 @@ fn wheel_and_pinch_zoom_and_pan_the_canvas_without_placing_joints() {
         modifiers: Modifiers::NONE,
     });
     harness.run_ok();
-    let panned = harness.state().canvas_transform();
+    let panned = harness.state().sketch.canvas.transform;
     assert!(panned.pan.y < -1.0, "{panned:?}");
     assert_eq!(panned.zoom, 1.0);
     // Ctrl + wheel zooms.
     harness.event(Event::Zoom(1.5));
     harness.run_ok();
-    assert!(harness.state().canvas_transform().zoom > 1.2);
+    assert!(harness.state().sketch.canvas.transform.zoom > 1.2);
     // Two fingers pinch outwards: zoom in, and no joint is placed.
-    let before = harness.state().canvas_transform().zoom;
+    let before = harness.state().sketch.canvas.transform.zoom;
     let touch = |id: u64, phase: egui::TouchPhase, pos: Pos2| Event::Touch {
         device_id: egui::TouchDeviceId(1),
         id: egui::TouchId(id),
@@ -753,21 +812,24 @@ fn wheel_and_pinch_zoom_and_pan_the_canvas_without_placing_joints() {
     harness.event(touch(1, egui::TouchPhase::End, centre + vec2(120.0, 0.0)));
     harness.run_ok();
     assert!(
-        harness.state().canvas_transform().zoom > before * 1.5,
+        harness.state().sketch.canvas.transform.zoom > before * 1.5,
         "{:?}",
-        harness.state().canvas_transform()
+        harness.state().sketch.canvas.transform
     );
-    assert!(harness.state().model().is_empty());
+    assert!(harness.state().sketch.model.is_empty());
     // Joints placed after zooming land where they were tapped, in canvas space.
     let target = centre + vec2(30.0, -40.0);
     tap(&mut harness, target);
     let expected = harness
         .state()
-        .canvas_transform()
-        .to_canvas(harness.state().canvas_rect(), target);
+        .sketch
+        .canvas
+        .transform
+        .to_canvas(harness.state().sketch.canvas.rect, target);
     let placed = harness
         .state()
-        .model()
+        .sketch
+        .model
         .position(Joint::Neck)
         .expect("placed");
     assert!(placed.distance(expected) < 0.5, "{placed} vs {expected}");
@@ -779,20 +841,10 @@ fn escape_closes_the_about_box_and_the_file_dialog_still_opens() {
     harness.run_ok();
     harness.get_by_label("About").click();
     harness.run_ok();
-    assert!(
-        harness
-            .query_all_by_label(kamae_app::app::CMU_ATTRIBUTION)
-            .next()
-            .is_some()
-    );
+    assert!(harness.query_all_by_label(CMU_ATTRIBUTION).next().is_some());
     harness.key_press(Key::Escape);
     harness.run_ok();
-    assert!(
-        harness
-            .query_all_by_label(kamae_app::app::CMU_ATTRIBUTION)
-            .next()
-            .is_none()
-    );
+    assert!(harness.query_all_by_label(CMU_ATTRIBUTION).next().is_none());
     harness.get_by_label("Image…").click();
     harness.run_ok();
     harness.get_by_label("Folder or file path");
@@ -805,7 +857,8 @@ fn escape_closes_the_about_box_and_the_file_dialog_still_opens() {
 fn result_poses(harness: &Harness<'_, KamaeApp>) -> Vec<u32> {
     harness
         .state()
-        .search_result()
+        .search
+        .result()
         .hits
         .iter()
         .map(|h| h.pose)
@@ -818,23 +871,23 @@ fn either_side_matches_a_figure_labelled_the_wrong_way_round() {
     harness.run_ok();
     place_figure(&mut harness);
     settle(&mut harness);
-    assert!(!harness.state().settings().search.mirrored);
+    assert!(!harness.state().settings.search.mirrored);
     let before = result_poses(&harness);
     assert!(
         before
             .iter()
-            .all(|&p| !harness.state().result_is_mirrored(p))
+            .all(|&p| !harness.state().search.is_mirrored(p))
     );
 
     harness.get_by_label("Either side").click();
     settle(&mut harness);
-    assert!(harness.state().settings().search.mirrored);
+    assert!(harness.state().settings.search.mirrored);
     let after = result_poses(&harness);
     assert!(!after.is_empty());
     // Both readings compete: the figure as placed has no privileged side among random poses,
     // so some of the best matches now come from the swapped reading.
     assert!(
-        after.iter().any(|&p| harness.state().result_is_mirrored(p)),
+        after.iter().any(|&p| harness.state().search.is_mirrored(p)),
         "no mirrored match among {after:?}"
     );
     // Off again, the ranking is the one of the sketch as drawn.
