@@ -5,7 +5,14 @@
 //! sketch. Built on [`kamae_core`] with egui/eframe.
 //!
 //! ## Brief overview
-//! * [`app`]: [`KamaeApp`], the state of the whole app and its top-level UI.
+//! * [`app`]: [`KamaeApp`], the state of the whole app in a few parts, and the frame: it draws
+//!   the panels and applies the actions they return.
+//! * [`panels`]: each panel and modal in a file: toolbar, template, canvas, results, 3D view,
+//!   status bar, About box, file dialogs.
+//! * [`library`]: the database in use and a load replacing it.
+//! * [`search`]: which search runs when, and its last results.
+//! * [`notices`]: messages to the artist, shown in the status bar.
+//! * [`background`]: work on a thread of its own, polled once a frame (database and image loads).
 //! * [`sketch`]: the sketch editing model (placed joints, next joint, undo/redo), UI-free.
 //! * [`canvas`]: the sketch canvas (tap, drag, pinch, wheel) and its zoom/pan transform.
 //! * [`template`]: the template figure that shows and chooses the next joint.
@@ -13,7 +20,7 @@
 //! * [`viewer`]: the 3D view of a selected result, and its exports.
 //! * [`export`]: pose JSON and atomic file writes.
 //! * [`file_dialog`]: a pure-egui file dialog (no portal needed).
-//! * [`reference`]: reference images decoded with limits and downscaled.
+//! * [`reference`](mod@reference): reference images decoded with limits and downscaled.
 //! * [`persist`]: the sketch and settings kept between runs.
 //! * [`status`]: background file writes and the status file for end-to-end tests.
 //! * [`tokens`]: design tokens: sizes and colours.
@@ -23,11 +30,16 @@
 //! mouse.
 
 pub mod app;
+pub mod background;
 pub mod canvas;
 pub mod export;
 pub mod file_dialog;
+pub mod library;
+pub mod notices;
+pub mod panels;
 pub mod persist;
 pub mod reference;
+pub mod search;
 pub mod sketch;
 pub mod status;
 pub mod template;
@@ -35,7 +47,8 @@ pub mod thumbs;
 pub mod tokens;
 pub mod viewer;
 
-pub use app::{AppConfig, KamaeApp, Notice};
+pub use app::{AppConfig, KamaeApp};
+pub use notices::Notice;
 
 /// The database compiled into the binary.
 pub static DEFAULT_DATABASE: &[u8] = include_bytes!("../../assets/default.kamae");
