@@ -1,8 +1,8 @@
 //! `info`, `dump` and `render`: looking into a database.
 
-use kamae_core::display::thousands;
 use crate::query::{JointMap, Source};
 use anyhow::{Context, Result, bail};
+use kamae_core::display::thousands;
 use kamae_core::render::{Figure, RenderStyle, render_png};
 use kamae_core::{Database, View};
 use serde::Serialize;
