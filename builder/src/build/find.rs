@@ -1,0 +1,236 @@
+//! Step 1 of a build, **find**: the trials in the input folders, each motion with its skeleton
+//! beside it, in sorted order, and the motion files that cannot be used, with the reason.
+
+use super::BuildOptions;
+use crate::cmu;
+use anyhow::{Context, Result, bail};
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// A motion file found in the input with its skeleton beside it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct TrialFile {
+    /// Subject id, from the file name ("01").
+    pub subject: String,
+    /// Trial id, from the file name ("02").
+    pub trial: String,
+    /// Which input folder it was found in.
+    pub input: usize,
+    /// The AMC file.
+    pub amc: PathBuf,
+    /// Its path relative to the input folder, `/`-separated (stored in the database).
+    pub rel: String,
+    /// The skeleton.
+    pub asf: PathBuf,
+    /// Its path relative to the input folder.
+    pub asf_rel: String,
+    /// Size of the AMC file in bytes.
+    pub bytes: u64,
+}
+
+/// A file that was not used, and why.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Skipped {
+    /// The file as the user would find it.
+    pub file: String,
+    /// Why it was skipped.
+    pub reason: String,
+}
+
+impl fmt::Display for Skipped {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {}", self.file, self.reason)
+    }
+}
+
+/// A sort key that orders numeric ids by value ("2" before "10") and others after them.
+fn id_key(id: &str) -> (u64, &str) {
+    (id.parse::<u64>().unwrap_or(u64::MAX), id)
+}
+
+fn relative(path: &Path, base: &Path) -> String {
+    let rel = path.strip_prefix(base).unwrap_or(path);
+    rel.components()
+        .map(|c| c.as_os_str().to_string_lossy().into_owned())
+        .collect::<Vec<_>>()
+        .join("/")
+}
+
+fn walk(dir: &Path, depth: usize, files: &mut Vec<PathBuf>) -> Result<()> {
+    if depth > 64 {
+        bail!("{}: folders nested more than 64 deep", dir.display());
+    }
+    let mut entries: Vec<_> = std::fs::read_dir(dir)
+        .with_context(|| format!("cannot list the folder {}", dir.display()))?
+        .collect::<std::io::Result<_>>()
+        .with_context(|| format!("cannot list the folder {}", dir.display()))?;
+    entries.sort_by_key(|e| e.file_name());
+    for entry in entries {
+        if entry.file_name().to_string_lossy().starts_with('.') {
+            continue;
+        }
+        let path = entry.path();
+        let kind = entry
+            .file_type()
+            .with_context(|| format!("cannot inspect {}", path.display()))?;
+        if kind.is_dir() {
+            walk(&path, depth + 1, files)?;
+        } else if kind.is_file() || (kind.is_symlink() && path.is_file()) {
+            files.push(path);
+        }
+    }
+    Ok(())
+}
+
+/// Finds the trials in `inputs`: every `SUBJECT_TRIAL.amc` with `SUBJECT.asf` in the same
+/// folder, in sorted order (see the [module docs](super)), plus the `.amc` files that do not fit
+/// that rule or repeat a trial already found, with the reason.
+pub fn discover(inputs: &[PathBuf]) -> Result<(Vec<TrialFile>, Vec<Skipped>)> {
+    let mut trials = Vec::new();
+    let mut skipped = Vec::new();
+    for (input, dir) in inputs.iter().enumerate() {
+        if !dir.is_dir() {
+            bail!("input {} is not a folder", dir.display());
+        }
+        let mut files = Vec::new();
+        walk(dir, 0, &mut files)?;
+        for amc in files {
+            let is_amc = amc
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("amc"));
+            if !is_amc {
+                continue;
+            }
+            let rel = relative(&amc, dir);
+            let stem = amc
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let Some((subject, trial)) = stem
+                .split_once('_')
+                .filter(|(s, t)| cmu::is_id_part(s) && cmu::is_id_part(t))
+            else {
+                skipped.push(Skipped {
+                    file: amc.display().to_string(),
+                    reason: "not named SUBJECT_TRIAL.amc (letters and digits, e.g. 01_02.amc)"
+                        .into(),
+                });
+                continue;
+            };
+            let folder = amc.parent().unwrap_or(dir);
+            let asf = ["asf", "ASF"]
+                .iter()
+                .map(|ext| folder.join(format!("{subject}.{ext}")))
+                .find(|p| p.is_file());
+            let Some(asf) = asf else {
+                skipped.push(Skipped {
+                    file: amc.display().to_string(),
+                    reason: format!("no skeleton {subject}.asf beside it"),
+                });
+                continue;
+            };
+            let bytes = std::fs::metadata(&amc)
+                .with_context(|| format!("cannot inspect {}", amc.display()))?
+                .len();
+            trials.push(TrialFile {
+                subject: subject.to_owned(),
+                trial: trial.to_owned(),
+                input,
+                asf_rel: relative(&asf, dir),
+                asf,
+                amc,
+                rel,
+                bytes,
+            });
+        }
+    }
+    trials.sort_by(|a, b| {
+        (id_key(&a.subject), id_key(&a.trial), a.input, &a.rel).cmp(&(
+            id_key(&b.subject),
+            id_key(&b.trial),
+            b.input,
+            &b.rel,
+        ))
+    });
+    let mut unique: Vec<TrialFile> = Vec::with_capacity(trials.len());
+    for t in trials {
+        if let Some(first) = unique
+            .last()
+            .filter(|u| u.subject == t.subject && u.trial == t.trial)
+        {
+            skipped.push(Skipped {
+                file: t.amc.display().to_string(),
+                reason: format!(
+                    "trial {}_{} was already found as {}",
+                    t.subject,
+                    t.trial,
+                    first.amc.display()
+                ),
+            });
+        } else {
+            unique.push(t);
+        }
+    }
+    Ok((unique, skipped))
+}
+
+/// The trials a build will read and the motion files it will not.
+pub(super) struct FoundTrials {
+    /// The trials, in sorted order.
+    pub trials: Vec<TrialFile>,
+    /// The `.amc` files that are not trials or repeat one, with the reason.
+    pub skipped: Vec<Skipped>,
+}
+
+/// Step 1 of a build: [`discover`]s the trials of `options.inputs`, and fails when there are
+/// none, or (with `strict`) when any motion file cannot be used.
+pub(super) fn find_trials(options: &BuildOptions) -> Result<FoundTrials> {
+    let (trials, skipped) = discover(&options.inputs)?;
+    if trials.is_empty() {
+        bail!(
+            "no trials found in {} (expected SUBJECT_TRIAL.amc files next to SUBJECT.asf){}",
+            options
+                .inputs
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+            if skipped.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    "; skipped: {}",
+                    skipped
+                        .iter()
+                        .map(ToString::to_string)
+                        .collect::<Vec<_>>()
+                        .join("; ")
+                )
+            }
+        );
+    }
+    if options.strict && !skipped.is_empty() {
+        bail!(
+            "--strict: {} motion files cannot be used:\n  {}",
+            skipped.len(),
+            skipped
+                .iter()
+                .map(ToString::to_string)
+                .collect::<Vec<_>>()
+                .join("\n  ")
+        );
+    }
+    Ok(FoundTrials { trials, skipped })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ids_sort_by_number_then_text() {
+        let mut ids = vec!["118", "13", "02", "10", "a1"];
+        ids.sort_by_key(|s| id_key(s));
+        assert_eq!(ids, vec!["02", "10", "13", "118", "a1"]);
+    }
+}

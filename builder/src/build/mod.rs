@@ -1,0 +1,124 @@
+//! `kamae-builder build`: motion-capture folders into a pose database.
+//!
+//! # Steps
+//! [`build_database`] runs these steps, each in its own module:
+//! 0. **Check the options** and read the **reference files** (the trial index and the manifest,
+//!    when given).
+//! 1. **Find trials** ([`discover`]): every `SUBJECT_TRIAL.amc` under the input folders whose
+//!    subject's skeleton `SUBJECT.asf` sits beside it (the CMU layout `subjects/NN/NN.asf` +
+//!    `NN_MM.amc`, or any other with the same rule). Other `.amc` files are skipped with a
+//!    reason. Hidden files and folders are ignored. Trials are taken in sorted order: subjects
+//!    and trials by number (`2` before `10`), then by input folder and path.
+//! 2. **Read** skeletons and motions on every core (rayon), and **sample** every `stride`-th
+//!    frame of each motion: the 1st, the (1 + stride)-th, ... A broken file is reported and its
+//!    trials skipped (with `strict`, it is an error).
+//! 3. **Check the manifest**, when one is given: every file against its row (size, frames and
+//!    SHA-256).
+//! 4. **Assemble** the skeletons, trials and poses of the trials read, in order.
+//! 5. **Metadata**: the texts and build notes stored in the database.
+//! 6. **Database**: build the [`Database`] (forward kinematics, facing, features,
+//!    quantisation), and with a dedup threshold run the paper's greedy dedup
+//!    ([`crate::dedup`]) over its features and build it again with only the kept ones.
+//!
+//! The result depends only on the inputs and the options, never on the thread count or the
+//! machine: the same input gives the same bytes.
+
+mod assemble;
+mod database;
+mod find;
+mod manifest;
+mod metadata;
+mod options;
+mod progress;
+mod read;
+mod reference;
+mod report;
+
+use anyhow::{Context, Result, bail};
+use kamae_core::Database;
+use metadata::MetaTemplate;
+use progress::Progress;
+use reference::ReferenceFiles;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+pub use find::{Skipped, TrialFile, discover};
+pub use manifest::ManifestReport;
+pub use options::{BuildOptions, MetaTexts, parse_view_set};
+pub use report::{BuildReport, Timings, every_nth_frame};
+
+/// Builds the database described by `options`, and the summary of what was done.
+pub fn build_database(options: &BuildOptions) -> Result<(Database, BuildReport)> {
+    let started = Instant::now();
+    options::check_options(options)?;
+    let progress = Progress {
+        enabled: options.progress,
+    };
+    let mut report = BuildReport {
+        stride: options.stride,
+        dedup_threshold: options.dedup_threshold,
+        views: options.views.len(),
+        ..BuildReport::default()
+    };
+    let references = ReferenceFiles::read(options)?;
+
+    let found = find::find_trials(options)?;
+    report.trials_found = found.trials.len();
+    report.skipped = found.skipped;
+    report.timings.discover = started.elapsed();
+
+    let read_started = Instant::now();
+    let reads = read::read_all(
+        &found.trials,
+        options.stride,
+        references.wants_digests(),
+        &progress,
+    );
+    report.manifest = references
+        .manifest
+        .as_ref()
+        .map(|m| manifest::check_manifest(m, &found.trials, &reads));
+    let assembled =
+        assemble::assemble(&found.trials, reads, references.index.as_ref(), &mut report)?;
+    report.timings.read = read_started.elapsed();
+    assemble::check_usable(&report, options.strict)?;
+
+    let meta = MetaTemplate::new(options, &references, &assembled, &mut report);
+    let db = database::build_and_dedup(options, &meta, assembled, &progress, &mut report)?;
+    report.timings.total = started.elapsed();
+    Ok((db, report))
+}
+
+/// Builds and writes the database to `output` atomically, first removing temporary files that
+/// an interrupted earlier run left beside it. Returns the summary and the number of stale
+/// temporary files removed.
+pub fn build_to_file(options: &BuildOptions, output: &Path) -> Result<(BuildReport, usize)> {
+    let folder = match output.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    if !folder.is_dir() {
+        bail!(
+            "cannot write {}: the folder {} does not exist",
+            output.display(),
+            folder.display()
+        );
+    }
+    let removed = kamae_core::fsutil::remove_stale_temp_files(output).with_context(|| {
+        format!(
+            "cannot look for stale temporary files in {}",
+            folder.display()
+        )
+    })?;
+    let (db, mut report) = build_database(options)?;
+    let started = Instant::now();
+    let spinner = Progress {
+        enabled: options.progress,
+    }
+    .spinner("writing");
+    db.save(output)
+        .with_context(|| format!("cannot write the database {}", output.display()))?;
+    spinner.finish_and_clear();
+    report.timings.total += started.elapsed();
+    Ok((report, removed))
+}
