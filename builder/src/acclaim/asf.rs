@@ -266,6 +266,9 @@ struct At<T> {
     line: usize,
 }
 
+/// An error kind with the line it belongs to (the file is named once, by the caller).
+type LineError = (usize, ErrorKind);
+
 /// A bone block as read, before units and order are applied.
 #[derive(Debug, Default)]
 struct RawBone<'a> {
@@ -528,7 +531,7 @@ impl<'a> State<'a> {
 
     /// A line of `:bonedata`; errors carry their line, which for a finished block may be an
     /// earlier line of the block.
-    fn bonedata_line(&mut self, tokens: &[&'a str], line: usize) -> Result<(), (usize, ErrorKind)> {
+    fn bonedata_line(&mut self, tokens: &[&'a str], line: usize) -> Result<(), LineError> {
         if tokens[0] == "end" && self.block.is_some() {
             self.in_limits = false;
             if let Some(&extra) = tokens.get(1) {
@@ -674,7 +677,7 @@ impl<'a> State<'a> {
     }
 
     /// A bone block is complete (its `end` is at `line`): check it and file it.
-    fn end_block(&mut self, block: RawBone<'a>, line: usize) -> Result<(), (usize, ErrorKind)> {
+    fn end_block(&mut self, block: RawBone<'a>, line: usize) -> Result<(), LineError> {
         let Some(name) = block.name else {
             return Err((line, ErrorKind::Missing("`name` in the bone block")));
         };
@@ -747,89 +750,114 @@ impl<'a> State<'a> {
         Ok(())
     }
 
-    /// Units, bone order, joint sites: the skeleton.
+    /// The end of the file: units, root, bone order, bones and joint sites make the skeleton.
+    /// Each step's error carries its line; the file is named here.
     fn finish(self, path: &Path, end: usize) -> Result<Asf, AcclaimError> {
-        let section_line = |name: &str| self.sections.get(name).copied();
-        let require = |name: &'static str, what: &'static str| {
-            section_line(name).ok_or_else(|| AcclaimError::new(path, end, ErrorKind::Missing(what)))
+        let at = |(line, kind): LineError| AcclaimError::new(path, line, kind);
+        let lines = self.section_lines(end).map_err(at)?;
+        let units = self.units();
+        let root = self.root(lines.root, &units).map_err(at)?;
+        let hierarchy = self.hierarchy(lines.bonedata).map_err(at)?;
+        let order = self.depth_first_order(&hierarchy).map_err(at)?;
+        let converted = self.convert_bones(&hierarchy, &order, &units).map_err(at)?;
+        let sites = joint_sites(&converted.bones, lines.bonedata).map_err(at)?;
+        let skeleton = Skeleton {
+            name: self.skeleton_name(path),
+            root,
+            bones: converted.bones,
+            major: sites.major,
+            hips: sites.hips,
+            head: sites.head,
         };
-        let root_line = require(":root", "the :root section")?;
-        let bonedata_line = require(":bonedata", "the :bonedata section")?;
-        let hierarchy_line = require(":hierarchy", "the :hierarchy section")?;
+        skeleton
+            .validate()
+            .map_err(|e| at((lines.hierarchy, ErrorKind::InvalidSkeleton(e))))?;
+        Ok(Asf {
+            skeleton,
+            units,
+            version: self.version,
+            name: self.name,
+            limits: converted.limits,
+        })
+    }
+
+    /// The lines of the three required sections; each missing one is an error at the end of
+    /// the file, and a `:hierarchy` without `begin` one at its keyword.
+    fn section_lines(&self, end: usize) -> Result<SectionLines, LineError> {
+        let require = |name: &str, what: &'static str| {
+            self.sections
+                .get(name)
+                .copied()
+                .ok_or((end, ErrorKind::Missing(what)))
+        };
+        let lines = SectionLines {
+            root: require(":root", "the :root section")?,
+            bonedata: require(":bonedata", "the :bonedata section")?,
+            hierarchy: require(":hierarchy", "the :hierarchy section")?,
+        };
         if self.hierarchy_begin.is_none() {
-            return Err(AcclaimError::new(
-                path,
-                hierarchy_line,
+            return Err((
+                lines.hierarchy,
                 ErrorKind::Missing("`begin` … `end` in :hierarchy"),
             ));
         }
-        let Some(order) = self.root_order else {
-            return Err(AcclaimError::new(
-                path,
-                root_line,
-                ErrorKind::Missing("`order` in :root"),
-            ));
-        };
-        let units = Units {
+        Ok(lines)
+    }
+
+    /// The units the file gave, Acclaim's defaults for the others.
+    fn units(&self) -> Units {
+        Units {
             mass: self.mass.unwrap_or(1.0),
             length: self.unit_length.unwrap_or(1.0),
             angle: self.angle.unwrap_or(AngleUnit::Degrees),
+        }
+    }
+
+    /// The root in metres and radians; `order` is required, position and orientation default
+    /// to zero.
+    fn root(&self, root_line: usize, units: &Units) -> Result<Root, LineError> {
+        let Some(order) = &self.root_order else {
+            return Err((root_line, ErrorKind::Missing("`order` in :root")));
         };
         let mpu = units.metres_per_unit();
-        let err = |line: usize, kind| AcclaimError::new(path, line, kind);
-        let angles = |what: String, at: At<[f64; 3]>| -> Result<[f32; 3], AcclaimError> {
-            let max = units.angle.radians_in_unit(MAX_AXIS_RADIANS);
-            let mut out = [0.0; 3];
-            for (slot, &v) in out.iter_mut().zip(&at.value) {
-                if v.abs() > max {
-                    return Err(err(at.line, out_of_range(what.clone(), v, -max, max)));
-                }
-                *slot = units.angle.to_radians(v) as f32;
-            }
-            Ok(out)
-        };
-
         let position = self.root_position.unwrap_or(At {
             value: [0.0; 3],
             line: root_line,
         });
         let max = MAX_POSITION_METRES / mpu;
         if let Some(&v) = position.value.iter().find(|v| v.abs() > max) {
-            return Err(err(
+            return Err((
                 position.line,
                 out_of_range("a root position coordinate".into(), v, -max, max),
             ));
         }
-        let root = Root {
-            order: order.value,
+        Ok(Root {
+            order: order.value.clone(),
             axis: self.root_axis.unwrap_or(AxisOrder::XYZ),
             position: Vec3::from_array(position.value.map(|v| (v * mpu) as f32)),
-            orientation: angles(
+            orientation: units.checked_angles(
                 "a root orientation angle".into(),
                 self.root_orientation.unwrap_or(At {
                     value: [0.0; 3],
                     line: root_line,
                 }),
             )?,
-        };
+        })
+    }
 
-        // Parents from :hierarchy; index `n` stands for the root.
+    /// Parents and children from the `:hierarchy` lines. A bone may have one parent; the root
+    /// none.
+    fn hierarchy(&self, bonedata_line: usize) -> Result<Hierarchy, LineError> {
         let n = self.bones.len();
         if n > usize::from(u16::MAX) {
-            return Err(err(bonedata_line, ErrorKind::TooManyBones(n)));
+            return Err((bonedata_line, ErrorKind::TooManyBones(n)));
         }
         let lookup = |name: &str, line: usize| {
             self.bone_index
                 .get(name)
                 .copied()
-                .ok_or_else(|| err(line, ErrorKind::UnknownBone(name.into())))
+                .ok_or_else(|| (line, ErrorKind::UnknownBone(name.into())))
         };
-        let names: Vec<&str> = self
-            .bones
-            .iter()
-            .map(|b| b.name.map_or("?", |n| n.value))
-            .collect();
-        let bone_name = |i: usize| names.get(i).copied().unwrap_or("root");
         let mut parent: Vec<Option<usize>> = vec![None; n];
         let mut children: Vec<Vec<usize>> = vec![Vec::new(); n + 1];
         for link in &self.links {
@@ -845,30 +873,37 @@ impl<'a> State<'a> {
                         expected: "a child bone (the root has no parent)",
                         found: "root".into(),
                     };
-                    return Err(err(link.line, kind));
+                    return Err((link.line, kind));
                 }
                 let c = lookup(child, link.line)?;
                 if let Some(first) = parent[c] {
                     let kind = ErrorKind::DuplicateParent {
                         bone: (*child).into(),
-                        first: bone_name(first).into(),
-                        second: bone_name(p).into(),
+                        first: self.bone_name(first).into(),
+                        second: self.bone_name(p).into(),
                     };
-                    return Err(err(link.line, kind));
+                    return Err((link.line, kind));
                 }
                 parent[c] = Some(p);
                 children[p].push(c);
             }
         }
-        // Depth-first from the root. Every bone has at most one parent, so each bone reachable
-        // from the root is met exactly once and bones in cycles are never met.
+        Ok(Hierarchy { parent, children })
+    }
+
+    /// The bones in depth-first order from the root; a bone the root does not reach is an
+    /// error at its name.
+    fn depth_first_order(&self, hierarchy: &Hierarchy) -> Result<BoneOrder, LineError> {
+        // Every bone has at most one parent, so each bone reachable from the root is met
+        // exactly once and bones in cycles are never met.
+        let n = self.bones.len();
         let mut order = Vec::with_capacity(n);
         let mut stack = vec![n];
         while let Some(i) = stack.pop() {
             if i != n {
                 order.push(i);
             }
-            stack.extend(children[i].iter().rev());
+            stack.extend(hierarchy.children[i].iter().rev());
         }
         let mut new_index = vec![usize::MAX; n];
         for (new, &old) in order.iter().enumerate() {
@@ -878,136 +913,212 @@ impl<'a> State<'a> {
             let line = self.bones[lost]
                 .name
                 .map_or(self.bones[lost].begin_line, |n| n.line);
-            return Err(err(line, ErrorKind::NotInHierarchy(bone_name(lost).into())));
+            return Err((line, ErrorKind::NotInHierarchy(self.bone_name(lost).into())));
         }
+        Ok(BoneOrder { order, new_index })
+    }
 
+    /// Every bone in depth-first order, in metres and radians, with its limits.
+    fn convert_bones(
+        &self,
+        hierarchy: &Hierarchy,
+        order: &BoneOrder,
+        units: &Units,
+    ) -> Result<ConvertedBones, LineError> {
+        let n = self.bones.len();
         let mut bones = Vec::with_capacity(n);
         let mut limits = Vec::with_capacity(n);
-        for &old in &order {
+        for &old in &order.order {
             let raw = &self.bones[old];
-            let (Some(name), Some(direction), Some(length), Some(axis)) =
-                (raw.name, raw.direction, raw.length, raw.axis)
-            else {
-                // end_block only files complete blocks.
-                return Err(err(
-                    raw.begin_line,
-                    ErrorKind::Missing("a field of the bone block"),
-                ));
-            };
-            let dofs = raw.dofs.as_ref().map_or_else(Vec::new, |d| d.value.clone());
-            let norm = direction.value.iter().map(|v| v * v).sum::<f64>().sqrt();
-            // Zero cannot be normalised; past 1e12 the squares may overflow to infinity.
-            let (min, max) = (1e-9, 1e12);
-            if !(min..=max).contains(&norm) {
-                let what = format!("the length of the direction of `{}`", name.value);
-                let kind = out_of_range(what, norm, min, max);
-                return Err(err(direction.line, kind));
-            }
-            let max = MAX_BONE_METRES / mpu;
-            if !(0.0..=max).contains(&length.value) {
-                return Err(err(
-                    length.line,
-                    out_of_range(
-                        format!("the length of `{}`", name.value),
-                        length.value,
-                        0.0,
-                        max,
-                    ),
-                ));
-            }
-            let axis_angles = angles(
-                format!("an axis angle of `{}`", name.value),
-                At {
-                    value: axis.value.0,
-                    line: axis.line,
-                },
-            )?;
-            let (side, base) = side_and_base(name.value);
-            let parent = parent[old].filter(|&p| p != n).map(|p| new_index[p] as u16);
-            bones.push(Bone {
-                name: name.value.to_owned(),
-                parent,
-                direction: Vec3::from_array(direction.value.map(|v| (v / norm) as f32)),
-                length: (length.value * mpu) as f32,
-                axis: axis_angles,
-                axis_order: axis.value.1,
-                dofs: dofs.clone(),
-                side,
-                radius: drawing_radius(base),
-            });
-            let bone_limits = match &raw.limits {
-                None => Vec::new(),
-                Some(at) => {
-                    let mut out = Vec::with_capacity(dofs.len());
-                    for (pair, dof) in at.value.chunks_exact(2).zip(&dofs) {
-                        let (min, max) = (pair[0], pair[1]);
-                        if min > max {
-                            return Err(err(at.line, ErrorKind::BadLimit { min, max }));
-                        }
-                        let convert = |v: f64| {
-                            if dof.is_rotation() {
-                                units.angle.to_radians(v)
-                            } else {
-                                v * mpu
-                            }
-                        };
-                        out.push(Limit {
-                            min: convert(min) as f32,
-                            max: convert(max) as f32,
-                        });
-                    }
-                    out
-                }
-            };
-            limits.push(bone_limits);
+            let parent = hierarchy.parent[old]
+                .filter(|&p| p != n)
+                .map(|p| order.new_index[p] as u16);
+            let bone = convert_bone(raw, parent, units)?;
+            limits.push(convert_limits(raw, &bone.dofs, units)?);
+            bones.push(bone);
         }
+        Ok(ConvertedBones { bones, limits })
+    }
 
-        let find = |name: &str| bones.iter().position(|b| b.name == name).map(|i| i as u16);
-        let mut major = [JointSite::Root; JOINT_COUNT];
-        for (joint, bone, purpose) in JOINT_BONES {
-            let index = find(bone)
-                .ok_or_else(|| err(bonedata_line, ErrorKind::MissingJointBone { bone, purpose }))?;
-            major[joint.index()] = JointSite::BoneEnd(index);
-        }
-        let hip = |bone: &'static str| {
-            find(bone).ok_or_else(|| {
-                err(
-                    bonedata_line,
-                    ErrorKind::MissingJointBone {
-                        bone,
-                        purpose: "the hips",
-                    },
-                )
-            })
-        };
-        let hips = Some([hip("lhipjoint")?, hip("rhipjoint")?]);
-        let head = find("head");
+    /// The name of bone `i` in file order: "?" for a block without one, "root" for the index
+    /// that stands for the root.
+    fn bone_name(&self, i: usize) -> &'a str {
+        self.bones
+            .get(i)
+            .map_or("root", |b| b.name.map_or("?", |n| n.value))
+    }
 
-        let skeleton_name = path
-            .file_stem()
+    /// The skeleton's name: the file's stem, else `:name`, else "skeleton".
+    fn skeleton_name(&self, path: &Path) -> String {
+        path.file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .filter(|s| !s.is_empty())
             .or_else(|| self.name.clone())
-            .unwrap_or_else(|| "skeleton".into());
-        let skeleton = Skeleton {
-            name: skeleton_name,
-            root,
-            bones,
-            major,
-            hips,
-            head,
-        };
-        skeleton
-            .validate()
-            .map_err(|e| err(hierarchy_line, ErrorKind::InvalidSkeleton(e)))?;
-        Ok(Asf {
-            skeleton,
-            units,
-            version: self.version,
-            name: self.name,
-            limits,
-        })
+            .unwrap_or_else(|| "skeleton".into())
     }
+}
+
+/// The lines of the keywords of the three required sections.
+struct SectionLines {
+    root: usize,
+    bonedata: usize,
+    hierarchy: usize,
+}
+
+/// The tree of `:hierarchy`, by bone index in file order; index `bones.len()` stands for the
+/// root.
+struct Hierarchy {
+    /// Each bone's parent (`None` when no line names one).
+    parent: Vec<Option<usize>>,
+    /// Each bone's children, and the root's at the end, in the order listed.
+    children: Vec<Vec<usize>>,
+}
+
+/// The depth-first bone order, both ways.
+struct BoneOrder {
+    /// File indices in depth-first order: `order[new] = old`.
+    order: Vec<usize>,
+    /// Depth-first index of each bone in file order: `new_index[old] = new`.
+    new_index: Vec<usize>,
+}
+
+/// The bones in metres and radians, in depth-first order, with their limits.
+struct ConvertedBones {
+    bones: Vec<Bone>,
+    limits: Vec<Vec<Limit>>,
+}
+
+/// Where the skeleton's major joints, hips and head are.
+struct JointSites {
+    major: [JointSite; JOINT_COUNT],
+    hips: Option<[u16; 2]>,
+    head: Option<u16>,
+}
+
+impl Units {
+    /// Three angles in the file's unit, in radians; past [`MAX_AXIS_RADIANS`] is an error at
+    /// their line, naming `what`.
+    fn checked_angles(&self, what: String, at: At<[f64; 3]>) -> Result<[f32; 3], LineError> {
+        let max = self.angle.radians_in_unit(MAX_AXIS_RADIANS);
+        let mut out = [0.0; 3];
+        for (slot, &v) in out.iter_mut().zip(&at.value) {
+            if v.abs() > max {
+                return Err((at.line, out_of_range(what, v, -max, max)));
+            }
+            *slot = self.angle.to_radians(v) as f32;
+        }
+        Ok(out)
+    }
+}
+
+/// One bone block in metres and radians, its direction normalised, with `parent` (its index in
+/// depth-first order, `None` under the root).
+fn convert_bone(raw: &RawBone<'_>, parent: Option<u16>, units: &Units) -> Result<Bone, LineError> {
+    let (Some(name), Some(direction), Some(length), Some(axis)) =
+        (raw.name, raw.direction, raw.length, raw.axis)
+    else {
+        // end_block only files complete blocks.
+        return Err((
+            raw.begin_line,
+            ErrorKind::Missing("a field of the bone block"),
+        ));
+    };
+    let mpu = units.metres_per_unit();
+    let dofs = raw.dofs.as_ref().map_or_else(Vec::new, |d| d.value.clone());
+    let norm = direction.value.iter().map(|v| v * v).sum::<f64>().sqrt();
+    // Zero cannot be normalised; past 1e12 the squares may overflow to infinity.
+    let (min, max) = (1e-9, 1e12);
+    if !(min..=max).contains(&norm) {
+        let what = format!("the length of the direction of `{}`", name.value);
+        let kind = out_of_range(what, norm, min, max);
+        return Err((direction.line, kind));
+    }
+    let max = MAX_BONE_METRES / mpu;
+    if !(0.0..=max).contains(&length.value) {
+        return Err((
+            length.line,
+            out_of_range(
+                format!("the length of `{}`", name.value),
+                length.value,
+                0.0,
+                max,
+            ),
+        ));
+    }
+    let axis_angles = units.checked_angles(
+        format!("an axis angle of `{}`", name.value),
+        At {
+            value: axis.value.0,
+            line: axis.line,
+        },
+    )?;
+    let (side, base) = side_and_base(name.value);
+    Ok(Bone {
+        name: name.value.to_owned(),
+        parent,
+        direction: Vec3::from_array(direction.value.map(|v| (v / norm) as f32)),
+        length: (length.value * mpu) as f32,
+        axis: axis_angles,
+        axis_order: axis.value.1,
+        dofs,
+        side,
+        radius: drawing_radius(base),
+    })
+}
+
+/// A bone's limits, one per degree of freedom, in radians (rotations) or metres; empty when
+/// its block has no `limits`.
+fn convert_limits(raw: &RawBone<'_>, dofs: &[Dof], units: &Units) -> Result<Vec<Limit>, LineError> {
+    let Some(at) = &raw.limits else {
+        return Ok(Vec::new());
+    };
+    let mpu = units.metres_per_unit();
+    let mut out = Vec::with_capacity(dofs.len());
+    for (pair, dof) in at.value.chunks_exact(2).zip(dofs) {
+        let (min, max) = (pair[0], pair[1]);
+        if min > max {
+            return Err((at.line, ErrorKind::BadLimit { min, max }));
+        }
+        let convert = |v: f64| {
+            if dof.is_rotation() {
+                units.angle.to_radians(v)
+            } else {
+                v * mpu
+            }
+        };
+        out.push(Limit {
+            min: convert(min) as f32,
+            max: convert(max) as f32,
+        });
+    }
+    Ok(out)
+}
+
+/// The sites of the ten major joints, the hips and the head, by bone name; a missing bone is
+/// an error at `:bonedata`, naming the bone and what it is for.
+fn joint_sites(bones: &[Bone], bonedata_line: usize) -> Result<JointSites, LineError> {
+    let find = |name: &str| bones.iter().position(|b| b.name == name).map(|i| i as u16);
+    let mut major = [JointSite::Root; JOINT_COUNT];
+    for (joint, bone, purpose) in JOINT_BONES {
+        let index =
+            find(bone).ok_or((bonedata_line, ErrorKind::MissingJointBone { bone, purpose }))?;
+        major[joint.index()] = JointSite::BoneEnd(index);
+    }
+    let hip = |bone: &'static str| {
+        find(bone).ok_or((
+            bonedata_line,
+            ErrorKind::MissingJointBone {
+                bone,
+                purpose: "the hips",
+            },
+        ))
+    };
+    let hips = Some([hip("lhipjoint")?, hip("rhipjoint")?]);
+    Ok(JointSites {
+        major,
+        hips,
+        head: find("head"),
+    })
 }
 
 /// The numbers of a `limits` line: pairs in parentheses, `inf` allowed, NaN not.
