@@ -126,6 +126,7 @@ struct Frame {
     seen: usize,
 }
 
+/// The read position in the text, and the skeleton's layout of entries and channels.
 struct Parser<'t> {
     text: &'t str,
     bytes: &'t [u8],
@@ -137,7 +138,60 @@ struct Parser<'t> {
     index: HashMap<&'t [u8], usize>,
     channels: Vec<Dof>,
     channel_count: usize,
+    /// Entries with channels: each must appear in every frame.
+    required: usize,
     metres_per_unit: f64,
+}
+
+/// The motion read so far, and the bookkeeping of the frame under way.
+struct Reading {
+    /// `:DEGREES` (true) or `:RADIANS` (false), once the header has said.
+    degrees: Option<bool>,
+    /// Whether the header said `:FULLY-SPECIFIED`.
+    fully_specified: bool,
+    /// Per channel: the factor to radians or metres. Filled at the first frame.
+    factors: Vec<f64>,
+    /// Per channel: the largest accepted magnitude in file units. Filled at the first frame.
+    limits: Vec<f64>,
+    frame_numbers: Vec<u32>,
+    values: Vec<f32>,
+    /// The open frame.
+    frame: Option<Frame>,
+    /// Where the first frame's bone lines start (to guess the size of the rest).
+    first_frame_pos: usize,
+    /// The ordinal of the frame in which each entry was last seen.
+    stamp: Vec<usize>,
+    /// `hint[e]`: the entry that followed entry `e` last time; `hint[entries.len()]`: the first
+    /// entry of a frame. CMU files keep one bone order throughout, so this almost always hits.
+    hint: Vec<usize>,
+    /// The entry of the last bone line (`entries.len()` at the start of a frame).
+    previous: usize,
+}
+
+impl Reading {
+    /// Nothing read yet, for a skeleton of `entry_count` entries (the root and the bones).
+    fn new(entry_count: usize) -> Reading {
+        Reading {
+            degrees: None,
+            fully_specified: false,
+            factors: Vec::new(),
+            limits: Vec::new(),
+            frame_numbers: Vec::new(),
+            values: Vec::new(),
+            frame: None,
+            first_frame_pos: 0,
+            stamp: vec![0; entry_count],
+            hint: vec![usize::MAX; entry_count + 1],
+            previous: entry_count,
+        }
+    }
+}
+
+/// Each channel's conversion, borrowed from the [`Reading`].
+#[derive(Clone, Copy)]
+struct ChannelScale<'r> {
+    factors: &'r [f64],
+    limits: &'r [f64],
 }
 
 type Failure = (usize, ErrorKind);
@@ -175,11 +229,13 @@ impl<'t> Parser<'t> {
             .enumerate()
             .map(|(i, e)| (e.name, i))
             .collect();
+        let required = entries.iter().filter(|e| e.count > 0).count();
         Parser {
             text,
             bytes: text.as_bytes(),
             pos: 0,
             line: 1,
+            required,
             entries,
             index,
             channels: skeleton.channels().collect(),
@@ -298,27 +354,9 @@ impl<'t> Parser<'t> {
         })
     }
 
+    /// Reads the whole text, line by line: header keywords, frame numbers and bone lines.
     fn run(mut self) -> Result<Motion, Failure> {
-        let cc = self.channel_count;
-        let n_entries = self.entries.len();
-        let required = self.entries.iter().filter(|e| e.count > 0).count();
-        // Per channel: the factor to radians or metres and the largest accepted magnitude in
-        // file units. Filled once the header has said degrees or radians.
-        let mut factors: Vec<f64> = Vec::new();
-        let mut limits: Vec<f64> = Vec::new();
-        let mut degrees: Option<bool> = None;
-        let mut fully_specified = false;
-        let mut frame_numbers: Vec<u32> = Vec::new();
-        let mut values: Vec<f32> = Vec::new();
-        let mut frame: Option<Frame> = None;
-        let mut first_frame_pos = 0;
-        // The ordinal of the frame in which each entry was last seen.
-        let mut stamp = vec![0usize; n_entries];
-        // hint[e]: the entry that followed entry e last time; hint[n_entries]: the first entry
-        // of a frame. CMU files keep one bone order throughout, so this almost always hits.
-        let mut hint = vec![usize::MAX; n_entries + 1];
-        let mut previous = n_entries;
-
+        let mut reading = Reading::new(self.entries.len());
         loop {
             self.skip_blanks();
             let Some(first) = self.peek() else { break };
@@ -328,197 +366,243 @@ impl<'t> Parser<'t> {
                     self.line += 1;
                 }
                 b'#' => self.skip_to_newline(),
-                b':' => {
-                    let token = self.token();
-                    let keyword = lossy(token).into_owned();
-                    if frame.is_some() {
-                        return Err((self.line, ErrorKind::HeaderAfterFrames(keyword)));
-                    }
-                    let upper = keyword.to_ascii_uppercase();
-                    match upper.as_str() {
-                        ":FULLY-SPECIFIED" => {
-                            if std::mem::replace(&mut fully_specified, true) {
-                                return Err((self.line, ErrorKind::DuplicateKeyword(keyword)));
-                            }
-                        }
-                        ":DEGREES" | ":RADIANS" => {
-                            if degrees.replace(upper == ":DEGREES").is_some() {
-                                return Err((self.line, ErrorKind::DuplicateKeyword(keyword)));
-                            }
-                        }
-                        _ => {
-                            let kind = ErrorKind::UnknownKeyword {
-                                keyword,
-                                context: "the AMC header",
-                            };
-                            return Err((self.line, kind));
-                        }
-                    }
-                    self.expect_line_end("the end of the line after the header keyword")?;
+                b':' => self.header_line(&mut reading)?,
+                b'0'..=b'9' => self.frame_line(&mut reading)?,
+                _ => self.bone_line(&mut reading)?,
+            }
+        }
+        self.finish(reading)
+    }
+
+    /// A header keyword line (`:FULLY-SPECIFIED`, `:DEGREES`, `:RADIANS`), each at most once
+    /// and only before the first frame.
+    fn header_line(&mut self, reading: &mut Reading) -> Result<(), Failure> {
+        let token = self.token();
+        let keyword = lossy(token).into_owned();
+        if reading.frame.is_some() {
+            return Err((self.line, ErrorKind::HeaderAfterFrames(keyword)));
+        }
+        let upper = keyword.to_ascii_uppercase();
+        match upper.as_str() {
+            ":FULLY-SPECIFIED" => {
+                if std::mem::replace(&mut reading.fully_specified, true) {
+                    return Err((self.line, ErrorKind::DuplicateKeyword(keyword)));
                 }
-                b'0'..=b'9' => {
-                    let line = self.line;
-                    let number = self.frame_number()?;
-                    self.expect_line_end("the end of the line after the frame number")?;
-                    match &frame {
-                        None => {
-                            let Some(degrees) = degrees else {
-                                return Err((
-                                    line,
-                                    ErrorKind::Missing("the :DEGREES or :RADIANS header"),
-                                ));
-                            };
-                            let angle = if degrees {
-                                std::f64::consts::PI / 180.0
-                            } else {
-                                1.0
-                            };
-                            for dof in &self.channels {
-                                let (factor, max) = if dof.is_rotation() {
-                                    (angle, MAX_ROTATION_RADIANS)
-                                } else {
-                                    (self.metres_per_unit, MAX_TRANSLATION_METRES)
-                                };
-                                factors.push(factor);
-                                limits.push(max / factor);
-                            }
-                            first_frame_pos = self.pos;
-                        }
-                        Some(done) => {
-                            self.check_complete(done, &stamp, required)?;
-                            if number <= done.number {
-                                return Err((
-                                    line,
-                                    ErrorKind::FrameOutOfOrder {
-                                        previous: done.number,
-                                        found: number,
-                                    },
-                                ));
-                            }
-                            if frame_numbers.len() == 1 {
-                                reserve_like_first_frame(
-                                    &mut frame_numbers,
-                                    &mut values,
-                                    cc,
-                                    self.pos - first_frame_pos,
-                                    self.bytes.len() - self.pos,
-                                );
-                            }
-                        }
-                    }
-                    let base = values.len();
-                    values.resize(base + cc, 0.0);
-                    frame_numbers.push(number);
-                    frame = Some(Frame {
-                        number,
+            }
+            ":DEGREES" | ":RADIANS" => {
+                if reading.degrees.replace(upper == ":DEGREES").is_some() {
+                    return Err((self.line, ErrorKind::DuplicateKeyword(keyword)));
+                }
+            }
+            _ => {
+                let kind = ErrorKind::UnknownKeyword {
+                    keyword,
+                    context: "the AMC header",
+                };
+                return Err((self.line, kind));
+            }
+        }
+        self.expect_line_end("the end of the line after the header keyword")
+    }
+
+    /// A frame number line: closes the frame before it (complete, with a smaller number) and
+    /// opens a new one. The first frame needs the header's angle unit.
+    fn frame_line(&mut self, reading: &mut Reading) -> Result<(), Failure> {
+        let line = self.line;
+        let number = self.frame_number()?;
+        self.expect_line_end("the end of the line after the frame number")?;
+        match &reading.frame {
+            None => {
+                let Some(degrees) = reading.degrees else {
+                    return Err((line, ErrorKind::Missing("the :DEGREES or :RADIANS header")));
+                };
+                self.scale_channels(degrees, reading);
+                reading.first_frame_pos = self.pos;
+            }
+            Some(done) => {
+                self.check_complete(done, &reading.stamp)?;
+                if number <= done.number {
+                    return Err((
                         line,
-                        base,
-                        ordinal: frame_numbers.len(),
-                        seen: 0,
-                    });
-                    previous = n_entries;
+                        ErrorKind::FrameOutOfOrder {
+                            previous: done.number,
+                            found: number,
+                        },
+                    ));
                 }
-                _ => {
-                    let line = self.line;
-                    let name = self.token();
-                    let Some(current) = frame.as_mut() else {
-                        return Err((line, ErrorKind::DataBeforeFrame));
-                    };
-                    let guess = hint.get(previous).copied().unwrap_or(usize::MAX);
-                    let entry = match self.entries.get(guess) {
-                        Some(e) if e.name == name => guess,
-                        _ => {
-                            let Some(&found) = self.index.get(name) else {
-                                return Err((
-                                    line,
-                                    ErrorKind::UnknownBone(lossy(name).into_owned()),
-                                ));
-                            };
-                            if let Some(slot) = hint.get_mut(previous) {
-                                *slot = found;
-                            }
-                            found
-                        }
-                    };
-                    previous = entry;
-                    // `entry` indexes `entries` (a hit of the guess or of the index) and `stamp`.
-                    let (offset, count) = (self.entries[entry].offset, self.entries[entry].count);
-                    if stamp[entry] == current.ordinal {
-                        let bone = lossy(name).into_owned();
-                        return Err((
-                            line,
-                            ErrorKind::DuplicateBoneInFrame {
-                                frame: current.number,
-                                bone,
-                            },
-                        ));
-                    }
-                    stamp[entry] = current.ordinal;
-                    if count > 0 {
-                        current.seen += 1;
-                    }
-                    let mut k = 0;
-                    loop {
-                        self.skip_blanks();
-                        if self.at_line_end() {
-                            break;
-                        }
-                        if k == count {
-                            let mut found = k;
-                            while !self.at_line_end() {
-                                self.token();
-                                self.skip_blanks();
-                                found += 1;
-                            }
-                            return Err((line, wrong_count(name, count, found)));
-                        }
-                        let raw = self.number()?;
-                        // k < count, so the channel is within this entry's run and the frame.
-                        let channel = offset + k;
-                        let max = limits[channel];
-                        // `raw` is finite (see `number`).
-                        if raw.abs() > max {
-                            let what = format!("value {} of `{}`", k + 1, lossy(name));
-                            return Err((
-                                line,
-                                ErrorKind::OutOfRange {
-                                    what,
-                                    value: raw,
-                                    min: -max,
-                                    max,
-                                },
-                            ));
-                        }
-                        values[current.base + channel] = (raw * factors[channel]) as f32;
-                        k += 1;
-                    }
-                    if k != count {
-                        return Err((line, wrong_count(name, count, k)));
-                    }
+                if reading.frame_numbers.len() == 1 {
+                    reserve_like_first_frame(
+                        &mut reading.frame_numbers,
+                        &mut reading.values,
+                        self.channel_count,
+                        self.pos - reading.first_frame_pos,
+                        self.bytes.len() - self.pos,
+                    );
                 }
             }
         }
-        match &frame {
+        let base = reading.values.len();
+        reading.values.resize(base + self.channel_count, 0.0);
+        reading.frame_numbers.push(number);
+        reading.frame = Some(Frame {
+            number,
+            line,
+            base,
+            ordinal: reading.frame_numbers.len(),
+            seen: 0,
+        });
+        reading.previous = self.entries.len();
+        Ok(())
+    }
+
+    /// Fills each channel's factor to radians or metres and its largest accepted magnitude in
+    /// file units, once the header has said degrees or radians.
+    fn scale_channels(&self, degrees: bool, reading: &mut Reading) {
+        let angle = if degrees {
+            std::f64::consts::PI / 180.0
+        } else {
+            1.0
+        };
+        for dof in &self.channels {
+            let (factor, max) = if dof.is_rotation() {
+                (angle, MAX_ROTATION_RADIANS)
+            } else {
+                (self.metres_per_unit, MAX_TRANSLATION_METRES)
+            };
+            reading.factors.push(factor);
+            reading.limits.push(max / factor);
+        }
+    }
+
+    /// A bone line of the open frame: the bone, once per frame, and its values.
+    fn bone_line(&mut self, reading: &mut Reading) -> Result<(), Failure> {
+        let line = self.line;
+        let name = self.token();
+        let Some(current) = reading.frame.as_mut() else {
+            return Err((line, ErrorKind::DataBeforeFrame));
+        };
+        let entry = self.entry_named(name, line, &mut reading.hint, reading.previous)?;
+        reading.previous = entry;
+        // `entry` indexes `entries` (a hit of the guess or of the index) and `stamp`.
+        let (offset, count) = (self.entries[entry].offset, self.entries[entry].count);
+        if reading.stamp[entry] == current.ordinal {
+            let bone = lossy(name).into_owned();
+            return Err((
+                line,
+                ErrorKind::DuplicateBoneInFrame {
+                    frame: current.number,
+                    bone,
+                },
+            ));
+        }
+        reading.stamp[entry] = current.ordinal;
+        if count > 0 {
+            current.seen += 1;
+        }
+        let frame_values = &mut reading.values[current.base..current.base + self.channel_count];
+        let scale = ChannelScale {
+            factors: &reading.factors,
+            limits: &reading.limits,
+        };
+        self.bone_values(name, line, offset..offset + count, scale, frame_values)
+    }
+
+    /// The entry of the bone `name`: first the one that followed `previous` last time, else
+    /// by name (and remembered for next time).
+    #[inline]
+    fn entry_named(
+        &self,
+        name: &[u8],
+        line: usize,
+        hint: &mut [usize],
+        previous: usize,
+    ) -> Result<usize, Failure> {
+        let guess = hint.get(previous).copied().unwrap_or(usize::MAX);
+        match self.entries.get(guess) {
+            Some(e) if e.name == name => Ok(guess),
+            _ => {
+                let Some(&found) = self.index.get(name) else {
+                    return Err((line, ErrorKind::UnknownBone(lossy(name).into_owned())));
+                };
+                if let Some(slot) = hint.get_mut(previous) {
+                    *slot = found;
+                }
+                Ok(found)
+            }
+        }
+    }
+
+    /// The values of a bone line, exactly one per channel of `channels`, each checked against
+    /// its limit and converted into `frame_values`.
+    #[inline]
+    fn bone_values(
+        &mut self,
+        name: &[u8],
+        line: usize,
+        channels: std::ops::Range<usize>,
+        scale: ChannelScale<'_>,
+        frame_values: &mut [f32],
+    ) -> Result<(), Failure> {
+        let count = channels.len();
+        let mut k = 0;
+        loop {
+            self.skip_blanks();
+            if self.at_line_end() {
+                break;
+            }
+            if k == count {
+                let mut found = k;
+                while !self.at_line_end() {
+                    self.token();
+                    self.skip_blanks();
+                    found += 1;
+                }
+                return Err((line, wrong_count(name, count, found)));
+            }
+            let raw = self.number()?;
+            // k < count, so the channel is within this entry's run and the frame.
+            let channel = channels.start + k;
+            let max = scale.limits[channel];
+            // `raw` is finite (see `number`).
+            if raw.abs() > max {
+                let what = format!("value {} of `{}`", k + 1, lossy(name));
+                return Err((
+                    line,
+                    ErrorKind::OutOfRange {
+                        what,
+                        value: raw,
+                        min: -max,
+                        max,
+                    },
+                ));
+            }
+            frame_values[channel] = (raw * scale.factors[channel]) as f32;
+            k += 1;
+        }
+        if k != count {
+            return Err((line, wrong_count(name, count, k)));
+        }
+        Ok(())
+    }
+
+    /// The end of the text: the last frame must be complete, and there must be one.
+    fn finish(self, reading: Reading) -> Result<Motion, Failure> {
+        match &reading.frame {
             None => Err((last_line(self.text), ErrorKind::NoFrames)),
             Some(done) => {
-                self.check_complete(done, &stamp, required)?;
+                self.check_complete(done, &reading.stamp)?;
                 Ok(Motion {
-                    channel_count: cc,
-                    frame_numbers,
-                    values,
+                    channel_count: self.channel_count,
+                    frame_numbers: reading.frame_numbers,
+                    values: reading.values,
                 })
             }
         }
     }
 
     /// Every entry with channels appeared in `frame`.
-    fn check_complete(
-        &self,
-        frame: &Frame,
-        stamp: &[usize],
-        required: usize,
-    ) -> Result<(), Failure> {
-        if frame.seen == required {
+    fn check_complete(&self, frame: &Frame, stamp: &[usize]) -> Result<(), Failure> {
+        if frame.seen == self.required {
             return Ok(());
         }
         let missing = self
