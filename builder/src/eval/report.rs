@@ -1,0 +1,129 @@
+//! The evaluation's report: Markdown tables of every row, headline first.
+
+use super::metrics::Cell;
+use super::{EvalConfig, Row};
+
+/// The report as Markdown: a headline table for the issue's goals, then every cell.
+pub fn report(rows: &[Row], config: &EvalConfig, command: &str) -> String {
+    use std::fmt::Write;
+    let mut out = String::new();
+    let pct = |c: &Cell, h: usize| format!("{:.3}", c.rate(h));
+    let _ = writeln!(out, "# Retrieval quality\n");
+    // The path stays as the reports in EVALUATION.md print it, so that reports compare line
+    // for line; the protocol now lives in `builder/src/eval/mod.rs`.
+    let _ = writeln!(
+        out,
+        "Measured by `kamae-builder eval` (protocol in `builder/src/eval.rs`): {} query poses per setting, seed {}; every {}th trial held out for the held-out setting.\n",
+        config.queries, config.seed, config.held_out_every
+    );
+    let _ = writeln!(out, "Command:\n\n```sh\n{command}\n```\n");
+    // The columns both tables share: Hit@k in 3D and 2D, oracle, ceiling, time.
+    let rates = |cell: &Cell| {
+        format!(
+            "{} | {} | {} | {} | {} | {} | {} | {} | {} | {:.0}",
+            pct(cell, cell.hits_3d[0]),
+            pct(cell, cell.hits_3d[1]),
+            pct(cell, cell.hits_3d[2]),
+            pct(cell, cell.hits_2d[0]),
+            pct(cell, cell.hits_2d[1]),
+            pct(cell, cell.hits_2d[2]),
+            pct(cell, cell.oracle),
+            pct(cell, cell.oracle_2d),
+            pct(cell, cell.ceiling_2d),
+            cell.micros_per_query()
+        )
+    };
+    let _ = writeln!(out, "## Headline: 5% jitter\n");
+    let _ = writeln!(
+        out,
+        "| method | setting | joints | 3D Hit@1 | 3D Hit@10 | 3D Hit@20 | 2D Hit@1 | 2D Hit@10 | 2D Hit@20 | 3D oracle | 2D oracle | 2D ceiling | us/query |"
+    );
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for row in rows {
+        for ((jitter, joints), cell) in &row.cells {
+            if (*jitter - 0.05).abs() > 1e-6 || !(*joints == 10 || *joints == 6) {
+                continue;
+            }
+            let _ = writeln!(
+                out,
+                "| {} | {} | {} | {} |",
+                row.method,
+                row.setting,
+                joints,
+                rates(cell)
+            );
+        }
+    }
+    let _ = writeln!(out, "\n## Every cell\n");
+    let _ = writeln!(
+        out,
+        "| method | setting | poses / features | jitter | joints | 3D @1 | 3D @10 | 3D @20 | 2D @1 | 2D @10 | 2D @20 | 3D oracle | 2D oracle | 2D ceiling | us/query |"
+    );
+    let _ = writeln!(
+        out,
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    );
+    for row in rows {
+        for ((jitter, joints), cell) in &row.cells {
+            let _ = writeln!(
+                out,
+                "| {} | {} | {} / {} | {:.0}% | {} | {} |",
+                row.method,
+                row.setting,
+                row.db_size.0,
+                row.db_size.1,
+                jitter * 100.0,
+                joints,
+                rates(cell)
+            );
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn report_rows_have_as_many_columns_as_their_headers() {
+        let cell = Cell {
+            queries: 4,
+            hits_3d: [1, 2, 3],
+            hits_2d: [2, 3, 4],
+            oracle: 4,
+            oracle_2d: 2,
+            ceiling_2d: 3,
+            total_micros: 400.0,
+        };
+        let cells = vec![((0.05, 10), cell.clone()), ((0.0, 4), cell)];
+        let rows = [Row {
+            method: "m".into(),
+            setting: "in-database",
+            db_size: (10, 240),
+            cells,
+        }];
+        let config = EvalConfig {
+            inputs: vec![],
+            queries: 4,
+            seed: 1,
+            held_out_every: 10,
+            dense_views: false,
+        };
+        let text = report(&rows, &config, "kamae-builder eval x");
+        let mut header_columns = 0;
+        let mut checked = 0;
+        for line in text.lines().filter(|l| l.starts_with('|')) {
+            let columns = line.matches('|').count();
+            if line.starts_with("| method") {
+                header_columns = columns;
+            } else {
+                assert_eq!(columns, header_columns, "{line}");
+                checked += 1;
+            }
+        }
+        // Two separator lines, one headline row (5% jitter, 10 joints) and two full rows.
+        assert_eq!(checked, 5);
+        assert!(text.contains("| m | in-database | 10 | 0.250 | 0.500 | 0.750 | 0.500 | 0.750 | 1.000 | 1.000 | 0.500 | 0.750 | 100 |"), "{text}");
+    }
+}
