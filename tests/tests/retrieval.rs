@@ -1,8 +1,8 @@
 //! Retrieval on a synthetic 3D pose database built through the public API.
 
 use kamae_core::synthetic::random_database;
+use kamae_core::synthetic::traced_sketch;
 use kamae_core::{QueryOptions, SearchOptions};
-use kamae_tests::traced_sketch;
 
 #[test]
 fn every_pose_traced_from_each_of_its_views_ranks_first_among_the_top_ties() {

@@ -7,7 +7,7 @@ use super::{HIT_THRESHOLD, JITTERS, JOINT_COUNTS, KS};
 use glam::Vec3;
 use kamae_core::align::{overlay_error, procrustes_3d};
 use kamae_core::db::Database;
-use kamae_core::fit::fit_view;
+use kamae_core::fit::{MAX_ELEVATION_DEG, fit_view};
 use kamae_core::joints::{JOINT_COUNT, Joint};
 use kamae_core::query::Sketch;
 use kamae_core::view::View;
@@ -134,10 +134,6 @@ pub type Oracle2d = std::collections::HashMap<(usize, usize), Vec<bool>>;
 const ORACLE_START_AZIMUTHS_DEG: [f32; 4] = [0.0, 90.0, 180.0, 270.0];
 /// A fit within this many thresholds gets its view refined on the 2D error itself.
 const ORACLE_REFINE_FACTOR: f32 = 1.4;
-/// Largest elevation, degrees, either way, the 2D oracle's pattern search may move the camera
-/// to: short of the poles, where the azimuth stops meaning anything. It mirrors core's view-fit
-/// limit (`kamae_core::fit`), so the oracle searches the directions the fit can reach.
-const ORACLE_MAX_ELEVATION_DEG: f32 = 89.5;
 
 /// Whether some searchable pose of `db`, from some view, is within the hit threshold of
 /// `sketch` in 2D: the ceiling of every method's 2D hit rate on this database, which no ranking
@@ -202,7 +198,8 @@ fn refined_error_2d(joints: &[Vec3; JOINT_COUNT], sketch: &Sketch, start: View) 
         for (daz, del) in [(1.0f32, 0.0f32), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)] {
             let (a, e) = (
                 azimuth + daz * step,
-                (elevation + del * step).clamp(-ORACLE_MAX_ELEVATION_DEG, ORACLE_MAX_ELEVATION_DEG),
+                // The view fit's own limit, so the oracle searches the directions the fit can reach.
+                (elevation + del * step).clamp(-MAX_ELEVATION_DEG, MAX_ELEVATION_DEG),
             );
             let error = error_2d(joints, &View::new(a, e), sketch);
             if error < best {

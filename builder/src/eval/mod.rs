@@ -46,8 +46,7 @@ pub use metrics::{
 };
 pub use report::report;
 pub use simulate::{
-    Drawing, QueryPose, normalised_joints, query_sketch, random_view, sample_query_poses,
-    simulate_sketch,
+    Drawing, QueryPose, query_sketch, random_view, sample_query_poses, simulate_sketch,
 };
 
 use crate::acclaim::Motion;

@@ -9,11 +9,9 @@ pub fn report(rows: &[Row], config: &EvalConfig, command: &str) -> String {
     let mut out = String::new();
     let pct = |c: &Cell, h: usize| format!("{:.3}", c.rate(h));
     let _ = writeln!(out, "# Retrieval quality\n");
-    // The path stays as the reports in EVALUATION.md print it, so that reports compare line
-    // for line; the protocol now lives in `builder/src/eval/mod.rs`.
     let _ = writeln!(
         out,
-        "Measured by `kamae-builder eval` (protocol in `builder/src/eval.rs`): {} query poses per setting, seed {}; every {}th trial held out for the held-out setting.\n",
+        "Measured by `kamae-builder eval` (protocol in `builder/src/eval/mod.rs`): {} query poses per setting, seed {}; every {}th trial held out for the held-out setting.\n",
         config.queries, config.seed, config.held_out_every
     );
     let _ = writeln!(out, "Command:\n\n```sh\n{command}\n```\n");

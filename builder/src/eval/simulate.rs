@@ -5,7 +5,7 @@ use super::{BONE_CHANGE, JITTERS, SKETCH_TORSO_PX};
 use glam::{Vec2, Vec3};
 use kamae_core::joints::{INPUT_ORDER, JOINT_COUNT, Joint, STICK_BONES};
 use kamae_core::query::Sketch;
-use kamae_core::skeleton::{Skeleton, unturn};
+use kamae_core::skeleton::{Skeleton, normalised_joints};
 use kamae_core::synthetic::SplitMix64;
 use kamae_core::view::View;
 
@@ -18,16 +18,6 @@ pub struct QueryPose {
     pub frame: u32,
     /// Ten joints, metres, pelvis at the origin, facing +z.
     pub joints: [Vec3; JOINT_COUNT],
-}
-
-/// Ten joints of one frame of a skeleton, normalised like the database's poses.
-pub fn normalised_joints(skeleton: &Skeleton, channels: &[f32]) -> [Vec3; JOINT_COUNT] {
-    let posed = skeleton.pose(channels);
-    let yaw = skeleton.facing_yaw(&posed);
-    let joints = skeleton.major_joints(&posed);
-    let pelvis = joints[Joint::Pelvis.index()];
-    let turn = unturn(yaw);
-    joints.map(|j| turn * (j - pelvis))
 }
 
 /// How a simulated artist drew one query.
@@ -135,10 +125,12 @@ pub fn sample_query_poses(
                 if pick < n {
                     let frame = motion.frame_numbers().get(pick as usize).copied()?;
                     let channels = motion.frame(pick as usize)?;
+                    let posed = skeleton.pose(channels);
+                    let yaw = skeleton.facing_yaw(&posed);
                     return Some(QueryPose {
                         trial,
                         frame,
-                        joints: normalised_joints(skeleton, channels),
+                        joints: normalised_joints(skeleton, &posed, yaw),
                     });
                 }
                 pick -= n;

@@ -31,10 +31,8 @@ pub use format::{
 };
 pub use meta::{BuildParams, DbMeta, Note, Trial};
 pub use validate::{MAX_FEATURES, MAX_VIEWS};
-// The columns were defined here before core had layers; `db::JointColumns` stays a path to them.
-pub use crate::columns::JointColumns;
 
-use crate::columns::MILLIMETRES_PER_METRE;
+use crate::columns::{JointColumns, MILLIMETRES_PER_METRE};
 use crate::feature::Feature;
 use crate::joints::JOINT_COUNT;
 use crate::query::{Query, QueryOptions, Sketch};

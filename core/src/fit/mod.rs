@@ -30,9 +30,6 @@ mod rerank;
 mod view_fit;
 
 pub use affine_pool::{affine_pool, affine_pool_with_kernel, affine_residuals};
-// Defined with the columns, which keep whitened joints from that many joints up; named here
-// too because the re-ranking is where it decides what a sketch gets.
-pub use crate::columns::AFFINE_MIN_JOINTS;
 pub use pose_distance::pose_distance;
 pub use rerank::{rerank, search_and_rerank};
 pub use view_fit::{MAX_ELEVATION_DEG, ViewFit, fit_view};
