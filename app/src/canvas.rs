@@ -123,6 +123,13 @@ pub struct CanvasOutcome {
     pub view_changed: bool,
 }
 
+/// Where the sketch's head ring is centred, as a share of the spine (pelvis to neck) past the
+/// neck.
+const HEAD_CENTRE_ALONG_SPINE: f32 = 0.24;
+
+/// The sketch's head ring's radius, as a share of the spine's length.
+const HEAD_RADIUS_PER_SPINE: f32 = 0.14;
+
 /// Short labels drawn next to the joints on the canvas.
 pub fn short_label(joint: Joint) -> &'static str {
     match joint {
@@ -278,13 +285,13 @@ fn paint_canvas(
     overlay: Option<[glam::Vec2; JOINT_COUNT]>,
 ) {
     let painter = ui.painter_at(rect);
-    painter.rect_filled(rect, 6.0, tokens::PAPER);
+    painter.rect_filled(rect, tokens::CARD_CORNER_RADIUS_PX, tokens::PAPER);
 
-    // A light grid, every 40 canvas units, to show zoom and pan.
-    let step = 40.0 * transform.zoom;
-    if step >= 12.0 {
+    // A light grid, to show zoom and pan.
+    let step = tokens::GRID_STEP_UNITS * transform.zoom;
+    if step >= tokens::GRID_MIN_STEP_PX {
         let origin = transform.to_screen(rect, glam::Vec2::ZERO);
-        let grid = Stroke::new(1.0, Color32::from_rgba_unmultiplied(0, 0, 0, 14));
+        let grid = Stroke::new(tokens::GRID_STROKE_WIDTH_PX, tokens::GRID_LINE);
         let first_x = origin.x - ((origin.x - rect.left()) / step).floor() * step;
         let mut x = first_x;
         while x < rect.right() {
@@ -311,7 +318,12 @@ fn paint_canvas(
         );
     }
 
-    let zoom_width = |w: f32| (w * transform.zoom.sqrt()).clamp(w * 0.5, w * 2.0);
+    let zoom_width = |w: f32| {
+        (w * transform.zoom.sqrt()).clamp(
+            w * tokens::ZOOMED_WIDTH_MIN_FACTOR,
+            w * tokens::ZOOMED_WIDTH_MAX_FACTOR,
+        )
+    };
 
     // The selected result laid over the sketch, faint, under the sketch itself.
     if let Some(points) = overlay {
@@ -321,8 +333,8 @@ fn paint_canvas(
                 &painter,
                 screen[a.index()],
                 screen[b.index()],
-                zoom_width(tokens::BONE_WIDTH_PX * 2.2),
-                bone_colour(a, b).gamma_multiply(0.35),
+                zoom_width(tokens::MATCH_OVERLAY_WIDTH_PX),
+                bone_colour(a, b).gamma_multiply(tokens::MATCH_OVERLAY_STRENGTH),
             );
         }
     }
@@ -337,11 +349,11 @@ fn paint_canvas(
         let spine = neck - pelvis;
         let length = spine.length();
         if length > 1.0 {
-            let centre = neck + spine * 0.24;
+            let centre = neck + spine * HEAD_CENTRE_ALONG_SPINE;
             painter.circle_stroke(
                 centre,
-                length * 0.14,
-                Stroke::new(zoom_width(tokens::BONE_WIDTH_PX * 0.8), tokens::CENTRE_SIDE),
+                length * HEAD_RADIUS_PER_SPINE,
+                Stroke::new(zoom_width(tokens::HEAD_RING_WIDTH_PX), tokens::CENTRE_SIDE),
             );
         }
     }
@@ -351,8 +363,8 @@ fn paint_canvas(
                 &painter,
                 pa,
                 pb,
-                zoom_width(tokens::BONE_WIDTH_PX) + 3.0,
-                Color32::WHITE,
+                zoom_width(tokens::BONE_WIDTH_PX) + tokens::BONE_HALO_EXTRA_WIDTH_PX,
+                tokens::HALO,
             );
             round_segment(
                 &painter,
@@ -366,34 +378,45 @@ fn paint_canvas(
 
     let next = model.next_joint();
     let selected = model.selected();
-    let font = egui::FontId::proportional(13.0);
+    let font = egui::FontId::proportional(tokens::CAPTION_TEXT_PX);
     for joint in Joint::ALL {
         let Some(p) = screen[joint.index()] else {
             continue;
         };
         let r = tokens::JOINT_DOT_RADIUS_PX;
         if selected == Some(joint) {
-            painter.circle_stroke(p, r + 6.0, Stroke::new(2.5, tokens::ACCENT));
+            painter.circle_stroke(
+                p,
+                r + tokens::SELECTED_RING_GAP_PX,
+                Stroke::new(tokens::SELECTED_RING_WIDTH_PX, tokens::ACCENT),
+            );
         }
         let fill = if next == Some(joint) {
             tokens::NEXT_JOINT
         } else {
             tokens::PLACED_JOINT
         };
-        painter.circle(p, r, fill, Stroke::new(2.0, Color32::WHITE));
+        painter.circle(
+            p,
+            r,
+            fill,
+            Stroke::new(tokens::JOINT_DOT_OUTLINE_PX, tokens::HALO),
+        );
         let galley =
             painter.layout_no_wrap(short_label(joint).to_owned(), font.clone(), tokens::INK);
+        let gap = tokens::LABEL_CHIP_GAP_PX;
         let offset = match joint.side() {
-            Side::Right => vec2(-r - 6.0 - galley.size().x, -galley.size().y * 0.5),
-            _ => vec2(r + 6.0, -galley.size().y * 0.5),
+            Side::Right => vec2(-r - gap - galley.size().x, -galley.size().y * 0.5),
+            _ => vec2(r + gap, -galley.size().y * 0.5),
         };
-        let text_rect = Rect::from_min_size(p + offset, galley.size()).expand(2.0);
+        let padding = tokens::LABEL_CHIP_PADDING_PX;
+        let text_rect = Rect::from_min_size(p + offset, galley.size()).expand(padding);
         painter.rect_filled(
             text_rect,
-            3.0,
-            Color32::from_rgba_unmultiplied(255, 255, 255, 190),
+            tokens::LABEL_CHIP_CORNER_RADIUS_PX,
+            tokens::LABEL_CHIP_FILL,
         );
-        painter.galley(text_rect.min + vec2(2.0, 2.0), galley, tokens::INK);
+        painter.galley(text_rect.min + Vec2::splat(padding), galley, tokens::INK);
     }
 
     // What a tap does now.
@@ -411,11 +434,19 @@ fn paint_canvas(
     } else {
         tokens::PLACED_JOINT
     };
-    let galley = painter.layout_no_wrap(hint, egui::FontId::proportional(16.0), Color32::WHITE);
-    let chip = Rect::from_min_size(
-        rect.min + vec2(12.0, 12.0),
-        galley.size() + vec2(20.0, 12.0),
+    let galley = painter.layout_no_wrap(
+        hint,
+        egui::FontId::proportional(tokens::HINT_CHIP_TEXT_PX),
+        tokens::TEXT_ON_FILL,
     );
-    painter.rect_filled(chip, 6.0, colour);
-    painter.galley(chip.min + vec2(10.0, 6.0), galley, Color32::WHITE);
+    let chip = Rect::from_min_size(
+        rect.min + tokens::HINT_CHIP_OFFSET,
+        galley.size() + tokens::HINT_CHIP_PADDING * 2.0,
+    );
+    painter.rect_filled(chip, tokens::HINT_CHIP_CORNER_RADIUS_PX, colour);
+    painter.galley(
+        chip.min + tokens::HINT_CHIP_PADDING,
+        galley,
+        tokens::TEXT_ON_FILL,
+    );
 }

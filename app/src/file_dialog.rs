@@ -176,7 +176,10 @@ impl FileDialog {
     pub fn ui(&mut self, ctx: &egui::Context) -> DialogOutcome {
         let mut outcome = DialogOutcome::Open;
         let modal = egui::Modal::new(egui::Id::unique("kamae-file-dialog")).show(ctx, |ui| {
-            ui.set_width(620.0_f32.min(ctx.content_rect().width() - 40.0));
+            ui.set_width(
+                tokens::FILE_DIALOG_WIDTH_PX
+                    .min(ctx.content_rect().width() - tokens::MODAL_WINDOW_MARGIN_PX),
+            );
             ui.heading(&self.title);
             ui.horizontal(|ui| {
                 if ui.button("Up").clicked()
@@ -197,7 +200,7 @@ impl FileDialog {
             });
             ui.horizontal(|ui| {
                 let field = egui::TextEdit::singleline(&mut self.path_text)
-                    .desired_width(ui.available_width() - 70.0)
+                    .desired_width(ui.available_width() - tokens::FILE_DIALOG_GO_WIDTH_PX)
                     .min_size(vec2(0.0, tokens::MIN_TARGET_PX))
                     .align(egui::Align2::LEFT_CENTER);
                 let response = ui.add(field).accessible_name("Folder or file path");
@@ -210,7 +213,10 @@ impl FileDialog {
                 }
             });
             let row_height = tokens::MIN_TARGET_PX;
-            let list_height = (ctx.content_rect().height() * 0.5).clamp(140.0, 440.0);
+            let list_height = (ctx.content_rect().height() * tokens::FILE_LIST_HEIGHT_SHARE).clamp(
+                tokens::FILE_LIST_MIN_HEIGHT_PX,
+                tokens::FILE_LIST_MAX_HEIGHT_PX,
+            );
             egui::Frame::group(ui.style()).show(ui, |ui| {
                 ui.set_min_height(list_height);
                 let mut go_to: Option<PathBuf> = None;

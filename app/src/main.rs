@@ -115,8 +115,8 @@ fn main() -> anyhow::Result<()> {
         viewport: egui::ViewportBuilder::default()
             .with_title("Kamae")
             .with_app_id("kamae")
-            .with_inner_size([1280.0, 800.0])
-            .with_min_inner_size([900.0, 600.0]),
+            .with_inner_size(kamae_app::tokens::WINDOW_INITIAL_SIZE)
+            .with_min_inner_size(kamae_app::tokens::WINDOW_MIN_SIZE),
         renderer: eframe::Renderer::Wgpu,
         ..Default::default()
     };

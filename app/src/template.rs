@@ -5,7 +5,7 @@
 use crate::canvas::{bone_colour, round_segment};
 use crate::sketch::SketchModel;
 use crate::tokens;
-use egui::{Color32, Pos2, Rect, Sense, Stroke, Vec2, pos2, vec2};
+use egui::{Pos2, Rect, Sense, Stroke, Vec2, pos2, vec2};
 use kamae_core::Joint;
 use kamae_core::joints::STICK_BONES;
 
@@ -29,6 +29,12 @@ pub fn template_position(joint: Joint) -> Pos2 {
 /// Size of the box [`template_position`] is laid out in.
 pub const TEMPLATE_SIZE: Vec2 = vec2(200.0, 420.0);
 
+/// How far above the neck the template's head is centred, in the units of [`TEMPLATE_SIZE`].
+const HEAD_ABOVE_NECK: f32 = 40.0;
+
+/// Radius of the template's head, in the units of [`TEMPLATE_SIZE`].
+const HEAD_RADIUS: f32 = 20.0;
+
 /// The accessible label of a joint's target on the template.
 pub fn template_label(joint: Joint) -> String {
     format!("Template: {}", joint.label())
@@ -39,25 +45,33 @@ pub fn template_ui(ui: &mut egui::Ui, model: &mut SketchModel) -> bool {
     // Fit the width, leaving room below for the panel's other controls; never so small that
     // neighbouring targets overlap.
     let by_width = ui.available_width() / TEMPLATE_SIZE.x;
-    let by_height = (ui.available_height() - 250.0) / TEMPLATE_SIZE.y;
-    let scale = by_width.min(by_height).clamp(0.9, 1.3);
+    let by_height = (ui.available_height() - tokens::TEMPLATE_CONTROLS_HEIGHT_PX) / TEMPLATE_SIZE.y;
+    let scale = by_width
+        .min(by_height)
+        .clamp(tokens::TEMPLATE_MIN_SCALE, tokens::TEMPLATE_MAX_SCALE);
     let size = TEMPLATE_SIZE * scale;
     let (rect, _) = ui.allocate_exact_size(vec2(ui.available_width(), size.y), Sense::hover());
     let origin = pos2(rect.center().x - size.x * 0.5, rect.top());
     let place = |j: Joint| origin + template_position(j).to_vec2() * scale;
-    let painter = ui.painter_at(rect.expand(2.0));
-    painter.rect_filled(rect, 8.0, tokens::PAPER);
+    let painter = ui.painter_at(rect.expand(tokens::TEMPLATE_OVERDRAW_PX));
+    painter.rect_filled(rect, tokens::TEMPLATE_CORNER_RADIUS_PX, tokens::PAPER);
 
     // Head and bones.
     let neck = place(Joint::Neck);
     painter.circle(
-        neck - vec2(0.0, 40.0 * scale),
-        20.0 * scale,
-        Color32::WHITE,
-        Stroke::new(3.0, tokens::CENTRE_SIDE),
+        neck - vec2(0.0, HEAD_ABOVE_NECK * scale),
+        HEAD_RADIUS * scale,
+        tokens::TEMPLATE_HEAD_FILL,
+        Stroke::new(tokens::TEMPLATE_HEAD_OUTLINE_PX, tokens::CENTRE_SIDE),
     );
     for &(a, b) in &STICK_BONES {
-        round_segment(&painter, place(a), place(b), 6.0, bone_colour(a, b));
+        round_segment(
+            &painter,
+            place(a),
+            place(b),
+            tokens::TEMPLATE_BONE_WIDTH_PX,
+            bone_colour(a, b),
+        );
     }
 
     let next = model.next_joint();
@@ -83,28 +97,35 @@ pub fn template_ui(ui: &mut egui::Ui, model: &mut SketchModel) -> bool {
         } else {
             tokens::UNPLACED_JOINT
         };
-        let radius = tokens::TEMPLATE_TARGET_RADIUS_PX * 0.62;
         if is_next {
             painter.circle_stroke(
                 centre,
-                tokens::TEMPLATE_TARGET_RADIUS_PX - 2.0,
-                Stroke::new(3.0, tokens::NEXT_JOINT.gamma_multiply(0.6)),
+                tokens::TEMPLATE_NEXT_RING_RADIUS_PX,
+                Stroke::new(
+                    tokens::TEMPLATE_NEXT_RING_WIDTH_PX,
+                    tokens::NEXT_JOINT.gamma_multiply(tokens::TEMPLATE_NEXT_RING_STRENGTH),
+                ),
             );
         }
         let outline = if response.is_pointer_button_down_on() {
             tokens::INK
         } else {
-            Color32::WHITE
+            tokens::HALO
         };
-        painter.circle(centre, radius, fill, Stroke::new(2.5, outline));
+        painter.circle(
+            centre,
+            tokens::TEMPLATE_DOT_RADIUS_PX,
+            fill,
+            Stroke::new(tokens::TEMPLATE_DOT_OUTLINE_PX, outline),
+        );
         let rank = joint.input_rank().to_string();
         painter.text(
             centre,
             egui::Align2::CENTER_CENTER,
             rank,
-            egui::FontId::proportional(12.0),
+            egui::FontId::proportional(tokens::TEMPLATE_RANK_TEXT_PX),
             if placed || is_next {
-                Color32::WHITE
+                tokens::TEXT_ON_FILL
             } else {
                 tokens::INK
             },

@@ -4,8 +4,13 @@
 //! the app looks the same, and sharp, on high-DPI screens. Colours follow the paper: the joint to
 //! place next is red, placed joints are green. Limbs use the core renderer's palette (the
 //! figure's left blue, its right orange) so that thumbnails, the 3D view and the sketch agree.
+//!
+//! The figures' own shapes, in their own units, stay with the code that draws them: the
+//! template's layout (`template::template_position`) and the sketch's head proportions.
 
 use egui::{Color32, Margin, Vec2};
+
+// Shared sizes: targets, marks, spacing and text.
 
 /// The smallest hit target for a pen or a finger, logical pixels (Apple's and Microsoft's
 /// guidance; WCAG 2.5.5).
@@ -59,6 +64,44 @@ pub const PARAGRAPH_SPACE_PX: f32 = 6.0;
 
 /// Size of hint text under the controls, logical pixels.
 pub const HINT_TEXT_PX: f32 = 13.0;
+
+// The window and egui's own widgets.
+
+/// Size of the window when the app starts, logical pixels.
+pub const WINDOW_INITIAL_SIZE: Vec2 = Vec2::new(1280.0, 800.0);
+
+/// Smallest the window can be made, logical pixels: the template, the canvas and the results
+/// still fit side by side.
+pub const WINDOW_MIN_SIZE: Vec2 = Vec2::new(900.0, 600.0);
+
+/// Padding inside a button: sides, then top and bottom, logical pixels.
+pub const BUTTON_PADDING: Vec2 = Vec2::new(14.0, 6.0);
+
+/// Length of a slider's rail, logical pixels.
+pub const SLIDER_WIDTH_PX: f32 = 150.0;
+
+/// Thickness of a slider's rail, logical pixels.
+pub const SLIDER_RAIL_HEIGHT_PX: f32 = 6.0;
+
+/// Side of a checkbox or radio button, logical pixels.
+pub const CHECKBOX_SIDE_PX: f32 = 22.0;
+
+/// Side of a checkbox's tick area or a radio button's dot, logical pixels.
+pub const CHECKBOX_INNER_SIDE_PX: f32 = 12.0;
+
+/// Tallest a combo box's list grows before it scrolls, logical pixels.
+pub const COMBO_MAX_HEIGHT_PX: f32 = 300.0;
+
+/// Size of headings, logical pixels.
+pub const HEADING_TEXT_PX: f32 = 20.0;
+
+/// Size of egui's small text, logical pixels.
+pub const SMALL_TEXT_PX: f32 = 12.0;
+
+/// Size of monospace text, logical pixels.
+pub const MONOSPACE_TEXT_PX: f32 = 14.0;
+
+// The panels and modals: toolbar, status bar, canvas zoom buttons, results, About.
 
 /// Inner margin of the toolbar: sides, then top and bottom, logical pixels.
 pub const TOOLBAR_MARGIN: Margin = Margin::symmetric(10, 6);
@@ -179,6 +222,182 @@ pub const ABOUT_KEY_SPACE_PX: f32 = 2.0;
 /// Size of a key in the About box's table, logical pixels.
 pub const ABOUT_KEY_TEXT_PX: f32 = 12.5;
 
+// The sketch canvas: grid, bones, joints, labels and the hint chip.
+
+/// Spacing of the canvas's grid lines, canvas units.
+pub const GRID_STEP_UNITS: f32 = 40.0;
+
+/// Closest the grid lines get on screen before the grid is hidden (zoomed far out), logical
+/// pixels.
+pub const GRID_MIN_STEP_PX: f32 = 12.0;
+
+/// Width of the canvas's grid lines, logical pixels.
+pub const GRID_STROKE_WIDTH_PX: f32 = HAIRLINE_PX;
+
+/// Smallest factor the canvas's zoom scales a line's width by (line widths follow the square
+/// root of the zoom, so a zoomed-out sketch stays legible and a zoomed-in one stays light).
+pub const ZOOMED_WIDTH_MIN_FACTOR: f32 = 0.5;
+
+/// Largest factor the canvas's zoom scales a line's width by.
+pub const ZOOMED_WIDTH_MAX_FACTOR: f32 = 2.0;
+
+/// Width of the selected result's bones laid over the sketch, logical pixels (at zoom 1).
+pub const MATCH_OVERLAY_WIDTH_PX: f32 = BONE_WIDTH_PX * 2.2;
+
+/// How strong the selected result laid over the sketch is, as a factor on its bones' colours:
+/// faint, so the sketch stays in front.
+pub const MATCH_OVERLAY_STRENGTH: f32 = 0.35;
+
+/// Width of the ring drawn for the sketch's head, logical pixels (at zoom 1).
+pub const HEAD_RING_WIDTH_PX: f32 = BONE_WIDTH_PX * 0.8;
+
+/// How much wider the light halo under each bone of the sketch is than the bone, logical
+/// pixels: it keeps bones apart where they cross.
+pub const BONE_HALO_EXTRA_WIDTH_PX: f32 = 3.0;
+
+/// Space between a joint dot and the ring around the selected joint, logical pixels.
+pub const SELECTED_RING_GAP_PX: f32 = 6.0;
+
+/// Width of the ring around the selected joint, logical pixels.
+pub const SELECTED_RING_WIDTH_PX: f32 = 2.5;
+
+/// Width of a joint dot's outline on the canvas, logical pixels.
+pub const JOINT_DOT_OUTLINE_PX: f32 = 2.0;
+
+/// Space between a joint dot and its label chip, logical pixels.
+pub const LABEL_CHIP_GAP_PX: f32 = 6.0;
+
+/// Space between a joint's label and the sides of its chip, logical pixels.
+pub const LABEL_CHIP_PADDING_PX: f32 = 2.0;
+
+/// Corner radius of a joint's label chip, logical pixels.
+pub const LABEL_CHIP_CORNER_RADIUS_PX: f32 = 3.0;
+
+/// Size of text drawn over the canvas and the 3D view (the joints' labels, the view's angles),
+/// logical pixels.
+pub const CAPTION_TEXT_PX: f32 = 13.0;
+
+/// Distance of the hint chip ("Tap to place: …") from the canvas's top-left corner, logical
+/// pixels.
+pub const HINT_CHIP_OFFSET: Vec2 = Vec2::new(12.0, 12.0);
+
+/// Space between the hint chip's text and its sides: sides, then top and bottom, logical
+/// pixels.
+pub const HINT_CHIP_PADDING: Vec2 = Vec2::new(10.0, 6.0);
+
+/// Corner radius of the hint chip, logical pixels.
+pub const HINT_CHIP_CORNER_RADIUS_PX: f32 = 6.0;
+
+/// Size of the hint chip's text, logical pixels.
+pub const HINT_CHIP_TEXT_PX: f32 = 16.0;
+
+// The template figure.
+
+/// Height of the template panel's controls under the figure, kept free when the figure is
+/// scaled, logical pixels.
+pub const TEMPLATE_CONTROLS_HEIGHT_PX: f32 = 250.0;
+
+/// Smallest scale of the template figure: smaller, neighbouring joint targets would overlap.
+pub const TEMPLATE_MIN_SCALE: f32 = 0.9;
+
+/// Largest scale of the template figure.
+pub const TEMPLATE_MAX_SCALE: f32 = 1.3;
+
+/// How far the template's drawing may reach past its box (the outlines of the joints at its
+/// edges), logical pixels.
+pub const TEMPLATE_OVERDRAW_PX: f32 = 2.0;
+
+/// Corner radius of the template figure's paper, logical pixels.
+pub const TEMPLATE_CORNER_RADIUS_PX: f32 = 8.0;
+
+/// Width of the template's head outline, logical pixels.
+pub const TEMPLATE_HEAD_OUTLINE_PX: f32 = 3.0;
+
+/// Width of the template's bones, logical pixels.
+pub const TEMPLATE_BONE_WIDTH_PX: f32 = 6.0;
+
+/// Radius of a joint's dot on the template, logical pixels (inside its larger target).
+pub const TEMPLATE_DOT_RADIUS_PX: f32 = TEMPLATE_TARGET_RADIUS_PX * 0.62;
+
+/// Width of a joint dot's outline on the template, logical pixels.
+pub const TEMPLATE_DOT_OUTLINE_PX: f32 = 2.5;
+
+/// Radius of the ring around the template's next joint, logical pixels (just inside its
+/// target).
+pub const TEMPLATE_NEXT_RING_RADIUS_PX: f32 = TEMPLATE_TARGET_RADIUS_PX - 2.0;
+
+/// Width of the ring around the template's next joint, logical pixels.
+pub const TEMPLATE_NEXT_RING_WIDTH_PX: f32 = 3.0;
+
+/// How strong the ring around the template's next joint is, as a factor on [`NEXT_JOINT`].
+pub const TEMPLATE_NEXT_RING_STRENGTH: f32 = 0.6;
+
+/// Size of the input rank written on each of the template's joints, logical pixels.
+pub const TEMPLATE_RANK_TEXT_PX: f32 = 12.0;
+
+// The 3D view.
+
+/// The share of the 3D view's shorter side the figure's bounding sphere spans at zoom 1 (also
+/// in exports).
+pub const VIEWER_FIGURE_SHARE: f32 = 0.94;
+
+/// Width of the 3D figure's outline, metres: it scales with the figure, between
+/// [`VIEWER_OUTLINE_MIN_PX`] and [`VIEWER_OUTLINE_MAX_PX`].
+pub const VIEWER_OUTLINE_M: f32 = 0.008;
+
+/// Thinnest the 3D figure's outline is, logical pixels.
+pub const VIEWER_OUTLINE_MIN_PX: f32 = HAIRLINE_PX;
+
+/// Thickest the 3D figure's outline is, logical pixels.
+pub const VIEWER_OUTLINE_MAX_PX: f32 = 4.0;
+
+/// Smallest width of a limb, and radius of the head, in the 3D view, logical pixels: a figure
+/// seen from far away stays visible.
+pub const VIEWER_MIN_MARK_PX: f32 = 1.0;
+
+/// Brightness of the 3D figure's farthest parts, as a factor on their colours: nearer parts
+/// are brighter, up to 1 (this plus [`VIEWER_DEPTH_BRIGHTNESS_RANGE`]).
+pub const VIEWER_FAR_BRIGHTNESS: f32 = 0.72;
+
+/// How much brighter the 3D figure's nearest parts are than its farthest.
+pub const VIEWER_DEPTH_BRIGHTNESS_RANGE: f32 = 0.28;
+
+/// Width of the sketch's bones laid over the 3D view, logical pixels.
+pub const SKETCH_OVERLAY_BONE_WIDTH_PX: f32 = 3.0;
+
+/// Radius of the sketch's joints laid over the 3D view, logical pixels.
+pub const SKETCH_OVERLAY_JOINT_RADIUS_PX: f32 = 5.0;
+
+/// Width of the outline of the sketch's joints laid over the 3D view, logical pixels.
+pub const SKETCH_OVERLAY_JOINT_OUTLINE_PX: f32 = 1.5;
+
+/// Distance of the 3D view's caption (its angles) from the view's bottom-left corner, logical
+/// pixels.
+pub const VIEWER_CAPTION_INSET_PX: f32 = 10.0;
+
+/// How strong the 3D view's caption is, as a factor on [`INK`].
+pub const VIEWER_CAPTION_STRENGTH: f32 = 0.7;
+
+// The file dialog.
+
+/// Widest the file dialog is, logical pixels.
+pub const FILE_DIALOG_WIDTH_PX: f32 = 620.0;
+
+/// Width kept beside the file dialog's path field for its "Go" button, logical pixels.
+pub const FILE_DIALOG_GO_WIDTH_PX: f32 = 70.0;
+
+/// The share of the window's height the file dialog's listing takes, between
+/// [`FILE_LIST_MIN_HEIGHT_PX`] and [`FILE_LIST_MAX_HEIGHT_PX`].
+pub const FILE_LIST_HEIGHT_SHARE: f32 = 0.5;
+
+/// Shortest the file dialog's listing is, logical pixels.
+pub const FILE_LIST_MIN_HEIGHT_PX: f32 = 140.0;
+
+/// Tallest the file dialog's listing is, logical pixels.
+pub const FILE_LIST_MAX_HEIGHT_PX: f32 = 440.0;
+
+// Colours.
+
 /// The joint the next tap places (the paper's red).
 pub const NEXT_JOINT: Color32 = Color32::from_rgb(222, 45, 38);
 /// A placed joint (the paper's green).
@@ -202,6 +421,28 @@ pub const ACCENT: Color32 = Color32::from_rgb(44, 110, 200);
 /// Warnings and errors.
 pub const WARNING: Color32 = Color32::from_rgb(176, 60, 20);
 
+/// The background behind the side panels.
+pub const PANEL_BACKGROUND: Color32 = Color32::from_rgb(240, 238, 234);
+/// The background of windows and modals.
+pub const WINDOW_BACKGROUND: Color32 = Color32::from_rgb(250, 249, 246);
+/// The background of text fields and plots.
+pub const FIELD_BACKGROUND: Color32 = Color32::from_rgb(255, 255, 255);
+/// Text on a coloured fill: the selection, the canvas's hint chip, the template's ranks.
+pub const TEXT_ON_FILL: Color32 = Color32::WHITE;
+/// A result card (the pressed card takes [`PANEL`]).
+pub const CARD_FILL: Color32 = Color32::WHITE;
+/// The light outline that sets a mark apart from what is under it: the halo under the sketch's
+/// bones and the outlines of joint dots.
+pub const HALO: Color32 = Color32::WHITE;
+/// The inside of the template's head.
+pub const TEMPLATE_HEAD_FILL: Color32 = Color32::WHITE;
+/// The canvas's grid lines: barely there.
+pub const GRID_LINE: Color32 = Color32::from_rgba_unmultiplied_const(0, 0, 0, 14);
+/// A joint's label chip on the canvas: light, so the sketch shows through a little.
+pub const LABEL_CHIP_FILL: Color32 = Color32::from_rgba_unmultiplied_const(255, 255, 255, 190);
+/// The sketch laid over the 3D view: dark, slightly see-through.
+pub const SKETCH_OVERLAY_INK: Color32 = Color32::from_rgba_unmultiplied_const(30, 30, 36, 200);
+
 /// Colour of a limb on the given side of the figure.
 pub fn side_colour(side: kamae_core::joints::Side) -> Color32 {
     match side {
@@ -219,29 +460,29 @@ pub fn apply_style(ctx: &egui::Context) {
     ctx.all_styles_mut(|style| {
         style.visuals = egui::Visuals::light();
         let spacing = &mut style.spacing;
-        spacing.interact_size = Vec2::new(MIN_TARGET_PX, MIN_TARGET_PX);
-        spacing.button_padding = Vec2::new(14.0, 6.0);
+        spacing.interact_size = MIN_TARGET;
+        spacing.button_padding = BUTTON_PADDING;
         spacing.item_spacing = Vec2::new(GAP_PX, GAP_PX);
-        spacing.slider_width = 150.0;
-        spacing.slider_rail_height = 6.0;
-        spacing.icon_width = 22.0;
-        spacing.icon_width_inner = 12.0;
-        spacing.combo_height = 300.0;
+        spacing.slider_width = SLIDER_WIDTH_PX;
+        spacing.slider_rail_height = SLIDER_RAIL_HEIGHT_PX;
+        spacing.icon_width = CHECKBOX_SIDE_PX;
+        spacing.icon_width_inner = CHECKBOX_INNER_SIDE_PX;
+        spacing.combo_height = COMBO_MAX_HEIGHT_PX;
         // Scroll bars wide enough for a finger, always shown: nothing depends on hover.
         spacing.scroll = egui::style::ScrollStyle::solid();
         spacing.scroll.bar_width = SCROLL_BAR_WIDTH_PX;
         for (text_style, font) in style.text_styles.iter_mut() {
             font.size = match text_style {
-                egui::TextStyle::Heading => 20.0,
-                egui::TextStyle::Small => 12.0,
-                egui::TextStyle::Monospace => 14.0,
+                egui::TextStyle::Heading => HEADING_TEXT_PX,
+                egui::TextStyle::Small => SMALL_TEXT_PX,
+                egui::TextStyle::Monospace => MONOSPACE_TEXT_PX,
                 _ => BODY_TEXT_PX,
             };
         }
         style.visuals.selection.bg_fill = ACCENT;
-        style.visuals.selection.stroke = egui::Stroke::new(1.0, Color32::WHITE);
-        style.visuals.panel_fill = Color32::from_rgb(240, 238, 234);
-        style.visuals.window_fill = Color32::from_rgb(250, 249, 246);
-        style.visuals.extreme_bg_color = Color32::from_rgb(255, 255, 255);
+        style.visuals.selection.stroke = egui::Stroke::new(HAIRLINE_PX, TEXT_ON_FILL);
+        style.visuals.panel_fill = PANEL_BACKGROUND;
+        style.visuals.window_fill = WINDOW_BACKGROUND;
+        style.visuals.extreme_bg_color = FIELD_BACKGROUND;
     });
 }

@@ -43,6 +43,12 @@ impl Viewer {
     pub const MAX_ZOOM: f32 = 6.0;
     /// Degrees of orbit per logical pixel dragged.
     pub const DEGREES_PER_PX: f32 = 0.5;
+    /// Logical pixels of wheel scroll that zoom by a factor of e.
+    pub const WHEEL_PX_PER_E_ZOOM: f32 = 200.0;
+    /// Radius given to each major joint when the figure's bounding sphere is found, metres.
+    const JOINT_RADIUS_M: f32 = 0.03;
+    /// Smallest radius of the bounding sphere, metres: a degenerate figure still frames.
+    const MIN_RADIUS_M: f32 = 0.1;
 
     /// The viewer for pose `pose`, starting at `fitted` (the re-ranking's fitted view) when
     /// given, else at view index `view` of the database's view set.
@@ -61,7 +67,7 @@ impl Viewer {
             .iter()
             .flat_map(|l| [(l.start, l.radius), (l.end, l.radius)])
             .chain(figure.head)
-            .chain(joints.iter().map(|&j| (j, 0.03)))
+            .chain(joints.iter().map(|&j| (j, Self::JOINT_RADIUS_M)))
             .collect();
         let (lo, hi) = points.iter().fold(
             (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
@@ -76,7 +82,7 @@ impl Viewer {
             .iter()
             .map(|&(p, r)| p.distance(centre) + r)
             .fold(0.0f32, f32::max)
-            .max(0.1);
+            .max(Self::MIN_RADIUS_M);
         Some(Viewer {
             pose,
             mirrored: false,
@@ -108,7 +114,7 @@ impl Viewer {
     /// The framing of the current view in a `width` × `height` image (pixels).
     pub fn framing(&self, width: f32, height: f32) -> Framing {
         let camera = self.view.camera();
-        let scale = self.zoom * 0.5 * width.min(height) * 0.94 / self.radius;
+        let scale = self.zoom * 0.5 * width.min(height) * tokens::VIEWER_FIGURE_SHARE / self.radius;
         let offset = Vec2::new(width, height) * 0.5 - camera.project(self.centre) * scale;
         Framing {
             camera,
@@ -199,20 +205,23 @@ fn paint_figure(painter: &egui::Painter, rect: Rect, viewer: &Viewer) {
             (lo.min(*d), hi.max(*d))
         });
     let span = (hi - lo).max(1e-3);
-    let outline_px = (framing.scale * 0.008).clamp(1.0, 4.0);
+    let outline_px = (framing.scale * tokens::VIEWER_OUTLINE_M)
+        .clamp(tokens::VIEWER_OUTLINE_MIN_PX, tokens::VIEWER_OUTLINE_MAX_PX);
     for (depth, item) in &items {
-        let brightness = 0.72 + 0.28 * ((depth - lo) / span).clamp(0.0, 1.0);
+        let nearness = ((depth - lo) / span).clamp(0.0, 1.0);
+        let brightness =
+            tokens::VIEWER_FAR_BRIGHTNESS + tokens::VIEWER_DEPTH_BRIGHTNESS_RANGE * nearness;
         match *item {
             Item::Limb(a, b, radius, side) => {
                 let (a, b) = (to_screen(a), to_screen(b));
-                let width = (2.0 * radius * framing.scale).max(1.0);
+                let width = (2.0 * radius * framing.scale).max(tokens::VIEWER_MIN_MARK_PX);
                 round_segment(painter, a, b, width + 2.0 * outline_px, tokens::INK);
                 let colour = tokens::side_colour(side);
                 round_segment(painter, a, b, width, scale_colour(colour, brightness));
             }
             Item::Head(c, r) => {
                 let c = to_screen(c);
-                let r = (r * framing.scale).max(1.0);
+                let r = (r * framing.scale).max(tokens::VIEWER_MIN_MARK_PX);
                 painter.circle_filled(c, r + outline_px, tokens::INK);
                 painter.circle_filled(c, r, scale_colour(tokens::CENTRE_SIDE, brightness));
             }
@@ -237,18 +246,23 @@ fn paint_sketch_overlay(painter: &egui::Painter, rect: Rect, viewer: &Viewer, sk
         let q = framing.offset + back.apply(p) * framing.scale;
         rect.min + vec2(q.x, q.y)
     };
-    let ink = Color32::from_rgba_unmultiplied(30, 30, 36, 200);
     for &(a, b) in &kamae_core::joints::STICK_BONES {
         if let (Some(pa), Some(pb)) = (sketch[a.index()], sketch[b.index()]) {
-            round_segment(painter, to_screen(pa), to_screen(pb), 3.0, ink);
+            round_segment(
+                painter,
+                to_screen(pa),
+                to_screen(pb),
+                tokens::SKETCH_OVERLAY_BONE_WIDTH_PX,
+                tokens::SKETCH_OVERLAY_INK,
+            );
         }
     }
     for p in sketch.iter().flatten() {
         painter.circle(
             to_screen(*p),
-            5.0,
+            tokens::SKETCH_OVERLAY_JOINT_RADIUS_PX,
             tokens::PLACED_JOINT,
-            Stroke::new(1.5, Color32::WHITE),
+            Stroke::new(tokens::SKETCH_OVERLAY_JOINT_OUTLINE_PX, tokens::HALO),
         );
     }
 }
@@ -270,7 +284,7 @@ pub fn viewer_ui(ui: &mut egui::Ui, viewer: &mut Viewer, sketch: Option<&Sketch>
         }
         if response.contains_pointer() {
             let (zoom, scroll) = ui.input(|i| (i.zoom_delta(), i.smooth_scroll_delta().y));
-            let wheel = (scroll / 200.0).exp();
+            let wheel = (scroll / Viewer::WHEEL_PX_PER_E_ZOOM).exp();
             viewer.zoom = (viewer.zoom * zoom * wheel).clamp(Viewer::MIN_ZOOM, Viewer::MAX_ZOOM);
         }
     }
@@ -278,7 +292,7 @@ pub fn viewer_ui(ui: &mut egui::Ui, viewer: &mut Viewer, sketch: Option<&Sketch>
         return;
     }
     let painter = ui.painter_at(rect);
-    painter.rect_filled(rect, 6.0, tokens::PAPER);
+    painter.rect_filled(rect, tokens::CARD_CORNER_RADIUS_PX, tokens::PAPER);
     paint_figure(&painter, rect, viewer);
     if let Some(sketch) = sketch {
         paint_sketch_overlay(&painter, rect, viewer, sketch);
@@ -288,11 +302,15 @@ pub fn viewer_ui(ui: &mut egui::Ui, viewer: &mut Viewer, sketch: Option<&Sketch>
         viewer.view.azimuth_deg, viewer.view.elevation_deg
     );
     painter.text(
-        rect.left_bottom() + vec2(10.0, -10.0),
+        rect.left_bottom()
+            + vec2(
+                tokens::VIEWER_CAPTION_INSET_PX,
+                -tokens::VIEWER_CAPTION_INSET_PX,
+            ),
         egui::Align2::LEFT_BOTTOM,
         caption,
-        egui::FontId::proportional(13.0),
-        tokens::INK.gamma_multiply(0.7),
+        egui::FontId::proportional(tokens::CAPTION_TEXT_PX),
+        tokens::INK.gamma_multiply(tokens::VIEWER_CAPTION_STRENGTH),
     );
 }
 

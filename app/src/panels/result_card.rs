@@ -56,14 +56,14 @@ impl ResultCard<'_> {
         let painter = ui.painter_at(rect);
         let (fill, stroke) = if self.selected {
             (
-                Color32::WHITE,
+                tokens::CARD_FILL,
                 Stroke::new(tokens::CARD_SELECTED_STROKE_PX, tokens::ACCENT),
             )
         } else if response.is_pointer_button_down_on() {
             (tokens::PANEL, Stroke::new(tokens::HAIRLINE_PX, tokens::INK))
         } else {
             (
-                Color32::WHITE,
+                tokens::CARD_FILL,
                 Stroke::new(tokens::HAIRLINE_PX, tokens::PANEL),
             )
         };
