@@ -8,6 +8,7 @@ use crate::tokens;
 use egui::{Color32, Pos2, Rect, Sense, Stroke, vec2};
 use glam::{Vec2, Vec3};
 use kamae_core::align::{Similarity, overlay_on_sketch};
+use kamae_core::fit::MAX_ELEVATION_DEG;
 use kamae_core::render::{Figure, Framing, RenderStyle, render_framed};
 use kamae_core::view::View;
 use kamae_core::{Database, JOINT_COUNT, Sketch};
@@ -107,8 +108,8 @@ impl Viewer {
     pub fn orbit(&mut self, delta: egui::Vec2) {
         let az = self.view.azimuth_deg - delta.x * Self::DEGREES_PER_PX;
         self.view.azimuth_deg = az.rem_euclid(360.0);
-        self.view.elevation_deg =
-            (self.view.elevation_deg + delta.y * Self::DEGREES_PER_PX).clamp(-89.0, 89.0);
+        self.view.elevation_deg = (self.view.elevation_deg + delta.y * Self::DEGREES_PER_PX)
+            .clamp(-MAX_ELEVATION_DEG, MAX_ELEVATION_DEG);
     }
 
     /// The framing of the current view in a `width` × `height` image (pixels).
@@ -356,6 +357,11 @@ mod tests {
         assert_ne!(viewer.view, viewer.start);
         viewer.reset();
         assert_eq!(viewer.view, viewer.start);
+        viewer.orbit(vec2(0.0, 1e4));
+        assert_eq!(viewer.view.elevation_deg, MAX_ELEVATION_DEG);
+        viewer.orbit(vec2(0.0, -1e5));
+        assert_eq!(viewer.view.elevation_deg, -MAX_ELEVATION_DEG);
+        viewer.reset();
         let png = viewer.render_png(64, 48).unwrap();
         assert_eq!(&png[1..4], b"PNG");
         assert!(viewer.render(0, 10).is_err());
