@@ -2,11 +2,20 @@
 //! wheel to zoom and pan, with an optional reference image underneath and the selected result
 //! laid over the sketch.
 //!
-//! Input is pen, touch and mouse alike: a tap (press and release) places a joint; a press on a
-//! placed joint that moves drags it; a press on empty canvas that moves places the next joint
-//! there and drags it. Two fingers pinch and pan; so do the wheel (pan) and Ctrl + wheel (zoom);
-//! the secondary and middle mouse buttons pan too. Nothing depends on hover, and the canvas sits
-//! in no scroll area, so a drag never scrolls.
+//! Input is pen, touch and mouse alike, read from the pointer and touch events egui delivers,
+//! in order, rather than from the per-frame pointer state, so every press and release counts
+//! however short the press (both in one frame included) and however quickly taps follow. A tap
+//! (press and release within egui's `max_click_dist`) farther than
+//! [`tokens::JOINT_HIT_RADIUS_PX`] from every placed joint places the next joint where the
+//! press began; a tap on a placed joint selects it; a press on a placed joint that moves drags
+//! it; a press on empty canvas that moves places the next joint there and drags it. Only
+//! events over the canvas count, and only where no window, menu, modal or widget (the zoom
+//! buttons) lies above it. A touch that starts while another pointer or touch is down (a
+//! second finger of a pinch, a palm) cancels the tap in progress and is never one itself.
+//! Two fingers pinch and pan; so do the wheel (pan) and Ctrl + wheel (zoom); the secondary and
+//! middle mouse buttons pan too. With a mouse or a hovering pen, the joint a press would grab
+//! is highlighted and the cursor shows a grab hand; nothing else depends on hover, and the
+//! canvas sits in no scroll area, so a drag never scrolls.
 
 use crate::sketch::SketchModel;
 use crate::tokens;
@@ -67,10 +76,32 @@ pub enum CanvasGesture {
     /// Nothing.
     #[default]
     Idle,
+    /// The primary button (pen, finger or mouse) is down and has not moved far enough to drag:
+    /// released now, it is a tap.
+    Pressed {
+        /// Where the press began, canvas space.
+        origin: glam::Vec2,
+        /// Where the press began, on screen.
+        origin_screen: Pos2,
+        /// The placed joint the press began on, if any.
+        joint: Option<Joint>,
+    },
     /// Dragging a joint.
     Joint(Joint),
     /// Two-finger pinch, or a pan with the secondary or middle button.
     Navigate,
+    /// A press that does nothing until it ends: it began outside the canvas or under a widget
+    /// over it, or it moved on empty canvas with every joint placed.
+    Inert,
+}
+
+/// The canvas's input state kept between frames.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CanvasInput {
+    /// The gesture in progress.
+    pub gesture: CanvasGesture,
+    /// Touches down now (from `Event::Touch`), on any device.
+    pub touches_down: u32,
 }
 
 /// A reference image shown under the sketch.
@@ -106,8 +137,8 @@ pub struct CanvasParams<'a> {
     pub model: &'a mut SketchModel,
     /// Zoom and pan.
     pub transform: &'a mut CanvasTransform,
-    /// The gesture in progress (kept between frames).
-    pub gesture: &'a mut CanvasGesture,
+    /// The gesture in progress and the touches down (kept between frames).
+    pub input: &'a mut CanvasInput,
     /// The reference image and its opacity.
     pub reference: Option<(&'a ReferenceImage, f32)>,
     /// The selected result's ten joints laid over the sketch, canvas space.
@@ -165,7 +196,7 @@ pub fn canvas_ui(ui: &mut egui::Ui, params: CanvasParams<'_>) -> CanvasOutcome {
     let CanvasParams {
         model,
         transform,
-        gesture,
+        input,
         reference,
         overlay,
     } = params;
@@ -181,6 +212,28 @@ pub fn canvas_ui(ui: &mut egui::Ui, params: CanvasParams<'_>) -> CanvasOutcome {
         rect,
         view_changed: false,
     };
+
+    // Taps, joint drags and the end of pans, from the events in the order they came, so that a
+    // press and release within one frame count like a slow tap.
+    let reach = tokens::JOINT_HIT_RADIUS_PX / transform.zoom;
+    let events = ui.input(|i| i.events.clone());
+    let max_click_dist = ui.ctx().options(|o| o.input_options.max_click_dist);
+    let covered = CoveredAreas::new(ui, response.interact_rect);
+    for event in &events {
+        handle_event(
+            event,
+            &mut EventTarget {
+                model,
+                transform: *transform,
+                rect,
+                input,
+                covered: &covered,
+                reach,
+                max_click_dist,
+            },
+        );
+    }
+    let gesture = &mut input.gesture;
 
     // Zoom and pan: two fingers, the wheel (pan), Ctrl + wheel (zoom), secondary/middle drag.
     let (multi_touch, zoom_delta, scroll_delta, hover) = ui.input(|i| {
@@ -211,62 +264,198 @@ pub fn canvas_ui(ui: &mut egui::Ui, params: CanvasParams<'_>) -> CanvasOutcome {
         || response.dragged_by(egui::PointerButton::Middle))
         && !response.drag_started()
     {
-        *gesture = CanvasGesture::Navigate;
         transform.pan += response.drag_delta();
     }
     outcome.view_changed = *transform != before_view;
 
-    // Placing and moving joints with the primary button (pen, finger or mouse).
-    let reach = tokens::JOINT_HIT_RADIUS_PX / transform.zoom;
-    if response.clicked()
-        && *gesture == CanvasGesture::Idle
-        && let Some(pos) = response.interact_pointer_pos()
-    {
-        let p = transform.to_canvas(rect, pos);
-        match model.joint_near(p, reach) {
-            Some(joint) => model.select(joint),
-            None => {
-                model.place_next(p);
-            }
+    // Hover (mouse and hovering pens): the joint a press would grab highlights, and the cursor
+    // shows that it can be grabbed.
+    let hovered = match *gesture {
+        CanvasGesture::Joint(joint) => {
+            ui.ctx().set_cursor_icon(egui::CursorIcon::Grabbing);
+            Some(joint)
         }
-    }
-    if response.drag_started_by(egui::PointerButton::Primary) && multi_touch.is_none() {
-        let origin = ui.input(|i| i.pointer.press_origin());
-        if let Some(origin) = origin {
-            let p = transform.to_canvas(rect, origin);
-            model.begin_gesture();
-            let joint = match model.joint_near(p, reach) {
-                Some(joint) => Some(joint),
-                None => model.place_next(p),
-            };
-            match joint {
-                Some(joint) => {
-                    model.select(joint);
-                    *gesture = CanvasGesture::Joint(joint);
-                }
-                None => model.end_gesture(),
-            }
-        }
-    }
-    if let CanvasGesture::Joint(joint) = *gesture {
-        if response.dragged_by(egui::PointerButton::Primary) {
-            if let Some(pos) = response.interact_pointer_pos() {
-                model.drag_to(joint, transform.to_canvas(rect, pos));
-            }
-        } else {
-            model.end_gesture();
-            *gesture = CanvasGesture::Idle;
-        }
-    }
-    if *gesture == CanvasGesture::Navigate && !response.dragged() && multi_touch.is_none() {
-        *gesture = CanvasGesture::Idle;
-    }
+        CanvasGesture::Idle => hover
+            .filter(|&pos| covered.lets_through(pos))
+            .and_then(|pos| model.joint_near(transform.to_canvas(rect, pos), reach))
+            .inspect(|_| ui.ctx().set_cursor_icon(egui::CursorIcon::Grab)),
+        _ => None,
+    };
     if !ui.is_rect_visible(rect) {
         return outcome;
     }
 
-    paint_canvas(ui, rect, model, transform, reference, overlay);
+    paint_canvas(ui, rect, model, transform, reference, overlay, hovered);
     outcome
+}
+
+/// Where, over the canvas, input belongs to something else: a window, menu or modal above the
+/// canvas's layer, or a widget drawn over it (the zoom buttons).
+struct CoveredAreas {
+    /// The canvas's layer.
+    layer: egui::LayerId,
+    /// The canvas's own interaction rect.
+    canvas: Rect,
+    /// The interactive widgets of the last pass other than the canvas (and what contains it).
+    widgets: Vec<Rect>,
+    /// The context, to ask for the layer at a position.
+    ctx: egui::Context,
+}
+
+impl CoveredAreas {
+    fn new(ui: &egui::Ui, canvas: Rect) -> CoveredAreas {
+        // Widgets from the last pass: this pass's zoom buttons are laid out after the canvas.
+        // The canvas's own rect (and any container as large) is not a widget over it.
+        let mut widgets = ui.ctx().interactive_rects_last_pass();
+        widgets.retain(|w| w.intersects(canvas) && !w.expand(1.0).contains_rect(canvas));
+        CoveredAreas {
+            layer: ui.layer_id(),
+            canvas,
+            widgets,
+            ctx: ui.ctx().clone(),
+        }
+    }
+
+    /// True if input at `pos` is the canvas's: inside it, and nothing lies above it there.
+    fn lets_through(&self, pos: Pos2) -> bool {
+        self.canvas.contains(pos)
+            && self.ctx.layer_id_at(pos).is_none_or(|l| l == self.layer)
+            && !self.widgets.iter().any(|w| w.contains(pos))
+    }
+}
+
+/// What one input event acts on.
+struct EventTarget<'a, 'b> {
+    model: &'a mut SketchModel,
+    transform: CanvasTransform,
+    rect: Rect,
+    input: &'a mut CanvasInput,
+    covered: &'b CoveredAreas,
+    /// How near a placed joint a press must begin to grab it, canvas units.
+    reach: f32,
+    /// How far a press may move and still be a tap, logical pixels.
+    max_click_dist: f32,
+}
+
+/// Applies one pointer or touch event to the sketch and the gesture in progress.
+///
+/// Touch screens send both `Event::Touch` and, for the first touch, pointer events that mimic a
+/// mouse (egui-winit and eframe's web backend do); taps come from the pointer events and the
+/// touch events count the fingers, so that a second finger or a palm cancels the tap.
+fn handle_event(event: &egui::Event, target: &mut EventTarget<'_, '_>) {
+    use egui::{Event, PointerButton, TouchPhase};
+    let EventTarget {
+        model,
+        transform,
+        rect,
+        input,
+        covered,
+        reach,
+        max_click_dist,
+    } = target;
+    match *event {
+        Event::Touch { phase, .. } => match phase {
+            TouchPhase::Start => {
+                // Another pointer or touch is down: this is a pinch or a palm, never a tap.
+                if input.touches_down > 0 || input.gesture != CanvasGesture::Idle {
+                    if let CanvasGesture::Joint(_) = input.gesture {
+                        model.end_gesture();
+                    }
+                    input.gesture = CanvasGesture::Navigate;
+                }
+                input.touches_down += 1;
+            }
+            TouchPhase::Move => {}
+            TouchPhase::End | TouchPhase::Cancel => {
+                input.touches_down = input.touches_down.saturating_sub(1);
+            }
+        },
+        Event::PointerButton {
+            pos,
+            button: PointerButton::Primary,
+            pressed: true,
+            ..
+        } => {
+            input.gesture = if input.touches_down > 1 {
+                CanvasGesture::Navigate
+            } else if !covered.lets_through(pos) {
+                CanvasGesture::Inert
+            } else {
+                let origin = transform.to_canvas(*rect, pos);
+                CanvasGesture::Pressed {
+                    origin,
+                    origin_screen: pos,
+                    joint: model.joint_near(origin, *reach),
+                }
+            };
+        }
+        Event::PointerButton {
+            pos,
+            button: PointerButton::Secondary | PointerButton::Middle,
+            pressed: true,
+            ..
+        } if input.gesture == CanvasGesture::Idle && covered.lets_through(pos) => {
+            input.gesture = CanvasGesture::Navigate;
+        }
+        Event::PointerMoved(pos) => match input.gesture {
+            CanvasGesture::Pressed {
+                origin,
+                origin_screen,
+                joint,
+            } if pos.distance(origin_screen) > *max_click_dist => {
+                // A press that moves drags the joint it began on, or places the next joint
+                // where it began and drags that.
+                model.begin_gesture();
+                match joint.or_else(|| model.place_next(origin)) {
+                    Some(joint) => {
+                        model.select(joint);
+                        model.drag_to(joint, transform.to_canvas(*rect, pos));
+                        input.gesture = CanvasGesture::Joint(joint);
+                    }
+                    None => {
+                        model.end_gesture();
+                        input.gesture = CanvasGesture::Inert;
+                    }
+                }
+            }
+            CanvasGesture::Joint(joint) => model.drag_to(joint, transform.to_canvas(*rect, pos)),
+            _ => {}
+        },
+        Event::PointerButton {
+            button,
+            pressed: false,
+            ..
+        } => match input.gesture {
+            CanvasGesture::Pressed { origin, joint, .. } if button == PointerButton::Primary => {
+                match joint {
+                    Some(joint) => model.select(joint),
+                    None => {
+                        model.place_next(origin);
+                    }
+                }
+                input.gesture = CanvasGesture::Idle;
+            }
+            CanvasGesture::Joint(_) if button == PointerButton::Primary => {
+                model.end_gesture();
+                input.gesture = CanvasGesture::Idle;
+            }
+            CanvasGesture::Inert if button == PointerButton::Primary => {
+                input.gesture = CanvasGesture::Idle;
+            }
+            CanvasGesture::Navigate => input.gesture = CanvasGesture::Idle,
+            _ => {}
+        },
+        Event::PointerGone => {
+            // The pointer left the window mid-press: no tap; a drag ends where it got to.
+            if let CanvasGesture::Joint(_) = input.gesture {
+                model.end_gesture();
+            }
+            if input.touches_down == 0 {
+                input.gesture = CanvasGesture::Idle;
+            }
+        }
+        _ => {}
+    }
 }
 
 fn paint_canvas(
@@ -276,6 +465,7 @@ fn paint_canvas(
     transform: &CanvasTransform,
     reference: Option<(&ReferenceImage, f32)>,
     overlay: Option<[glam::Vec2; JOINT_COUNT]>,
+    hovered: Option<Joint>,
 ) {
     let painter = ui.painter_at(rect);
     painter.rect_filled(rect, 6.0, tokens::PAPER);
@@ -374,6 +564,9 @@ fn paint_canvas(
         let r = tokens::JOINT_DOT_RADIUS_PX;
         if selected == Some(joint) {
             painter.circle_stroke(p, r + 6.0, Stroke::new(2.5, tokens::ACCENT));
+        }
+        if hovered == Some(joint) {
+            painter.circle_filled(p, tokens::JOINT_HOVER_RADIUS_PX, tokens::JOINT_HOVER);
         }
         let fill = if next == Some(joint) {
             tokens::NEXT_JOINT

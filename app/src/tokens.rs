@@ -17,6 +17,9 @@ pub const JOINT_HIT_RADIUS_PX: f32 = MIN_TARGET_PX / 2.0;
 /// Radius of a joint dot drawn on the canvas, logical pixels.
 pub const JOINT_DOT_RADIUS_PX: f32 = 8.0;
 
+/// Radius of the halo behind the joint under the mouse or a hovering pen, logical pixels.
+pub const JOINT_HOVER_RADIUS_PX: f32 = JOINT_DOT_RADIUS_PX + 7.0;
+
 /// Radius of a joint target on the template figure, logical pixels (its diameter is at least
 /// [`MIN_TARGET_PX`]).
 pub const TEMPLATE_TARGET_RADIUS_PX: f32 = MIN_TARGET_PX / 2.0;
@@ -199,6 +202,8 @@ pub const PAPER: Color32 = Color32::from_rgb(246, 244, 240);
 pub const PANEL: Color32 = Color32::from_rgb(232, 230, 226);
 /// Accent for the selected result and active controls.
 pub const ACCENT: Color32 = Color32::from_rgb(44, 110, 200);
+/// The halo behind the joint a press would grab (the accent, translucent).
+pub const JOINT_HOVER: Color32 = Color32::from_rgba_unmultiplied_const(44, 110, 200, 80);
 /// Warnings and errors.
 pub const WARNING: Color32 = Color32::from_rgb(176, 60, 20);
 

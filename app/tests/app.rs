@@ -896,3 +896,269 @@ fn either_side_matches_a_figure_labelled_the_wrong_way_round() {
     let again = result_poses(&harness);
     assert_eq!(again, before);
 }
+
+/// Sends `events` to the app in one frame (kittest's `event` gives each event a frame of its
+/// own).
+fn one_frame(harness: &mut Harness<'_, KamaeApp>, events: Vec<Event>) {
+    harness.input_mut().events.extend(events);
+    harness.step();
+}
+
+fn primary(pos: Pos2, pressed: bool) -> Event {
+    Event::PointerButton {
+        pos,
+        button: PointerButton::Primary,
+        pressed,
+        modifiers: Modifiers::NONE,
+    }
+}
+
+/// A quick tap: move, press and release, all in one frame.
+fn quick_tap_events(pos: Pos2) -> Vec<Event> {
+    vec![
+        Event::PointerMoved(pos),
+        primary(pos, true),
+        primary(pos, false),
+    ]
+}
+
+/// Steps only while the app asks for an immediate repaint, as eframe does once the input stops.
+fn frames_without_input(harness: &mut Harness<'_, KamaeApp>) {
+    for _ in 0..40 {
+        let wants_frame = harness
+            .output()
+            .viewport_output
+            .get(&egui::ViewportId::ROOT)
+            .is_some_and(|v| v.repaint_delay == Duration::ZERO);
+        if !wants_frame {
+            return;
+        }
+        harness.step();
+    }
+    panic!("the app kept asking for frames");
+}
+
+fn assert_placed_at(harness: &Harness<'_, KamaeApp>, joint: Joint, screen_pos: Pos2) {
+    let placed = harness
+        .state()
+        .sketch
+        .model
+        .position(joint)
+        .unwrap_or_else(|| panic!("{joint:?} is not placed"));
+    let placed_screen = harness.state().sketch.canvas.to_screen(placed);
+    assert!(
+        placed_screen.distance(screen_pos) < 1.0,
+        "{joint:?} at {placed_screen:?}, tapped at {screen_pos:?}"
+    );
+}
+
+#[test]
+fn a_press_and_release_in_one_frame_places_a_joint() {
+    let mut harness = harness();
+    harness.run_ok();
+    let pos = screen(&harness, FIGURE[0]);
+    one_frame(&mut harness, quick_tap_events(pos));
+    assert_eq!(harness.state().sketch.model.placed_count(), 1);
+    assert_placed_at(&harness, INPUT_ORDER[0], pos);
+}
+
+#[test]
+fn ten_quick_taps_place_ten_joints_in_order_and_the_screen_catches_up() {
+    let mut harness = harness();
+    harness.run_ok();
+    let taps: Vec<Pos2> = FIGURE.iter().map(|&p| screen(&harness, p)).collect();
+    // Four taps each within one frame, with a frame between, as at 60 Hz with taps 20 ms apart.
+    for &pos in &taps[..4] {
+        one_frame(&mut harness, quick_tap_events(pos));
+        harness.step();
+    }
+    // Four taps whose release shares a (slow) frame with the next tap's press.
+    one_frame(
+        &mut harness,
+        vec![Event::PointerMoved(taps[4]), primary(taps[4], true)],
+    );
+    for pair in taps[4..9].windows(2) {
+        let (done, next) = (pair[0], pair[1]);
+        one_frame(
+            &mut harness,
+            vec![
+                primary(done, false),
+                Event::PointerMoved(next),
+                primary(next, true),
+            ],
+        );
+    }
+    // The ninth's release and the whole tenth tap in one frame.
+    let mut events = vec![primary(taps[8], false)];
+    events.extend(quick_tap_events(taps[9]));
+    one_frame(&mut harness, events);
+    for (joint, &pos) in INPUT_ORDER.iter().zip(&taps) {
+        assert_placed_at(&harness, *joint, pos);
+    }
+    // No further input: the frames the app asks for show the tenth joint and its search.
+    frames_without_input(&mut harness);
+    assert!(harness.query_by_label("10 of 10 placed").is_some());
+    assert_eq!(harness.state().search.result().max_score, 90);
+}
+
+#[test]
+fn the_template_shows_the_tenth_joint_without_more_input() {
+    let mut harness = harness();
+    harness.run_ok();
+    for &p in &FIGURE {
+        let pos = screen(&harness, p);
+        one_frame(
+            &mut harness,
+            vec![Event::PointerMoved(pos), primary(pos, true)],
+        );
+        one_frame(&mut harness, vec![primary(pos, false)]);
+        frames_without_input(&mut harness);
+    }
+    assert_eq!(harness.state().sketch.model.placed_count(), JOINT_COUNT);
+    harness.get_by_label("10 of 10 placed");
+}
+
+/// A touch as egui-winit delivers it: an `Event::Touch`, and for the first touch down, the
+/// pointer events that mimic a mouse.
+fn touch_events(
+    device: u64,
+    id: u64,
+    phase: egui::TouchPhase,
+    pos: Pos2,
+    force: Option<f32>,
+    emulated: bool,
+) -> Vec<Event> {
+    let mut events = vec![Event::Touch {
+        device_id: egui::TouchDeviceId(device),
+        id: egui::TouchId(id),
+        phase,
+        pos,
+        force,
+    }];
+    if emulated {
+        match phase {
+            egui::TouchPhase::Start => {
+                events.extend([Event::PointerMoved(pos), primary(pos, true)]);
+            }
+            egui::TouchPhase::Move => events.push(Event::PointerMoved(pos)),
+            egui::TouchPhase::End => events.extend([primary(pos, false), Event::PointerGone]),
+            egui::TouchPhase::Cancel => events.push(Event::PointerGone),
+        }
+    }
+    events
+}
+
+#[test]
+fn pen_and_finger_touches_tap_and_drag_and_a_second_touch_never_taps() {
+    use egui::TouchPhase::{End, Move, Start};
+    const PEN: u64 = 7;
+    const FINGER: u64 = 8;
+    let mut harness = harness();
+    harness.run_ok();
+    // A pen tap within one frame, with pressure.
+    let a = screen(&harness, FIGURE[0]);
+    let mut events = touch_events(PEN, 1, Start, a, Some(0.4), true);
+    events.extend(touch_events(PEN, 1, End, a, Some(0.0), true));
+    one_frame(&mut harness, events);
+    assert_placed_at(&harness, INPUT_ORDER[0], a);
+    // A finger tap over two frames.
+    let b = screen(&harness, FIGURE[1]);
+    one_frame(
+        &mut harness,
+        touch_events(FINGER, 2, Start, b, Some(1.0), true),
+    );
+    one_frame(
+        &mut harness,
+        touch_events(FINGER, 2, End, b, Some(1.0), true),
+    );
+    assert_placed_at(&harness, INPUT_ORDER[1], b);
+    // A pen drag of the first joint.
+    let to = a + vec2(30.0, 20.0);
+    one_frame(
+        &mut harness,
+        touch_events(PEN, 3, Start, a, Some(0.5), true),
+    );
+    for i in 1..=5 {
+        let p = a + (to - a) * (i as f32 / 5.0);
+        one_frame(&mut harness, touch_events(PEN, 3, Move, p, Some(0.6), true));
+    }
+    one_frame(&mut harness, touch_events(PEN, 3, End, to, Some(0.0), true));
+    assert_eq!(harness.state().sketch.model.placed_count(), 2);
+    assert_placed_at(&harness, INPUT_ORDER[0], to);
+    // A pinch: the second finger lands while the first is down, and neither places a joint.
+    let centre = screen(&harness, (0.0, 200.0));
+    let (left, right) = (centre - vec2(40.0, 0.0), centre + vec2(40.0, 0.0));
+    one_frame(
+        &mut harness,
+        touch_events(FINGER, 4, Start, left, Some(1.0), true),
+    );
+    one_frame(
+        &mut harness,
+        touch_events(FINGER, 5, Start, right, Some(1.0), false),
+    );
+    for i in 1..=3 {
+        let spread = vec2(10.0 * i as f32, 0.0);
+        let mut events = touch_events(FINGER, 4, Move, left - spread, Some(1.0), true);
+        events.extend(touch_events(
+            FINGER,
+            5,
+            Move,
+            right + spread,
+            Some(1.0),
+            false,
+        ));
+        one_frame(&mut harness, events);
+    }
+    one_frame(
+        &mut harness,
+        touch_events(FINGER, 4, End, left, Some(1.0), true),
+    );
+    // With the first finger up, egui-winit lets the second one drive the pointer.
+    one_frame(
+        &mut harness,
+        touch_events(FINGER, 5, End, right, Some(1.0), true),
+    );
+    harness.run_ok();
+    assert_eq!(harness.state().sketch.model.placed_count(), 2);
+    // A palm resting while a finger taps quickly: neither is a tap.
+    let palm = screen(&harness, (-150.0, 150.0));
+    let tip = screen(&harness, (120.0, -60.0));
+    one_frame(
+        &mut harness,
+        touch_events(FINGER, 6, Start, palm, Some(1.0), true),
+    );
+    let mut events = touch_events(FINGER, 7, Start, tip, Some(1.0), false);
+    events.extend(touch_events(FINGER, 7, End, tip, Some(1.0), false));
+    one_frame(&mut harness, events);
+    one_frame(
+        &mut harness,
+        touch_events(FINGER, 6, End, palm, Some(1.0), true),
+    );
+    harness.run_ok();
+    assert_eq!(harness.state().sketch.model.placed_count(), 2);
+    // And the next single touch taps again.
+    let c = screen(&harness, FIGURE[2]);
+    let mut events = touch_events(FINGER, 8, Start, c, Some(1.0), true);
+    events.extend(touch_events(FINGER, 8, End, c, Some(1.0), true));
+    one_frame(&mut harness, events);
+    assert_placed_at(&harness, INPUT_ORDER[2], c);
+}
+
+#[test]
+fn taps_on_the_zoom_buttons_zoom_and_place_no_joint() {
+    let mut harness = harness();
+    harness.run_ok();
+    let zoom_in = harness.get_by_label("Zoom in").rect().center();
+    // A quick tap and a slow one.
+    one_frame(&mut harness, quick_tap_events(zoom_in));
+    frames_without_input(&mut harness);
+    tap(&mut harness, zoom_in);
+    harness.run_ok();
+    assert!(harness.state().sketch.model.is_empty());
+    assert!(harness.state().sketch.canvas.transform.zoom > 1.0);
+    let reset = harness.get_by_label("Reset zoom").rect().center();
+    one_frame(&mut harness, quick_tap_events(reset));
+    tap(&mut harness, reset);
+    harness.run_ok();
+    assert!(harness.state().sketch.model.is_empty());
+}

@@ -1,7 +1,9 @@
 //! The canvas panel: the sketch canvas ([`crate::canvas`]) with zoom buttons over its
 //! bottom-right corner, for pens without a wheel or pinch.
 
-use crate::canvas::{CanvasGesture, CanvasParams, CanvasTransform, ReferenceImage, canvas_ui};
+use crate::canvas::{
+    CanvasGesture, CanvasInput, CanvasParams, CanvasTransform, ReferenceImage, canvas_ui,
+};
 use crate::sketch::SketchModel;
 use crate::tokens;
 use egui::{Pos2, Rect, RichText, Stroke, UiBuilder, vec2};
@@ -52,8 +54,8 @@ impl ZoomAction {
 pub struct CanvasPanel {
     /// Zoom and pan.
     pub transform: CanvasTransform,
-    /// The gesture in progress.
-    pub gesture: CanvasGesture,
+    /// The gesture in progress and the touches down.
+    pub input: CanvasInput,
     /// The canvas rect of the last frame, logical pixels.
     pub rect: Rect,
 }
@@ -63,7 +65,7 @@ impl CanvasPanel {
     pub fn new(transform: CanvasTransform) -> CanvasPanel {
         CanvasPanel {
             transform,
-            gesture: CanvasGesture::Idle,
+            input: CanvasInput::default(),
             rect: Rect::NOTHING,
         }
     }
@@ -75,7 +77,7 @@ impl CanvasPanel {
 
     /// True while a joint is being dragged.
     pub fn dragging_joint(&self) -> bool {
-        matches!(self.gesture, CanvasGesture::Joint(_))
+        matches!(self.input.gesture, CanvasGesture::Joint(_))
     }
 
     /// The canvas in `rect`, editing `model`, over `reference` (with its opacity) and under
@@ -95,7 +97,7 @@ impl CanvasPanel {
                     CanvasParams {
                         model,
                         transform: &mut self.transform,
-                        gesture: &mut self.gesture,
+                        input: &mut self.input,
                         reference,
                         overlay,
                     },
