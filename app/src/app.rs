@@ -268,8 +268,9 @@ impl KamaeApp {
         PersistedState::new(self.sketch.model.joints(), &settings)
     }
 
-    /// Runs the search if the sketch, the settings or the database changed.
-    fn refresh_search(&mut self) {
+    /// Runs the search if the sketch, the settings or the database changed, and asks for a
+    /// frame to show the new results (the panels showing them may be drawn already).
+    fn refresh_search(&mut self, ctx: &egui::Context) {
         let refresh = self.search.refresh(
             self.library.database(),
             &self.sketch.model,
@@ -277,6 +278,7 @@ impl KamaeApp {
             self.library.generation(),
         );
         if let Refresh::Searched { sketch_changed } = refresh {
+            ctx.request_repaint();
             if sketch_changed {
                 // Sketching moves on: informational notices have been read.
                 self.status.notices.drop_info();
@@ -322,6 +324,9 @@ impl KamaeApp {
         }
         self.results.begin_frame(ctx);
         self.poll_loads(ctx);
+        // Before the panels: a loaded database or a change made between frames (a test's
+        // action) is searched now, so this frame already shows its results.
+        self.refresh_search(ctx);
         if !ctx.egui_wants_keyboard_input()
             && !self.dialogs.is_open()
             && let Some(edit) = undo_redo_keys(ctx)
@@ -354,8 +359,13 @@ impl KamaeApp {
         }
     }
 
-    fn end_frame(&mut self, ctx: &egui::Context) {
-        self.refresh_search();
+    fn end_frame(&mut self, ctx: &egui::Context, shown: SketchShown) {
+        // The canvas edits the sketch after the template and the results are drawn: show the
+        // edit and its search in the next frame, without waiting for more input.
+        if SketchShown::of(&self.sketch.model) != shown {
+            ctx.request_repaint();
+        }
+        self.refresh_search(ctx);
         self.results.end_frame();
         self.write_status(false);
         // Save a while after the last change, never mid-gesture.
@@ -371,6 +381,7 @@ impl KamaeApp {
     pub fn app_ui(&mut self, ui: &mut egui::Ui) {
         let ctx = ui.ctx().clone();
         self.begin_frame(&ctx);
+        let shown = SketchShown::of(&self.sketch.model);
 
         let toolbar = egui::Panel::top("toolbar")
             .frame(egui::Frame::side_top_panel(ui.style()).inner_margin(tokens::TOOLBAR_MARGIN))
@@ -433,7 +444,7 @@ impl KamaeApp {
         self.apply_some(&ctx, chosen);
         let db = Arc::clone(self.library.database());
         self.about.ui(&ctx, &db, self.library.source());
-        self.end_frame(&ctx);
+        self.end_frame(&ctx, shown);
     }
 
     fn apply_some(&mut self, ctx: &egui::Context, action: Option<Action>) {
@@ -487,6 +498,24 @@ impl KamaeApp {
                 })
                 .inner;
             self.apply_some(&ctx, action);
+        }
+    }
+}
+
+/// What of the sketch the panels show, to tell whether a frame drew it stale.
+#[derive(Clone, Copy, PartialEq, Eq)]
+struct SketchShown {
+    revision: u64,
+    selected: Option<kamae_core::Joint>,
+    next: Option<kamae_core::Joint>,
+}
+
+impl SketchShown {
+    fn of(model: &SketchModel) -> SketchShown {
+        SketchShown {
+            revision: model.revision(),
+            selected: model.selected(),
+            next: model.next_joint(),
         }
     }
 }

@@ -85,10 +85,12 @@ impl Library {
                 self.database = Arc::new(database);
                 self.source = path.display().to_string();
                 self.generation += 1;
+                ctx.request_repaint();
                 Some(LibraryEvent::Opened { path, poses })
             }
             Poll::Ready(Err(error)) => {
                 self.loading = None;
+                ctx.request_repaint();
                 Some(LibraryEvent::Failed { error })
             }
             Poll::Pending => {

@@ -95,10 +95,12 @@ impl Reference {
                     ctx.load_texture("reference-image", image, egui::TextureOptions::LINEAR);
                 self.shown = Some(ReferenceImage::new(texture, path));
                 self.loading = None;
+                ctx.request_repaint();
                 None
             }
             Poll::Ready(Err(e)) => {
                 self.loading = None;
+                ctx.request_repaint();
                 Some(e)
             }
             Poll::Pending => {
