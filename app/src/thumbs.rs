@@ -245,9 +245,8 @@ pub fn render_thumbnail(
             elevation_deg: el as f32 / 100.0,
             roll_deg: roll as f32 / 100.0,
         },
-        None => *db
+        None => db
             .views()
-            .views
             .get(usize::from(key.view))
             .ok_or_else(|| format!("no view {}", key.view))?,
     };

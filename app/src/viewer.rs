@@ -56,13 +56,12 @@ impl Viewer {
     pub fn new(db: &Database, pose: u32, view: u16, fitted: Option<View>) -> Option<Viewer> {
         let figure = Figure::of_pose(db, pose)?;
         let joints = *db.pose(pose)?.joints;
-        let start = fitted.unwrap_or_else(|| {
-            db.views()
-                .views
-                .get(usize::from(view))
-                .copied()
-                .unwrap_or_default()
-        });
+        // A hit whose view the database lacks has no 3D view, rather than a front view that
+        // would not be the one the result was found from.
+        let start = match fitted {
+            Some(fitted) => fitted,
+            None => db.views().get(usize::from(view))?,
+        };
         let points: Vec<(Vec3, f32)> = figure
             .limbs
             .iter()

@@ -264,7 +264,7 @@ pub fn answer(db: &Database, request: &Request) -> Answer {
         tolerance: request.tolerance,
     };
     let started = Instant::now();
-    let views = &db.views().views;
+    let views = db.views();
     // (pose, score, fit error, view, overlay from that view's projection onto the sketch)
     let fitted = if request.rerank {
         let options = RerankOptions {
@@ -306,7 +306,7 @@ pub fn answer(db: &Database, request: &Request) -> Answer {
                     h.pose,
                     h.score,
                     None,
-                    *views.get(h.view as usize)?,
+                    views.get(h.view as usize)?,
                     None,
                     false,
                 ))
@@ -461,7 +461,7 @@ mod tests {
 
     fn sketch_json(db: &Database, pose: u32, view: usize, scale: f32) -> String {
         let joints = db.pose(pose).unwrap().joints;
-        let camera = db.views().views[view].camera();
+        let camera = db.views().get(view).unwrap().camera();
         let parts: Vec<String> = Joint::ALL
             .iter()
             .map(|j| {

@@ -18,7 +18,7 @@ fn exercise(db: &Database) {
         let skeleton = db.skeleton_of(id).expect("a loaded pose has its skeleton");
         assert_eq!(channels.len(), skeleton.channel_count());
         let _ = db.posed_skeleton(id);
-        let view = db.views().views[0];
+        let view = db.views().get(0).expect("a loaded database has a view");
         if let Some(figure) = Figure::of_pose(db, id) {
             let _ = render_figure(&figure, &view, 24, 24, &RenderStyle::default());
         }

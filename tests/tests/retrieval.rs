@@ -81,7 +81,10 @@ fn partial_queries_score_only_placed_joints_and_rank_the_source_at_the_top() {
     for placed in [2usize, 4, 6, 8] {
         let pairs = placed * (placed - 1) / 2;
         for pose in (0..db.pose_count() as u32).step_by(37) {
-            let view = db.views().views[(pose as usize * 7) % db.views().len()];
+            let view = db
+                .views()
+                .get((pose as usize * 7) % db.views().len())
+                .expect("a view of the set");
             let sketch = traced_sketch(&db, pose, &view, placed);
             let result = db.search_sketch(&sketch, &QueryOptions::default(), &options);
             assert_eq!(result.max_score as usize, 2 * pairs, "{placed} joints");

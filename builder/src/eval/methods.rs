@@ -42,16 +42,7 @@ pub fn retrieve(db: &Database, sketch: &Sketch, method: &Method, k: usize) -> Ve
             result
                 .hits
                 .iter()
-                .map(|h| {
-                    (
-                        h.pose,
-                        db.views()
-                            .views
-                            .get(h.view as usize)
-                            .copied()
-                            .unwrap_or_default(),
-                    )
-                })
+                .filter_map(|h| Some((h.pose, db.views().get(h.view as usize)?)))
                 .collect()
         }
         Some(options) => {
