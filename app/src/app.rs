@@ -1,9 +1,9 @@
 //! The app: [`KamaeApp`] holds the state in a few parts, and [`KamaeApp::app_ui`] draws the
 //! panels ([`crate::panels`]) once a frame and applies the [`Action`]s they return.
 //!
-//! The search runs on the UI thread after every change of the sketch or the search settings
-//! ([`crate::search`]; it takes microseconds to about a millisecond); thumbnails, database and
-//! image loading, and file writes run on other threads, so a frame never waits for them.
+//! The search runs on its worker thread after every change of the sketch, the search settings
+//! or the database ([`crate::search`]); thumbnails, database and image loading, and file writes
+//! run on other threads too, so a frame never waits for them.
 
 use crate::canvas::CanvasTransform;
 use crate::library::{Library, LibraryEvent};
@@ -19,7 +19,7 @@ use crate::panels::toolbar::{ToolbarParams, toolbar_ui};
 use crate::panels::viewer_panel::ViewerPanel;
 use crate::persist::{LoadedState, PersistedState, Persistence, Settings};
 use crate::reference::Reference;
-use crate::search::{Refresh, SearchState};
+use crate::search::{Refresh, SearchFunction, SearchMode, SearchState, default_search_function};
 use crate::sketch::{SketchEdit, SketchModel};
 use crate::status::{BackgroundWriter, Status, StatusFile};
 use crate::{export, tokens};
@@ -43,6 +43,10 @@ pub struct AppConfig {
     pub notices: Vec<Notice>,
     /// Show measured times in the UI (tests turn this off for stable snapshots).
     pub show_timings: bool,
+    /// Whether a frame waits for the search's answer (tests) or never does (the product).
+    pub search_mode: SearchMode,
+    /// The search the worker runs ([`crate::search::run_search`]; tests inject fakes).
+    pub search_function: SearchFunction,
 }
 
 impl AppConfig {
@@ -55,6 +59,8 @@ impl AppConfig {
             status_path: None,
             notices: Vec::new(),
             show_timings: true,
+            search_mode: SearchMode::Background,
+            search_function: default_search_function(),
         }
     }
 }
@@ -97,6 +103,19 @@ pub struct KamaeApp {
     about: AboutBox,
     /// Whether the first frame has run.
     started: bool,
+    /// The revisions this frame's panels are drawn with, for the status file.
+    painted: PaintedRevisions,
+    /// Whether an answer of the search was taken in this frame.
+    answered: bool,
+}
+
+/// The revisions ([`SearchState::revision`]) a frame was drawn with.
+#[derive(Clone, Copy, Debug, Default)]
+struct PaintedRevisions {
+    /// Of the sketch, the settings and the database.
+    sketch: u64,
+    /// Of the results.
+    results: u64,
 }
 
 impl KamaeApp {
@@ -134,7 +153,7 @@ impl KamaeApp {
                 canvas: CanvasPanel::new(transform),
             },
             settings,
-            search: SearchState::new(),
+            search: SearchState::new(config.search_mode, config.search_function),
             results: ResultsPanel::default(),
             viewer: ViewerPanel::default(),
             reference: Reference::default(),
@@ -145,6 +164,8 @@ impl KamaeApp {
             dialogs: Dialogs::default(),
             about: AboutBox::default(),
             started: false,
+            painted: PaintedRevisions::default(),
+            answered: false,
         }
     }
 
@@ -268,28 +289,46 @@ impl KamaeApp {
         PersistedState::new(self.sketch.model.joints(), &settings)
     }
 
-    /// Runs the search if the sketch, the settings or the database changed.
-    fn refresh_search(&mut self) {
+    /// Asks the search worker for the newest sketch if the sketch, the settings or the database
+    /// changed, and asks for a repaint when the "Searching…" hint is due.
+    fn refresh_search(&mut self, ctx: &egui::Context) {
         let refresh = self.search.refresh(
+            ctx,
             self.library.database(),
             &self.sketch.model,
             &self.settings.search,
             self.library.generation(),
         );
-        if let Refresh::Searched { sketch_changed } = refresh {
+        if let Refresh::Submitted {
+            sketch_changed,
+            answered,
+        } = refresh
+        {
             if sketch_changed {
                 // Sketching moves on: informational notices have been read.
                 self.status.notices.drop_info();
             }
-            self.write_status(true);
+            if answered {
+                // Taken in after the panels were drawn: show it.
+                self.answered = true;
+                ctx.request_repaint();
+            }
+        }
+        if let Some(waited) = self.search.searching_for() {
+            ctx.request_repaint_after(tokens::SEARCHING_HINT_DELAY.saturating_sub(waited));
         }
     }
 
-    fn write_status(&mut self, searched: bool) {
+    fn write_status(&mut self, ctx: &egui::Context, searched: bool) {
         if !self.status_file.is_enabled() {
             return;
         }
         let r = self.sketch.canvas.rect;
+        let joints_pt = self.sketch.model.joints().map(|joint| {
+            joint
+                .map(|p| self.sketch.canvas.to_screen(p))
+                .map(|p| [p.x, p.y])
+        });
         let status = Status {
             joints_placed: self.sketch.model.placed_count(),
             results_shown: self.search.result().hits.len(),
@@ -298,8 +337,12 @@ impl KamaeApp {
             drag_frame_cpu_ms_max: self.status.drag_cpu_ms_max,
             poses: self.library.database().pose_count(),
             canvas_rect: [r.left(), r.top(), r.right(), r.bottom()],
-            pixels_per_point: 0.0,
+            pixels_per_point: ctx.pixels_per_point(),
             searches: self.search.count(),
+            joints_pt,
+            sketch_revision: self.search.revision(),
+            painted_revision: self.painted.sketch,
+            painted_results_revision: self.painted.results,
         };
         self.status_file.report(status, searched, &self.writer);
     }
@@ -328,6 +371,17 @@ impl KamaeApp {
         {
             self.sketch.model.apply(edit);
         }
+        // The panels are drawn with the newest answer and what it was asked for.
+        self.search.sync(
+            &self.sketch.model,
+            &self.settings.search,
+            self.library.generation(),
+        );
+        self.answered = self.search.poll();
+        self.painted = PaintedRevisions {
+            sketch: self.search.revision(),
+            results: self.search.results_revision(),
+        };
     }
 
     fn poll_loads(&mut self, ctx: &egui::Context) {
@@ -355,9 +409,9 @@ impl KamaeApp {
     }
 
     fn end_frame(&mut self, ctx: &egui::Context) {
-        self.refresh_search();
+        self.refresh_search(ctx);
         self.results.end_frame();
-        self.write_status(false);
+        self.write_status(ctx, self.answered);
         // Save a while after the last change, never mid-gesture.
         if self.persistence.is_enabled() && !self.sketch.model.in_gesture() {
             let state = self.persisted_state();

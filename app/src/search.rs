@@ -1,17 +1,38 @@
-//! The search orchestration: which search runs when, and what is kept of the last one.
+//! The search orchestration: which search runs when, on the search worker, and which answer is
+//! shown.
 //!
-//! [`run_search`] is a pure function of the database, the sketch and the search settings, so
-//! it can move to a worker thread unchanged; today [`SearchState::refresh`] calls it on the UI
-//! thread after every change of the sketch, the settings or the database (it takes
-//! microseconds to about a millisecond).
+//! [`run_search`] is a pure function of the database, the sketch and the search settings. It
+//! runs on one long-lived thread, the [`SearchWorker`], never on the UI thread: the UI hands it
+//! a [`SearchRequest`] and later takes a [`SearchAnswer`] back. The worker holds a single
+//! "latest request" slot, so a newer sketch replaces every request not yet started, and it wakes
+//! the UI (`egui::Context::request_repaint`) when an answer is ready, so the answer is painted
+//! without further input.
+//!
+//! Every change of the sketch, the search settings or the database bumps the
+//! [`SearchState::revision`]; requests and answers carry it, and the database generation, so an
+//! old answer never replaces a newer one and an answer computed on a database no longer in use
+//! is dropped. The score histogram is part of the answer, computed on the worker too.
+//!
+//! The worker's job is "answer a [`SearchRequest`] with a [`SearchAnswer`]": a later step
+//! that works on each answer before it is shown (the refinement of the shown results against
+//! the sketch) joins it in the worker's loop (`worker_loop`), between the search and the
+//! answer being sent, and is superseded the same way.
+//!
+//! Tests and scripts that need the answer right after a frame use [`SearchMode::Blocking`]: the
+//! same worker answers, but [`SearchState::refresh`] waits for the answer to the newest
+//! request. The product uses [`SearchMode::Background`] and never waits.
 
 use crate::persist::SearchSettings;
 use crate::sketch::SketchModel;
 use kamae_core::fit::{RerankOptions, search_and_rerank};
 use kamae_core::search::{HISTOGRAM_BINS, SearchResult};
 use kamae_core::{Database, QueryOptions, SearchOptions, Sketch, View};
+use std::sync::mpsc::{Receiver, Sender, channel};
+use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
+/// Longest [`SearchMode::Blocking`] waits for an answer before it gives up on the worker.
+pub const BLOCKING_TIMEOUT: Duration = Duration::from_secs(60);
 /// One search's results.
 #[derive(Clone, Debug)]
 pub struct SearchOutcome {
@@ -91,6 +112,186 @@ pub fn run_search(db: &Database, sketch: &Sketch, settings: &SearchSettings) -> 
     }
 }
 
+/// The search the worker runs: [`run_search`] in the product, a fake in tests.
+pub type SearchFunction =
+    Arc<dyn Fn(&Database, &Sketch, &SearchSettings) -> SearchOutcome + Send + Sync>;
+
+/// The product's search function, [`run_search`].
+pub fn default_search_function() -> SearchFunction {
+    Arc::new(run_search)
+}
+
+/// Whether [`SearchState::refresh`] waits for the answer.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum SearchMode {
+    /// The UI never waits: answers are taken when they arrive (the product).
+    #[default]
+    Background,
+    /// [`SearchState::refresh`] waits for the answer to the newest request (tests, so that the
+    /// results are there right after a frame).
+    Blocking,
+}
+
+/// What the worker is asked to search.
+#[derive(Clone)]
+pub struct SearchRequest {
+    /// The [`SearchState::revision`] this request was made for.
+    pub revision: u64,
+    /// The generation of `database` ([`crate::library::Library::generation`]).
+    pub database_generation: u64,
+    /// The database to search.
+    pub database: Arc<Database>,
+    /// The sketch.
+    pub sketch: Sketch,
+    /// The search settings.
+    pub settings: SearchSettings,
+}
+
+/// The worker's answer to a [`SearchRequest`].
+#[derive(Clone, Debug)]
+pub struct SearchAnswer {
+    /// The request's revision.
+    pub revision: u64,
+    /// The request's database generation.
+    pub database_generation: u64,
+    /// The results.
+    pub outcome: SearchOutcome,
+}
+
+/// The worker's "latest request" slot.
+#[derive(Default)]
+struct Slot {
+    /// The newest request not started yet; a newer one replaces it.
+    request: Option<SearchRequest>,
+    /// The revision being searched.
+    running: Option<u64>,
+    quit: bool,
+}
+
+struct Shared {
+    slot: Mutex<Slot>,
+    wake: Condvar,
+}
+
+/// Called by the worker when an answer is ready (the app: `egui::Context::request_repaint`).
+pub type WakeUi = Box<dyn Fn() + Send>;
+
+/// The search worker: one long-lived thread answering the newest [`SearchRequest`].
+pub struct SearchWorker {
+    shared: Arc<Shared>,
+    answers: Receiver<SearchAnswer>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl SearchWorker {
+    /// Starts the worker; it runs `search` and calls `wake_ui` after each answer.
+    pub fn spawn(search: SearchFunction, wake_ui: WakeUi) -> SearchWorker {
+        let shared = Arc::new(Shared {
+            slot: Mutex::new(Slot::default()),
+            wake: Condvar::new(),
+        });
+        let (sender, answers) = channel();
+        let worker_shared = Arc::clone(&shared);
+        let thread = std::thread::Builder::new()
+            .name("kamae-search".to_owned())
+            .spawn(move || worker_loop(&worker_shared, &search, &sender, &wake_ui))
+            .ok();
+        SearchWorker {
+            shared,
+            answers,
+            thread,
+        }
+    }
+
+    /// Whether the thread started (it may not, when the system is out of threads).
+    pub fn is_alive(&self) -> bool {
+        self.thread.as_ref().is_some_and(|t| !t.is_finished())
+    }
+
+    /// Hands `request` to the worker, replacing any request it has not started yet.
+    pub fn submit(&self, request: SearchRequest) {
+        if let Ok(mut slot) = self.shared.slot.lock() {
+            slot.request = Some(request);
+        }
+        self.shared.wake.notify_one();
+    }
+
+    /// The next answer, if one is ready.
+    pub fn try_answer(&self) -> Option<SearchAnswer> {
+        self.answers.try_recv().ok()
+    }
+
+    /// The next answer, waiting up to `timeout` for it.
+    pub fn wait_answer(&self, timeout: Duration) -> Option<SearchAnswer> {
+        self.answers.recv_timeout(timeout).ok()
+    }
+
+    /// Whether a request is waiting or being searched.
+    pub fn is_busy(&self) -> bool {
+        self.shared
+            .slot
+            .lock()
+            .map(|slot| slot.request.is_some() || slot.running.is_some())
+            .unwrap_or(false)
+    }
+}
+
+impl Drop for SearchWorker {
+    fn drop(&mut self) {
+        if let Ok(mut slot) = self.shared.slot.lock() {
+            slot.quit = true;
+            slot.request = None;
+        }
+        self.shared.wake.notify_all();
+        // The worker finishes at most the search in progress; don't wait for it.
+        drop(self.thread.take());
+    }
+}
+
+/// The worker: takes the newest request, answers it, wakes the UI; until told to quit.
+fn worker_loop(
+    shared: &Shared,
+    search: &SearchFunction,
+    sender: &Sender<SearchAnswer>,
+    wake_ui: &WakeUi,
+) {
+    loop {
+        let request = {
+            let Ok(mut slot) = shared.slot.lock() else {
+                return;
+            };
+            slot.running = None;
+            while slot.request.is_none() && !slot.quit {
+                slot = match shared.wake.wait(slot) {
+                    Ok(slot) => slot,
+                    Err(_) => return,
+                };
+            }
+            let Some(request) = slot.request.take().filter(|_| !slot.quit) else {
+                return;
+            };
+            slot.running = Some(request.revision);
+            request
+        };
+        // A bug in the search must cost one answer, not the worker (which would leave the
+        // results frozen): the answer is then empty.
+        let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            search(&request.database, &request.sketch, &request.settings)
+        }))
+        .unwrap_or_else(|_| SearchOutcome::empty());
+        // A later step on each answer (refining the shown results) goes here.
+        let answer = SearchAnswer {
+            revision: request.revision,
+            database_generation: request.database_generation,
+            outcome,
+        };
+        if sender.send(answer).is_err() {
+            return;
+        }
+        wake_ui();
+    }
+}
+
 /// What a search depends on: when none of it changed, the last results stand.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct SearchKey {
@@ -103,100 +304,265 @@ struct SearchKey {
 #[must_use]
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Refresh {
-    /// Nothing changed: the last results stand.
+    /// Nothing changed since the last request.
     Unchanged,
-    /// A search ran; `sketch_changed` when the sketch is not the one searched before.
-    Searched {
-        /// The sketch changed since the last search (not only the settings or the database).
+    /// A request went to the worker; `sketch_changed` when its sketch is not the one asked for
+    /// before.
+    Submitted {
+        /// The sketch changed since the last request (not only the settings or the database).
         sketch_changed: bool,
+        /// An answer was taken in and is shown from now on ([`SearchMode::Blocking`]).
+        answered: bool,
     },
 }
 
-/// The last search and what it was run on.
-#[derive(Debug)]
+/// The search: the revision asked for, the worker asked, and the answer shown.
 pub struct SearchState {
-    last: SearchOutcome,
+    mode: SearchMode,
+    search: SearchFunction,
+    /// Started on the first [`SearchState::refresh`], which brings the context to wake.
+    worker: Option<SearchWorker>,
     key: Option<SearchKey>,
+    revision: u64,
+    /// The revision and sketch revision of the last request sent.
+    submitted: Option<(u64, u64)>,
+    shown: SearchOutcome,
+    shown_revision: u64,
+    /// Since when the results shown are older than the newest request.
+    pending_since: Option<Instant>,
     count: u64,
 }
 
 impl Default for SearchState {
     fn default() -> Self {
-        SearchState::new()
+        SearchState::new(SearchMode::Background, default_search_function())
+    }
+}
+
+impl std::fmt::Debug for SearchState {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SearchState")
+            .field("mode", &self.mode)
+            .field("revision", &self.revision)
+            .field("shown_revision", &self.shown_revision)
+            .field("count", &self.count)
+            .finish_non_exhaustive()
     }
 }
 
 impl SearchState {
-    /// No search run yet.
-    pub fn new() -> SearchState {
+    /// No search run yet; searches will run `search`, and [`SearchState::refresh`] waits for
+    /// them in [`SearchMode::Blocking`].
+    pub fn new(mode: SearchMode, search: SearchFunction) -> SearchState {
         SearchState {
-            last: SearchOutcome::empty(),
+            mode,
+            search,
+            worker: None,
             key: None,
+            revision: 0,
+            submitted: None,
+            shown: SearchOutcome::empty(),
+            shown_revision: 0,
+            pending_since: None,
             count: 0,
         }
     }
 
-    /// Runs the search if the sketch, the settings or the database (`database_generation`)
-    /// changed since the last one.
-    pub fn refresh(
+    /// Takes in the sketch, the settings and the database generation: bumps the revision if
+    /// any changed, and lets go of the results shown if the database did (they are another
+    /// database's poses). Sends nothing; [`SearchState::refresh`] does.
+    pub fn sync(
         &mut self,
-        db: &Database,
         model: &SketchModel,
         settings: &SearchSettings,
         database_generation: u64,
-    ) -> Refresh {
+    ) {
         let key = SearchKey {
             sketch_revision: model.revision(),
             settings: *settings,
             database_generation,
         };
         if self.key == Some(key) {
+            return;
+        }
+        if self
+            .key
+            .is_some_and(|last| last.database_generation != database_generation)
+        {
+            self.shown = SearchOutcome::empty();
+        }
+        self.key = Some(key);
+        self.revision += 1;
+    }
+
+    /// Sends the worker a request if the sketch, the settings or the database changed since
+    /// the last one; in [`SearchMode::Blocking`] waits for its answer. `ctx` is woken when an
+    /// answer arrives.
+    pub fn refresh(
+        &mut self,
+        ctx: &egui::Context,
+        db: &Arc<Database>,
+        model: &SketchModel,
+        settings: &SearchSettings,
+        database_generation: u64,
+    ) -> Refresh {
+        self.sync(model, settings, database_generation);
+        if self
+            .submitted
+            .is_some_and(|(revision, _)| revision == self.revision)
+        {
             return Refresh::Unchanged;
         }
         let sketch_changed = self
-            .key
-            .is_some_and(|last| last.sketch_revision != key.sketch_revision);
-        self.last = run_search(db, model.joints(), settings);
-        self.key = Some(key);
-        self.count += 1;
-        Refresh::Searched { sketch_changed }
+            .submitted
+            .is_some_and(|(_, sketch_revision)| sketch_revision != model.revision());
+        self.submitted = Some((self.revision, model.revision()));
+        self.pending_since.get_or_insert_with(Instant::now);
+        let request = SearchRequest {
+            revision: self.revision,
+            database_generation,
+            database: Arc::clone(db),
+            sketch: *model.joints(),
+            settings: *settings,
+        };
+        let search = &self.search;
+        let worker = self.worker.get_or_insert_with(|| {
+            let ctx = ctx.clone();
+            SearchWorker::spawn(Arc::clone(search), Box::new(move || ctx.request_repaint()))
+        });
+        if !worker.is_alive() {
+            // No thread to answer: search here rather than never.
+            let outcome = (self.search)(db, model.joints(), settings);
+            let answered = self.accept(SearchAnswer {
+                revision: request.revision,
+                database_generation,
+                outcome,
+            });
+            return Refresh::Submitted {
+                sketch_changed,
+                answered,
+            };
+        }
+        worker.submit(request);
+        let answered = match self.mode {
+            SearchMode::Background => false,
+            SearchMode::Blocking => self.wait_for_current(BLOCKING_TIMEOUT),
+        };
+        Refresh::Submitted {
+            sketch_changed,
+            answered,
+        }
     }
 
-    /// The last search's result.
+    /// Takes in the answers that arrived; true if one of them is shown from now on.
+    pub fn poll(&mut self) -> bool {
+        let mut shown = false;
+        while let Some(answer) = self.worker.as_ref().and_then(SearchWorker::try_answer) {
+            shown |= self.accept(answer);
+        }
+        shown
+    }
+
+    /// Waits up to `timeout` until the answer for the newest request is shown; true if it is.
+    /// For tests and scripts: the product never waits.
+    pub fn wait_for_current(&mut self, timeout: Duration) -> bool {
+        let deadline = Instant::now() + timeout;
+        while self.is_searching() {
+            let left = deadline.saturating_duration_since(Instant::now());
+            let Some(answer) = self.worker.as_ref().and_then(|w| w.wait_answer(left)) else {
+                return false;
+            };
+            self.accept(answer);
+        }
+        true
+    }
+
+    /// Waits up to `timeout` for the worker's next answer and takes it in; true if one came
+    /// (whether or not it is shown). For tests.
+    pub fn wait_next_answer(&mut self, timeout: Duration) -> bool {
+        match self.worker.as_ref().and_then(|w| w.wait_answer(timeout)) {
+            Some(answer) => {
+                self.accept(answer);
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Shows `answer` unless it is older than the results shown or was computed on another
+    /// database than the one in use; true if it is shown.
+    fn accept(&mut self, answer: SearchAnswer) -> bool {
+        let current_generation = self.key.map(|k| k.database_generation);
+        if answer.revision <= self.shown_revision
+            || Some(answer.database_generation) != current_generation
+        {
+            return false;
+        }
+        self.shown = answer.outcome;
+        self.shown_revision = answer.revision;
+        self.count += 1;
+        if self.shown_revision == self.revision {
+            self.pending_since = None;
+        }
+        true
+    }
+
+    /// The revision of the search's inputs: bumped by every change of the sketch, the search
+    /// settings or the database.
+    pub fn revision(&self) -> u64 {
+        self.revision
+    }
+
+    /// The revision the results shown were computed for (0 before the first answer).
+    pub fn results_revision(&self) -> u64 {
+        self.shown_revision
+    }
+
+    /// Whether the results shown are older than the newest request.
+    pub fn is_searching(&self) -> bool {
+        self.pending_since.is_some()
+    }
+
+    /// How long the results shown have been older than the newest request, if they are.
+    pub fn searching_for(&self) -> Option<Duration> {
+        self.pending_since.map(|since| since.elapsed())
+    }
+
+    /// The results shown.
     pub fn result(&self) -> &SearchResult {
-        &self.last.result
+        &self.shown.result
     }
 
     /// The fitted view of each result when re-ranked (aligned with the result's hits).
     pub fn fitted_views(&self) -> &[Option<View>] {
-        &self.last.fitted_views
+        &self.shown.fitted_views
     }
 
-    /// How long the last search took.
+    /// How long the search shown took.
     pub fn elapsed(&self) -> Duration {
-        self.last.elapsed
+        self.shown.elapsed
     }
 
-    /// Searches run since the start.
+    /// Answers shown since the start.
     pub fn count(&self) -> u64 {
         self.count
     }
 
     /// Where result `pose` stands among the results shown.
     pub fn position(&self, pose: u32) -> Option<usize> {
-        self.last.result.hits.iter().position(|h| h.pose == pose)
+        self.shown.result.hits.iter().position(|h| h.pose == pose)
     }
 
     /// The fitted view of result `pose`, when re-ranked.
     pub fn fitted_view(&self, pose: u32) -> Option<View> {
         let at = self.position(pose)?;
-        self.last.fitted_views.get(at).copied().flatten()
+        self.shown.fitted_views.get(at).copied().flatten()
     }
 
     /// Whether result `pose` matched the sketch with its sides swapped.
     pub fn is_mirrored(&self, pose: u32) -> bool {
         self.position(pose)
-            .and_then(|at| self.last.mirrored.get(at).copied())
+            .and_then(|at| self.shown.mirrored.get(at).copied())
             .unwrap_or(false)
     }
 }
@@ -206,40 +572,205 @@ impl SearchState {
 mod tests {
     use super::*;
     use glam::Vec2;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    const WAIT: Duration = Duration::from_secs(20);
+
+    fn db(poses: usize) -> Arc<Database> {
+        Arc::new(kamae_core::synthetic::random_database(poses, 2))
+    }
+
+    /// A fake search that says which database and sketch it ran on: `features_scanned` is the
+    /// database's pose count and `max_score` the joints placed.
+    fn marked(db: &Database, sketch: &Sketch) -> SearchOutcome {
+        let mut outcome = SearchOutcome::empty();
+        outcome.result.features_scanned = db.pose_count();
+        outcome.result.max_score = sketch.iter().flatten().count() as u32;
+        outcome
+    }
+
+    /// A fake search that reports each start on `started` and then waits for a permit on
+    /// `permits`, so a test decides when each search ends; `calls` counts the searches.
+    fn gated() -> (SearchFunction, Receiver<()>, Sender<()>, Arc<AtomicUsize>) {
+        let (started_tx, started) = channel();
+        let (permits, permit_rx) = channel::<()>();
+        let started_tx = Mutex::new(started_tx);
+        let permit_rx = Mutex::new(permit_rx);
+        let calls = Arc::new(AtomicUsize::new(0));
+        let counted = Arc::clone(&calls);
+        let search: SearchFunction = Arc::new(move |db, sketch, _settings| {
+            counted.fetch_add(1, Ordering::SeqCst);
+            let _ = started_tx.lock().unwrap().send(());
+            let _ = permit_rx.lock().unwrap().recv_timeout(WAIT);
+            marked(db, sketch)
+        });
+        (search, started, permits, calls)
+    }
 
     #[test]
     fn a_search_runs_once_per_change() {
-        let db = kamae_core::synthetic::random_database(40, 2);
+        let ctx = egui::Context::default();
+        let db = db(40);
         let mut model = SketchModel::new();
         let settings = SearchSettings::default();
-        let mut search = SearchState::new();
+        let mut search = SearchState::new(SearchMode::Blocking, default_search_function());
         assert!(search.result().hits.is_empty());
+        let searched = |sketch_changed| Refresh::Submitted {
+            sketch_changed,
+            answered: true,
+        };
         assert_eq!(
-            search.refresh(&db, &model, &settings, 0),
-            Refresh::Searched {
-                sketch_changed: false
-            }
+            search.refresh(&ctx, &db, &model, &settings, 0),
+            searched(false)
         );
         assert_eq!(
-            search.refresh(&db, &model, &settings, 0),
+            search.refresh(&ctx, &db, &model, &settings, 0),
             Refresh::Unchanged
         );
         model.place_next(Vec2::new(0.0, -100.0));
         model.place_next(Vec2::new(0.0, 40.0));
         assert_eq!(
-            search.refresh(&db, &model, &settings, 0),
-            Refresh::Searched {
-                sketch_changed: true
-            }
+            search.refresh(&ctx, &db, &model, &settings, 0),
+            searched(true)
         );
         assert!(!search.result().hits.is_empty());
         assert_eq!(search.fitted_views().len(), search.result().hits.len());
         assert_eq!(
-            search.refresh(&db, &model, &settings, 1),
-            Refresh::Searched {
-                sketch_changed: false
-            }
+            search.refresh(&ctx, &db, &model, &settings, 1),
+            searched(false)
         );
         assert_eq!(search.count(), 3);
+        assert_eq!(search.revision(), 3);
+        assert_eq!(search.results_revision(), 3);
+        assert!(!search.is_searching());
+    }
+
+    #[test]
+    fn an_older_answer_never_replaces_a_newer_one() {
+        let mut search = SearchState::new(SearchMode::Background, default_search_function());
+        let mut model = SketchModel::new();
+        let settings = SearchSettings::default();
+        for x in [0.0, 10.0, 20.0] {
+            model.place_next(Vec2::new(x, 0.0));
+            search.sync(&model, &settings, 0);
+        }
+        assert_eq!(search.revision(), 3);
+        let answer = |revision: u64, joints: u32| {
+            let mut outcome = SearchOutcome::empty();
+            outcome.result.max_score = joints;
+            SearchAnswer {
+                revision,
+                database_generation: 0,
+                outcome,
+            }
+        };
+        // Revision 2 arrives first, then 3, then 1 (the slowest) last.
+        assert!(search.accept(answer(2, 2)));
+        assert!(search.accept(answer(3, 3)));
+        assert!(!search.accept(answer(1, 1)));
+        assert!(!search.accept(answer(2, 2)));
+        assert_eq!(search.results_revision(), 3);
+        assert_eq!(search.result().max_score, 3);
+        assert_eq!(search.count(), 2);
+    }
+
+    #[test]
+    fn the_newest_request_wins_when_several_queue_up() {
+        let ctx = egui::Context::default();
+        let (fake, started, permits, calls) = gated();
+        let mut search = SearchState::new(SearchMode::Background, fake);
+        let db = db(30);
+        let settings = SearchSettings::default();
+        let mut model = SketchModel::new();
+        let _ = search.refresh(&ctx, &db, &model, &settings, 0);
+        started.recv_timeout(WAIT).expect("the first search starts");
+        // While the first search runs, three more sketches come; only the last is searched.
+        for x in [0.0, 10.0, 20.0] {
+            model.place_next(Vec2::new(x, 0.0));
+            let _ = search.refresh(&ctx, &db, &model, &settings, 0);
+        }
+        assert_eq!(search.revision(), 4);
+        for _ in 0..2 {
+            permits.send(()).unwrap();
+        }
+        assert!(search.wait_for_current(WAIT));
+        assert_eq!(
+            calls.load(Ordering::SeqCst),
+            2,
+            "revisions 2 and 3 never ran"
+        );
+        assert_eq!(search.results_revision(), 4);
+        assert_eq!(search.result().max_score, 3);
+        assert!(!search.is_searching());
+    }
+
+    #[test]
+    fn a_database_switch_drops_answers_for_the_old_database() {
+        let ctx = egui::Context::default();
+        let (fake, started, permits, _calls) = gated();
+        let mut search = SearchState::new(SearchMode::Background, fake);
+        let (old_db, new_db) = (db(30), db(45));
+        let settings = SearchSettings::default();
+        let mut model = SketchModel::new();
+        model.place_next(Vec2::new(0.0, 0.0));
+        // An answer on the old database is shown...
+        let _ = search.refresh(&ctx, &old_db, &model, &settings, 0);
+        started.recv_timeout(WAIT).unwrap();
+        permits.send(()).unwrap();
+        assert!(search.wait_for_current(WAIT));
+        assert_eq!(search.result().features_scanned, 30);
+        // ...then a search on it starts, and the database is switched while it runs.
+        model.place_next(Vec2::new(0.0, 50.0));
+        let _ = search.refresh(&ctx, &old_db, &model, &settings, 0);
+        started.recv_timeout(WAIT).unwrap();
+        let _ = search.refresh(&ctx, &new_db, &model, &settings, 1);
+        assert_eq!(search.result().features_scanned, 0, "old results let go");
+        permits.send(()).unwrap();
+        assert!(search.wait_next_answer(WAIT));
+        assert_eq!(
+            search.result().features_scanned,
+            0,
+            "the old database's answer is never shown"
+        );
+        started.recv_timeout(WAIT).unwrap();
+        permits.send(()).unwrap();
+        assert!(search.wait_for_current(WAIT));
+        assert_eq!(search.result().features_scanned, 45);
+        assert_eq!(search.result().max_score, 2);
+    }
+
+    #[test]
+    fn the_worker_survives_a_panicking_search_and_wakes_the_ui() {
+        let woken = Arc::new(AtomicUsize::new(0));
+        let count = Arc::clone(&woken);
+        let worker = SearchWorker::spawn(
+            Arc::new(|_, sketch, _| {
+                assert!(sketch.iter().flatten().count() > 0, "deliberate failure");
+                SearchOutcome::empty()
+            }),
+            Box::new(move || {
+                count.fetch_add(1, Ordering::SeqCst);
+            }),
+        );
+        let request = |revision| SearchRequest {
+            revision,
+            database_generation: 0,
+            database: db(10),
+            sketch: [None; kamae_core::JOINT_COUNT],
+            settings: SearchSettings::default(),
+        };
+        for revision in 1..=2 {
+            worker.submit(request(revision));
+            let answer = worker
+                .wait_answer(WAIT)
+                .expect("an answer despite the panic");
+            assert_eq!(answer.revision, revision);
+        }
+        // The UI is woken just after the answer is sent.
+        let deadline = Instant::now() + WAIT;
+        while woken.load(Ordering::SeqCst) < 2 && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        assert_eq!(woken.load(Ordering::SeqCst), 2);
     }
 }

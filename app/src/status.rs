@@ -1,8 +1,10 @@
 //! Files written in the background, and the machine-readable status for end-to-end tests.
 //!
 //! When `KAMAE_STATUS_FILE` names a path, the app writes a small JSON there (atomically) after
-//! each search: how many joints are placed, how many results are shown, how long the search
-//! took and the last frame's CPU time, plus where the canvas is, so a script can tap on it.
+//! each search: how many joints are placed and where, how many results are shown, how long the
+//! search took and the last frame's CPU time, where the canvas is, so a script can tap on it,
+//! and the revisions of the sketch, of the last painted frame and of its results, so a script
+//! can tell when the screen shows its last input.
 
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -31,8 +33,18 @@ pub struct Status {
     pub canvas_rect: [f32; 4],
     /// Physical pixels per logical pixel.
     pub pixels_per_point: f32,
-    /// Searches run since the start.
+    /// Search answers shown since the start.
     pub searches: u64,
+    /// Each joint's position on screen in logical points (divide window pixels by
+    /// `pixels_per_point`), in joint index order; `null` where not placed.
+    pub joints_pt: [Option<[f32; 2]>; kamae_core::JOINT_COUNT],
+    /// The revision of the sketch, the search settings and the database
+    /// ([`crate::search::SearchState::revision`]).
+    pub sketch_revision: u64,
+    /// The sketch revision the last painted frame was drawn with.
+    pub painted_revision: u64,
+    /// The revision of the results the last painted frame showed.
+    pub painted_results_revision: u64,
 }
 
 /// The status file: where it goes, and what was written last, so that a frame writes it only
@@ -54,8 +66,8 @@ impl StatusFile {
         self.path.is_some()
     }
 
-    /// Writes `status` through `writer` after a search (`searched`), or when the joints placed,
-    /// the results shown or the canvas changed since the last write.
+    /// Writes `status` through `writer` after a search (`searched`), or when the joints, the
+    /// results shown, the canvas, the scale or a revision changed since the last write.
     pub fn report(&mut self, status: Status, searched: bool, writer: &BackgroundWriter) {
         let Some(path) = &self.path else {
             return;
@@ -64,6 +76,11 @@ impl StatusFile {
             last.joints_placed != status.joints_placed
                 || last.results_shown != status.results_shown
                 || last.canvas_rect != status.canvas_rect
+                || last.pixels_per_point != status.pixels_per_point
+                || last.joints_pt != status.joints_pt
+                || last.sketch_revision != status.sketch_revision
+                || last.painted_revision != status.painted_revision
+                || last.painted_results_revision != status.painted_results_revision
         });
         if searched || changed {
             if let Ok(bytes) = serde_json::to_vec_pretty(&status) {
@@ -161,6 +178,7 @@ mod tests {
         assert_eq!(std::fs::read_to_string(&path).unwrap(), "49");
         let json = serde_json::to_value(Status::default()).unwrap();
         assert!(json.get("joints_placed").is_some() && json.get("search_micros").is_some());
+        assert!(json.get("painted_results_revision").is_some());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -9,6 +9,7 @@
 //! template's layout (`template::template_position`) and the sketch's head proportions.
 
 use egui::{Color32, Margin, Vec2};
+use std::time::Duration;
 
 // Shared sizes: targets, marks, spacing and text.
 
@@ -143,6 +144,13 @@ pub const OVERLAY_BUTTON_FILL: Color32 = Color32::from_rgba_unmultiplied_const(2
 
 /// Space above the results panel's message when there are no results, logical pixels.
 pub const EMPTY_RESULTS_SPACE_PX: f32 = 20.0;
+
+/// How long a search runs before the results header says [`SEARCHING_HINT`]: about a frame,
+/// so that a quick search never makes it flicker.
+pub const SEARCHING_HINT_DELAY: Duration = Duration::from_millis(16);
+
+/// The results header's hint while a search takes longer than [`SEARCHING_HINT_DELAY`].
+pub const SEARCHING_HINT: &str = "Searching…";
 
 /// A result card's width beyond its thumbnail, logical pixels.
 pub const CARD_EXTRA_WIDTH_PX: f32 = 8.0;

@@ -13,6 +13,7 @@ use kamae_app::AppConfig;
 use kamae_app::notices::Severity;
 use kamae_app::panels::Action;
 use kamae_app::panels::about::CMU_ATTRIBUTION;
+use kamae_app::search::SearchMode;
 use kamae_app::template::template_label;
 use kamae_app::{KamaeApp, tokens};
 use kamae_core::{INPUT_ORDER, JOINT_COUNT, Joint};
@@ -44,6 +45,8 @@ fn default_db() -> Arc<kamae_core::Database> {
 fn config() -> AppConfig {
     let mut config = AppConfig::new(default_db(), "built-in");
     config.show_timings = false;
+    // The results are there right after a frame (the worker answers; the frame waits).
+    config.search_mode = SearchMode::Blocking;
     config
 }
 
@@ -73,6 +76,7 @@ fn snapshot_harness() -> Harness<'static, KamaeApp> {
     let db = kamae_core::synthetic::random_database(3000, 7);
     let mut config = AppConfig::new(Arc::new(db), "synthetic");
     config.show_timings = false;
+    config.search_mode = SearchMode::Blocking;
     let app = app_with(config);
     Harness::builder()
         .with_size(vec2(1280.0, 800.0))

@@ -91,6 +91,13 @@ impl ResultsPanel {
             };
             ui.with_layout(Layout::right_to_left(Align::Center), |ui| {
                 ui.label(RichText::new(text).weak());
+                // Only a search slower than a frame says so: a quick one never flickers.
+                if search
+                    .searching_for()
+                    .is_some_and(|waited| waited >= tokens::SEARCHING_HINT_DELAY)
+                {
+                    ui.label(RichText::new(tokens::SEARCHING_HINT).weak());
+                }
             });
         });
         search_settings_ui(ui, settings);
