@@ -13,11 +13,12 @@ use kamae_app::AppConfig;
 use kamae_app::notices::Severity;
 use kamae_app::panels::Action;
 use kamae_app::panels::about::CMU_ATTRIBUTION;
-use kamae_app::search::SearchMode;
+use kamae_app::search::{SearchMode, run_search};
 use kamae_app::template::template_label;
 use kamae_app::{KamaeApp, tokens};
 use kamae_core::{INPUT_ORDER, JOINT_COUNT, Joint};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 /// A stick figure in canvas space (y down), in input order, reaching up with its left arm.
@@ -899,4 +900,145 @@ fn either_side_matches_a_figure_labelled_the_wrong_way_round() {
     settle(&mut harness);
     let again = result_poses(&harness);
     assert_eq!(again, before);
+}
+
+/// The app with its search on the worker, as in the product, where each search first sleeps
+/// `delay` (a slow database); `calls` counts the searches run.
+fn slow_search_config(delay: Duration, calls: Arc<AtomicUsize>) -> AppConfig {
+    let mut config = config();
+    config.search_mode = SearchMode::Background;
+    config.search_function = Arc::new(move |db, sketch, settings| {
+        calls.fetch_add(1, Ordering::SeqCst);
+        std::thread::sleep(delay);
+        run_search(db, sketch, settings)
+    });
+    config
+}
+
+/// Steps until the results shown answer the newest sketch, checking every frame that they
+/// never go back to an older revision, nor show a pose the database in use does not have.
+fn wait_for_search(harness: &mut Harness<'_, KamaeApp>) {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let mut last = harness.state().search.results_revision();
+    loop {
+        harness.step();
+        let app = harness.state();
+        let shown = app.search.results_revision();
+        assert!(shown >= last, "results of revision {shown} replaced {last}");
+        assert!(shown <= app.search.revision());
+        let poses = app.library.database().pose_count() as u32;
+        assert!(
+            app.search.result().hits.iter().all(|h| h.pose < poses),
+            "results of another database"
+        );
+        last = shown;
+        if !app.search.is_searching() && shown == app.search.revision() {
+            break;
+        }
+        assert!(Instant::now() < deadline, "the search did not answer");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+fn result_poses_of(result: &kamae_core::search::SearchResult) -> Vec<u32> {
+    result.hits.iter().map(|h| h.pose).collect()
+}
+
+#[test]
+fn superseded_search_answers_never_replace_newer_ones() {
+    let calls = Arc::new(AtomicUsize::new(0));
+    let config = slow_search_config(Duration::from_millis(250), Arc::clone(&calls));
+    let mut harness = harness_of(app_with(config));
+    harness.step();
+    wait_for_search(&mut harness);
+    let first_revision = harness.state().search.revision();
+    // Ten quick taps: each a new sketch, all while a search runs.
+    let mut shown = Vec::new();
+    for p in FIGURE {
+        let pos = screen(&harness, p);
+        tap(&mut harness, pos);
+        shown.push(harness.state().search.results_revision());
+    }
+    assert!(shown.windows(2).all(|w| w[0] <= w[1]), "{shown:?}");
+    // The frame never waited, and a search longer than a frame says so.
+    assert!(harness.state().search.is_searching());
+    std::thread::sleep(Duration::from_millis(30));
+    harness.step();
+    assert!(harness.query_by_label(tokens::SEARCHING_HINT).is_some());
+    wait_for_search(&mut harness);
+    harness.step();
+    assert!(harness.query_by_label(tokens::SEARCHING_HINT).is_none());
+    let app = harness.state();
+    assert_eq!(app.sketch.model.placed_count(), JOINT_COUNT);
+    assert_eq!(app.search.results_revision(), app.search.revision());
+    let expected = run_search(
+        app.library.database(),
+        app.sketch.model.joints(),
+        &app.settings.search,
+    );
+    assert_eq!(app.search.result().max_score, 90);
+    assert_eq!(
+        result_poses_of(app.search.result()),
+        result_poses_of(&expected.result)
+    );
+    // Superseded sketches were never searched.
+    let revisions = app.search.revision() - first_revision;
+    let searched = calls.load(Ordering::SeqCst) as u64 - 1;
+    assert!(
+        searched < revisions,
+        "{searched} searches for {revisions} sketches"
+    );
+}
+
+#[test]
+fn a_database_switch_drops_the_old_databases_answer() {
+    let dir = temp_dir("switch");
+    let small = dir.join("small.kamae");
+    kamae_core::synthetic::random_database(50, 3)
+        .save(&small)
+        .expect("save");
+    let calls = Arc::new(AtomicUsize::new(0));
+    let config = slow_search_config(Duration::from_millis(250), Arc::clone(&calls));
+    let mut harness = harness_of(app_with(config));
+    harness.step();
+    place_figure(&mut harness);
+    wait_for_search(&mut harness);
+    assert!(
+        harness
+            .state()
+            .search
+            .result()
+            .hits
+            .iter()
+            .any(|h| h.pose >= 50),
+        "the default database's results include poses the small one does not have"
+    );
+    // A search on the default database starts; the small one replaces it meanwhile.
+    harness.state_mut().settings.search.result_count = 40;
+    harness.step();
+    assert!(harness.state().search.is_searching());
+    open_database(&mut harness, small);
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while harness.state().library.is_loading() {
+        harness.step();
+        assert!(Instant::now() < deadline, "the database did not load");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    assert!(
+        harness.state().search.is_searching(),
+        "the old database's search is still running"
+    );
+    wait_for_search(&mut harness);
+    let app = harness.state();
+    assert_eq!(app.library.database().pose_count(), 50);
+    let expected = run_search(
+        app.library.database(),
+        app.sketch.model.joints(),
+        &app.settings.search,
+    );
+    assert_eq!(
+        result_poses_of(app.search.result()),
+        result_poses_of(&expected.result)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }
