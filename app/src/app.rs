@@ -314,8 +314,11 @@ impl KamaeApp {
                 ctx.request_repaint();
             }
         }
-        if let Some(waited) = self.search.searching_for() {
-            ctx.request_repaint_after(tokens::SEARCHING_HINT_DELAY.saturating_sub(waited));
+        // One frame when the hint is due; the worker's answer wakes the next.
+        if let Some(waited) = self.search.searching_for()
+            && waited < tokens::SEARCHING_HINT_DELAY
+        {
+            ctx.request_repaint_after(tokens::SEARCHING_HINT_DELAY - waited);
         }
     }
 
