@@ -10,7 +10,7 @@
 //! * [`panels`]: each panel and modal in a file: toolbar, template, canvas, results, 3D view,
 //!   status bar, About box, file dialogs.
 //! * [`library`]: the database in use and a load replacing it.
-//! * [`search`]: which search runs when, and its last results.
+//! * [`search`]: the search worker, which answer is shown, and the revisions they carry.
 //! * [`notices`]: messages to the artist, shown in the status bar.
 //! * [`background`]: work on a thread of its own, polled once a frame (database and image loads).
 //! * [`sketch`]: the sketch editing model (placed joints, next joint, undo/redo), UI-free.
