@@ -1042,3 +1042,54 @@ fn a_database_switch_drops_the_old_databases_answer() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn the_status_file_has_the_joints_in_points_and_the_painted_revisions() {
+    let dir = temp_dir("status");
+    let path = dir.join("status.json");
+    let mut config = config();
+    // As the end-to-end run: the search on its worker, answers painted when they come.
+    config.search_mode = SearchMode::Background;
+    config.status_path = Some(path.clone());
+    let mut harness = Harness::builder()
+        .with_size(vec2(1280.0, 800.0))
+        .with_pixels_per_point(1.5)
+        .with_max_steps(40)
+        .build_eframe(|cc| {
+            tokens::apply_style(&cc.egui_ctx);
+            app_with(config)
+        });
+    harness.step();
+    place_figure(&mut harness);
+    wait_for_search(&mut harness);
+    harness.step();
+    let revision = harness.state().search.revision();
+    let expected: Vec<Pos2> = FIGURE.iter().map(|&p| screen(&harness, p)).collect();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let status = loop {
+        let status: Option<serde_json::Value> = std::fs::read(&path)
+            .ok()
+            .and_then(|bytes| serde_json::from_slice(&bytes).ok());
+        if let Some(status) = status.filter(|s| s["painted_results_revision"] == revision) {
+            break status;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "no status for revision {revision}"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    assert_eq!(status["pixels_per_point"], 1.5);
+    assert_eq!(status["sketch_revision"], revision);
+    assert_eq!(status["painted_revision"], revision);
+    assert_eq!(status["joints_placed"], JOINT_COUNT);
+    for (joint, want) in INPUT_ORDER.iter().zip(&expected) {
+        let at = &status["joints_pt"][joint.index()];
+        let (x, y) = (at[0].as_f64().unwrap(), at[1].as_f64().unwrap());
+        assert!(
+            (x - f64::from(want.x)).abs() < 0.01 && (y - f64::from(want.y)).abs() < 0.01,
+            "{joint:?} at {x},{y}, tapped at {want:?}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
