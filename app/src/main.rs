@@ -1,11 +1,13 @@
 //! `kamae`: sketch a stick figure with a pen, get matching 3D poses.
 //!
 //! ```text
-//! kamae [--db FILE] [--synthetic POSES]
+//! kamae [--db FILE] [--synthetic POSES] [--window-size WxH]
 //! ```
-//! With no arguments it opens the built-in database. `--db FILE` opens another Kamae database;
+//! With no arguments it opens the built-in database in a 1280 × 800 window. `--db FILE` opens another Kamae database;
 //! if it cannot be read, the app says why and uses the built-in one. `--synthetic POSES` makes a
-//! random database of that many poses (for measuring performance).
+//! random database of that many poses (for measuring performance). `--window-size WxH` opens
+//! the window at that size in logical pixels (at least 800 × 600), e.g. `800x1280` for a
+//! portrait tablet.
 //!
 //! Environment: `KAMAE_STATE_FILE` overrides where the sketch and settings are kept;
 //! `KAMAE_STATUS_FILE` names a file to write a JSON status to after each search (for tests).
@@ -14,13 +16,14 @@ use kamae_app::{AppConfig, KamaeApp, Notice, persist, status};
 use std::path::PathBuf;
 use std::sync::Arc;
 
-const USAGE: &str = "usage: kamae [--db FILE] [--synthetic POSES]
+const USAGE: &str = "usage: kamae [--db FILE] [--synthetic POSES] [--window-size WxH]
 
 Sketch a stick figure, get matching 3D poses from motion capture.
 
 options:
   --db FILE            open this Kamae database instead of the built-in one
   --synthetic POSES    use a random database of POSES poses (for measuring performance)
+  --window-size WxH    open the window at W × H logical pixels (at least 800x600)
   -h, --help           show this help
   -V, --version        show the version
 
@@ -32,6 +35,34 @@ environment:
 struct Args {
     db: Option<PathBuf>,
     synthetic: Option<usize>,
+    window_size: Option<egui::Vec2>,
+}
+
+/// The largest window side accepted, logical pixels (beyond any screen).
+const WINDOW_SIDE_MAX_PX: f32 = 16384.0;
+
+/// Parses `--window-size`'s value, `WxH` in logical pixels, each side from the window's
+/// minimum size up to [`WINDOW_SIDE_MAX_PX`].
+fn parse_window_size(value: Option<&str>) -> Result<egui::Vec2, String> {
+    let min = kamae_app::tokens::WINDOW_MIN_SIZE;
+    let expected = format!(
+        "--window-size needs WIDTHxHEIGHT in logical pixels, at least {}x{} (e.g. 800x1280)",
+        min.x, min.y
+    );
+    let Some(value) = value else {
+        return Err(expected);
+    };
+    let side = |s: &str| s.trim().parse::<f32>().ok().filter(|v| v.is_finite());
+    let Some((Some(w), Some(h))) = value
+        .split_once(['x', 'X', '×'])
+        .map(|(w, h)| (side(w), side(h)))
+    else {
+        return Err(format!("{expected}, not {value:?}"));
+    };
+    if w < min.x || h < min.y || w > WINDOW_SIDE_MAX_PX || h > WINDOW_SIDE_MAX_PX {
+        return Err(format!("{expected}, not {value:?}"));
+    }
+    Ok(egui::vec2(w, h))
 }
 
 fn parse_args(mut args: impl Iterator<Item = std::ffi::OsString>) -> Result<Option<Args>, String> {
@@ -58,9 +89,18 @@ fn parse_args(mut args: impl Iterator<Item = std::ffi::OsString>) -> Result<Opti
                     .ok_or("--synthetic needs a number of poses (1 to 5000000)")?;
                 parsed.synthetic = Some(n);
             }
+            Some("--window-size") => {
+                let value = args.next();
+                parsed.window_size =
+                    Some(parse_window_size(value.as_ref().and_then(|v| v.to_str()))?);
+            }
             _ => {
                 if let Some(path) = arg.to_str().and_then(|a| a.strip_prefix("--db=")) {
                     parsed.db = Some(PathBuf::from(path));
+                } else if let Some(size) =
+                    arg.to_str().and_then(|a| a.strip_prefix("--window-size="))
+                {
+                    parsed.window_size = Some(parse_window_size(Some(size))?);
                 } else {
                     return Err(format!("unknown argument {}", arg.to_string_lossy()));
                 }
@@ -115,7 +155,10 @@ fn main() -> anyhow::Result<()> {
         viewport: egui::ViewportBuilder::default()
             .with_title("Kamae")
             .with_app_id("kamae")
-            .with_inner_size(kamae_app::tokens::WINDOW_INITIAL_SIZE)
+            .with_inner_size(
+                args.window_size
+                    .unwrap_or(kamae_app::tokens::WINDOW_INITIAL_SIZE),
+            )
             .with_min_inner_size(kamae_app::tokens::WINDOW_MIN_SIZE),
         renderer: eframe::Renderer::Wgpu,
         ..Default::default()
@@ -155,5 +198,29 @@ mod tests {
             Some(50)
         );
         assert!(parse(&["--bogus"]).is_err());
+        let size = |a: &[&str]| parse(a).map(|a| a.and_then(|a| a.window_size));
+        assert_eq!(
+            size(&["--window-size", "800x1280"]),
+            Ok(Some(egui::vec2(800.0, 1280.0)))
+        );
+        assert_eq!(
+            size(&["--window-size=1920x1080"]),
+            Ok(Some(egui::vec2(1920.0, 1080.0)))
+        );
+        for bad in [
+            &["--window-size"][..],
+            &["--window-size", "800"],
+            &["--window-size", "800x"],
+            &["--window-size", "wide"],
+            &["--window-size", "640x480"],
+            &["--window-size", "800x-5"],
+            &["--window-size", "99999x800"],
+        ] {
+            let err = size(bad).unwrap_err();
+            assert!(
+                err.contains("--window-size") && err.contains("WIDTHxHEIGHT"),
+                "{bad:?}: {err}"
+            );
+        }
     }
 }

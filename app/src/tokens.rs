@@ -73,9 +73,35 @@ pub const HINT_TEXT_PX: f32 = 13.0;
 /// Size of the window when the app starts, logical pixels.
 pub const WINDOW_INITIAL_SIZE: Vec2 = Vec2::new(1280.0, 800.0);
 
-/// Smallest the window can be made, logical pixels: the template, the canvas and the results
-/// still fit side by side.
-pub const WINDOW_MIN_SIZE: Vec2 = Vec2::new(900.0, 600.0);
+/// Smallest the window can be made, logical pixels: a portrait tablet's width; below
+/// [`NARROW_LAYOUT_BELOW_PX`] the results share the central area with the canvas.
+pub const WINDOW_MIN_SIZE: Vec2 = Vec2::new(800.0, 600.0);
+
+/// Below this window width, logical pixels, the results and the 3D view move from beside the
+/// canvas into a view of their own, chosen with the "Sketch | Results" switch, so that the
+/// canvas keeps at least [`NARROW_CANVAS_MIN_SHARE`] of the width.
+pub const NARROW_LAYOUT_BELOW_PX: f32 = 1100.0;
+
+/// The share of the window's width the canvas keeps in the narrow layout.
+pub const NARROW_CANVAS_MIN_SHARE: f32 = 0.6;
+
+/// Height of the "Sketch | Results" switch of the narrow layout, logical pixels.
+pub const VIEW_SWITCH_HEIGHT_PX: f32 = MIN_TARGET_PX;
+
+/// Width of one segment of the "Sketch | Results" switch, logical pixels.
+pub const VIEW_SWITCH_SEGMENT_WIDTH_PX: f32 = 120.0;
+
+/// Inner margin of the strip holding the "Sketch | Results" switch: sides, then top and
+/// bottom, logical pixels.
+pub const VIEW_SWITCH_MARGIN: Margin = Margin::symmetric(10, 4);
+
+/// In the narrow layout's results view, the share of the height the 3D view takes above the
+/// results when the window is taller than wide (else the share of the width, beside them).
+pub const NARROW_VIEWER_SHARE: f32 = 0.5;
+
+/// Space kept between a placed joint and the canvas's edge when the canvas is re-fitted to
+/// keep the whole sketch visible (room for the joint's label), logical pixels.
+pub const SKETCH_FIT_MARGIN_PX: f32 = 64.0;
 
 /// Padding inside a button: sides, then top and bottom, logical pixels.
 pub const BUTTON_PADDING: Vec2 = Vec2::new(14.0, 6.0);
