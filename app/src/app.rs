@@ -12,6 +12,7 @@ use crate::panels::Action;
 use crate::panels::about::AboutBox;
 use crate::panels::canvas_panel::CanvasPanel;
 use crate::panels::dialogs::{DialogPurpose, Dialogs};
+use crate::panels::layout::{LayoutState, NarrowView, is_narrow, view_switch_ui};
 use crate::panels::results::{ResultsPanel, ResultsParams};
 use crate::panels::status_bar::StatusBar;
 use crate::panels::template_panel::template_panel_ui;
@@ -85,6 +86,8 @@ pub struct KamaeApp {
     pub reference: Reference,
     /// The status bar: notices and frame timings.
     pub status: StatusBar,
+    /// Which view the narrow layout shows, and a fit keeping the sketch in view.
+    pub layout: LayoutState,
     /// The state file.
     persistence: Persistence,
     /// The status file for end-to-end tests.
@@ -139,6 +142,7 @@ impl KamaeApp {
             viewer: ViewerPanel::default(),
             reference: Reference::default(),
             status: StatusBar::new(notices, config.show_timings),
+            layout: LayoutState::default(),
             persistence,
             status_file: StatusFile::new(config.status_path),
             writer: BackgroundWriter::new(),
@@ -383,6 +387,7 @@ impl KamaeApp {
         self.begin_frame(&ctx);
         let shown = SketchShown::of(&self.sketch.model);
 
+        self.layout.begin_frame();
         let toolbar = egui::Panel::top("toolbar")
             .frame(egui::Frame::side_top_panel(ui.style()).inner_margin(tokens::TOOLBAR_MARGIN))
             .show(ui, |ui| {
@@ -395,50 +400,21 @@ impl KamaeApp {
                         database_loading: self.library.is_loading(),
                     },
                 )
-            })
-            .inner;
-        self.apply_some(&ctx, toolbar);
-        egui::Panel::bottom("status")
+            });
+        self.layout.record_panel("toolbar", toolbar.response.rect);
+        self.apply_some(&ctx, toolbar.inner);
+        let status = egui::Panel::bottom("status")
             .frame(egui::Frame::side_top_panel(ui.style()).inner_margin(tokens::STATUS_BAR_MARGIN))
             .show(ui, |ui| {
                 self.status
                     .ui(ui, self.library.database(), self.search.elapsed())
             });
-        let template = egui::Panel::left("template")
-            .resizable(false)
-            .exact_size(tokens::TEMPLATE_PANEL_WIDTH_PX)
-            .show(ui, |ui| template_panel_ui(ui, &mut self.sketch.model))
-            .inner;
-        self.apply_some(&ctx, template);
-        // Fixed widths: a splitter would be a target thinner than a finger.
-        let results_width = (ui.available_width() * tokens::RESULTS_PANEL_WIDTH_SHARE).clamp(
-            tokens::RESULTS_PANEL_WIDTH_PX,
-            tokens::RESULTS_PANEL_MAX_WIDTH_PX,
-        );
-        let results = egui::Panel::right("results")
-            .resizable(false)
-            .exact_size(results_width)
-            .show(ui, |ui| {
-                self.results.ui(
-                    ui,
-                    ResultsParams {
-                        db: self.library.database(),
-                        search: &self.search,
-                        settings: &mut self.settings.search,
-                        joints_placed: self.sketch.model.placed_count(),
-                        selected_pose: self.viewer.pose(),
-                        show_timings: self.status.show_timings,
-                    },
-                )
-            })
-            .inner;
-        self.apply_some(&ctx, results);
-        egui::CentralPanel::default()
-            .frame(
-                egui::Frame::central_panel(ui.style())
-                    .inner_margin(tokens::CENTRAL_PANEL_MARGIN_PX),
-            )
-            .show(ui, |ui| self.central_ui(ui));
+        self.layout.record_panel("status", status.response.rect);
+        if is_narrow(ui.max_rect().width()) {
+            self.narrow_ui(ui);
+        } else {
+            self.wide_ui(ui);
+        }
 
         let chosen = self.dialogs.ui(&ctx, &mut self.settings.last_folder);
         self.apply_some(&ctx, chosen);
@@ -453,10 +429,108 @@ impl KamaeApp {
         }
     }
 
-    /// The canvas, and the 3D view beside it when a result is shown.
-    fn central_ui(&mut self, ui: &mut egui::Ui) {
+    /// The wide layout: template, canvas (with the 3D view beside it when a result is shown)
+    /// and results side by side.
+    fn wide_ui(&mut self, ui: &mut egui::Ui) {
+        self.template_ui(ui);
+        // Fixed widths: a splitter would be a target thinner than a finger.
+        let results_width = (ui.available_width() * tokens::RESULTS_PANEL_WIDTH_SHARE).clamp(
+            tokens::RESULTS_PANEL_WIDTH_PX,
+            tokens::RESULTS_PANEL_MAX_WIDTH_PX,
+        );
+        let results = egui::Panel::right("results")
+            .resizable(false)
+            .exact_size(results_width)
+            .show(ui, |ui| self.results_ui(ui));
+        self.layout.record_panel("results", results.response.rect);
+        let central = egui::CentralPanel::default()
+            .frame(
+                egui::Frame::central_panel(ui.style())
+                    .inner_margin(tokens::CENTRAL_PANEL_MARGIN_PX),
+            )
+            .show(ui, |ui| self.central_ui(ui, self.viewer.shown.is_some()));
+        self.layout.record_panel("central", central.response.rect);
+    }
+
+    /// The narrow layout: the "Sketch | Results" switch under the toolbar, then either the
+    /// template and the canvas across the whole width, or the results with the 3D view.
+    fn narrow_ui(&mut self, ui: &mut egui::Ui) {
+        let switch = egui::Panel::top("view_switch")
+            .frame(egui::Frame::side_top_panel(ui.style()).inner_margin(tokens::VIEW_SWITCH_MARGIN))
+            .show(ui, |ui| view_switch_ui(ui, &mut self.layout.narrow_view));
+        self.layout
+            .record_panel("view_switch", switch.response.rect);
+        let central_frame =
+            egui::Frame::central_panel(ui.style()).inner_margin(tokens::CENTRAL_PANEL_MARGIN_PX);
+        match self.layout.narrow_view {
+            NarrowView::Sketch => {
+                self.template_ui(ui);
+                let central = egui::CentralPanel::default()
+                    .frame(central_frame)
+                    .show(ui, |ui| self.central_ui(ui, false));
+                self.layout.record_panel("central", central.response.rect);
+            }
+            NarrowView::Results if self.viewer.shown.is_some() => {
+                let area = ui.available_rect_before_wrap();
+                let share = 1.0 - tokens::NARROW_VIEWER_SHARE;
+                // Portrait: the 3D view above the results; landscape: beside them.
+                let panel = if area.height() > area.width() {
+                    egui::Panel::bottom("results").exact_size(area.height() * share)
+                } else {
+                    egui::Panel::right("results").exact_size(area.width() * share)
+                };
+                let results = panel.resizable(false).show(ui, |ui| self.results_ui(ui));
+                self.layout.record_panel("results", results.response.rect);
+                let central = egui::CentralPanel::default()
+                    .frame(central_frame)
+                    .show(ui, |ui| {
+                        let rect = ui.available_rect_before_wrap();
+                        self.viewer_ui(ui, rect);
+                    });
+                self.layout.record_panel("central", central.response.rect);
+            }
+            NarrowView::Results => {
+                let central = egui::CentralPanel::default()
+                    .frame(egui::Frame::side_top_panel(ui.style()))
+                    .show(ui, |ui| self.results_ui(ui));
+                self.layout.record_panel("central", central.response.rect);
+            }
+        }
+    }
+
+    /// The template panel along the left.
+    fn template_ui(&mut self, ui: &mut egui::Ui) {
+        let ctx = ui.ctx().clone();
+        let template = egui::Panel::left("template")
+            .resizable(false)
+            .exact_size(tokens::TEMPLATE_PANEL_WIDTH_PX)
+            .show(ui, |ui| template_panel_ui(ui, &mut self.sketch.model));
+        self.layout.record_panel("template", template.response.rect);
+        self.apply_some(&ctx, template.inner);
+    }
+
+    /// The results panel's content, and what it asked.
+    fn results_ui(&mut self, ui: &mut egui::Ui) {
+        let ctx = ui.ctx().clone();
+        let results = self.results.ui(
+            ui,
+            ResultsParams {
+                db: self.library.database(),
+                search: &self.search,
+                settings: &mut self.settings.search,
+                joints_placed: self.sketch.model.placed_count(),
+                selected_pose: self.viewer.pose(),
+                show_timings: self.status.show_timings,
+            },
+        );
+        self.apply_some(&ctx, results);
+    }
+
+    /// The canvas, and the 3D view beside it when `with_viewer` (and a result is shown). The
+    /// canvas is re-fitted when it changed size and the sketch would not show whole.
+    fn central_ui(&mut self, ui: &mut egui::Ui, with_viewer: bool) {
         let full = ui.available_rect_before_wrap();
-        let (canvas_rect, viewer_rect) = if self.viewer.shown.is_some() {
+        let (canvas_rect, viewer_rect) = if with_viewer && self.viewer.shown.is_some() {
             let split = full.left() + full.width() * tokens::CANVAS_SHARE_WITH_VIEWER;
             (
                 Rect::from_min_max(
@@ -471,6 +545,8 @@ impl KamaeApp {
         } else {
             (full, None)
         };
+        self.layout
+            .keep_sketch_visible(&mut self.sketch.canvas, canvas_rect, &self.sketch.model);
         let overlay = if self.settings.show_match_on_sketch && self.sketch.model.placed_count() >= 2
         {
             let matched = self.viewer.sketch_as_matched(self.sketch.model.joints());
@@ -486,19 +562,24 @@ impl KamaeApp {
             .canvas
             .ui(ui, canvas_rect, &mut self.sketch.model, reference, overlay);
         if let Some(rect) = viewer_rect {
-            let ctx = ui.ctx().clone();
-            let action = ui
-                .scope_builder(UiBuilder::new().max_rect(rect), |ui| {
-                    self.viewer.ui(
-                        ui,
-                        self.library.database(),
-                        &mut self.settings,
-                        &self.sketch.model,
-                    )
-                })
-                .inner;
-            self.apply_some(&ctx, action);
+            self.viewer_ui(ui, rect);
         }
+    }
+
+    /// The 3D view in `rect`.
+    fn viewer_ui(&mut self, ui: &mut egui::Ui, rect: Rect) {
+        let ctx = ui.ctx().clone();
+        let action = ui
+            .scope_builder(UiBuilder::new().max_rect(rect), |ui| {
+                self.viewer.ui(
+                    ui,
+                    self.library.database(),
+                    &mut self.settings,
+                    &self.sketch.model,
+                )
+            })
+            .inner;
+        self.apply_some(&ctx, action);
     }
 }
 

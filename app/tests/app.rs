@@ -1162,3 +1162,137 @@ fn taps_on_the_zoom_buttons_zoom_and_place_no_joint() {
     harness.run_ok();
     assert!(harness.state().sketch.model.is_empty());
 }
+
+fn harness_sized(width: f32, height: f32) -> Harness<'static, KamaeApp> {
+    let app = app_with(config());
+    Harness::builder()
+        .with_size(vec2(width, height))
+        .with_max_steps(40)
+        .build_eframe(|cc| {
+            tokens::apply_style(&cc.egui_ctx);
+            app
+        })
+}
+
+/// Every interactive node is at least `MIN_TARGET_PX` square, and every label lies inside the
+/// window and inside the panel that holds its centre.
+fn assert_layout_fits(harness: &Harness<'_, KamaeApp>, screen: &str) {
+    assert_labelled_and_large(harness, screen);
+    let window = harness.ctx.content_rect();
+    let panels = harness.state().layout.panels().to_vec();
+    assert!(
+        panels.iter().any(|(name, _)| *name == "central"),
+        "{screen}: {panels:?}"
+    );
+    let labels: Vec<_> = harness.query_all_by_role(Role::Label).collect();
+    assert!(labels.len() > 5, "{screen}: {} labels", labels.len());
+    for node in labels {
+        let rect = node.rect();
+        let label = node.accesskit_node().label().unwrap_or_default();
+        assert!(
+            window.expand(0.5).contains_rect(rect),
+            "{screen}: label {label:?} at {rect:?} leaves the window {window:?}"
+        );
+        let Some((name, panel)) = panels.iter().find(|(_, p)| p.contains(rect.center())) else {
+            panic!("{screen}: label {label:?} at {rect:?} is in no panel of {panels:?}");
+        };
+        assert!(
+            panel.expand(0.5).contains_rect(rect),
+            "{screen}: label {label:?} at {rect:?} leaves its panel {name} at {panel:?}"
+        );
+    }
+}
+
+/// A figure spread over most of the canvas, placed by screen fractions of the canvas rect.
+fn place_wide_figure(harness: &mut Harness<'_, KamaeApp>) {
+    let rect = harness.state().sketch.canvas.rect;
+    for (x, y) in FIGURE {
+        // FIGURE spans about ±100 by ±270: stretch it to 80 % of the canvas.
+        let pos = rect.center()
+            + vec2(
+                x / 100.0 * rect.width() * 0.4,
+                y / 270.0 * rect.height() * 0.4,
+            );
+        tap(harness, pos);
+    }
+}
+
+fn open_first_result(harness: &mut Harness<'_, KamaeApp>) {
+    if harness
+        .query_by_role_and_label(Role::Button, "Results")
+        .is_some()
+    {
+        harness
+            .get_by_role_and_label(Role::Button, "Results")
+            .click();
+        harness.run_ok();
+    }
+    harness.get_by_label_contains("Result 1: score").click();
+    settle(harness);
+    assert!(harness.state().viewer.shown.is_some());
+}
+
+#[test]
+fn the_layout_fits_at_tablet_laptop_and_desktop_sizes() {
+    for (width, height) in [(1280.0, 800.0), (1920.0, 1080.0), (800.0, 1280.0)] {
+        let screen = format!("{width}x{height}");
+        let mut harness = harness_sized(width, height);
+        harness.run_ok();
+        assert_layout_fits(&harness, &format!("{screen} empty"));
+        place_figure(&mut harness);
+        settle(&mut harness);
+        assert_layout_fits(&harness, &format!("{screen} sketch"));
+        let canvas = harness.state().sketch.canvas.rect;
+        if width < tokens::NARROW_LAYOUT_BELOW_PX {
+            assert!(
+                canvas.width() >= tokens::NARROW_CANVAS_MIN_SHARE * width,
+                "{screen}: the canvas is {} px wide",
+                canvas.width()
+            );
+        }
+        open_first_result(&mut harness);
+        assert_layout_fits(&harness, &format!("{screen} 3D view"));
+    }
+}
+
+#[test]
+fn opening_the_3d_view_keeps_every_placed_joint_on_the_canvas() {
+    for (width, height) in [(1280.0, 800.0), (800.0, 1280.0)] {
+        let mut harness = harness_sized(width, height);
+        harness.run_ok();
+        place_wide_figure(&mut harness);
+        settle(&mut harness);
+        assert_eq!(harness.state().sketch.model.placed_count(), JOINT_COUNT);
+        open_first_result(&mut harness);
+        if harness
+            .query_by_role_and_label(Role::Button, "Sketch")
+            .is_some()
+        {
+            harness
+                .get_by_role_and_label(Role::Button, "Sketch")
+                .click();
+            settle(&mut harness);
+        }
+        let state = harness.state();
+        let rect = state.sketch.canvas.rect;
+        for joint in Joint::ALL {
+            let at = state
+                .sketch
+                .canvas
+                .to_screen(state.sketch.model.position(joint).unwrap());
+            assert!(
+                rect.contains(at),
+                "{width}x{height}: {joint:?} at {at:?} is off the canvas {rect:?}"
+            );
+        }
+        // Closing the view gives the artist's own zoom back.
+        if state.viewer.shown.is_some() && width >= tokens::NARROW_LAYOUT_BELOW_PX {
+            harness.get_by_label("Close view").click();
+            settle(&mut harness);
+            assert_eq!(
+                harness.state().sketch.canvas.transform,
+                kamae_app::canvas::CanvasTransform::default()
+            );
+        }
+    }
+}

@@ -5,6 +5,8 @@
 //! * [`toolbar`]: undo, redo, clear, mirror, the reference image, the database, About.
 //! * [`template_panel`]: the template figure with the next joint and "Remove".
 //! * [`canvas_panel`]: the sketch canvas with its zoom buttons.
+//! * [`layout`]: where the panels go by window width, the narrow layout's "Sketch |
+//!   Results" switch, and keeping the sketch in view when the canvas changes size.
 //! * [`results`]: the search settings, the result grid and the score plot; [`result_card`]
 //!   draws one result.
 //! * [`viewer_panel`]: the 3D view of a result, with its controls and exports.
@@ -15,6 +17,7 @@
 pub mod about;
 pub mod canvas_panel;
 pub mod dialogs;
+pub mod layout;
 pub mod result_card;
 pub mod results;
 pub mod status_bar;
