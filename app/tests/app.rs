@@ -1243,7 +1243,8 @@ fn the_layout_fits_at_tablet_laptop_and_desktop_sizes() {
         settle(&mut harness);
         assert_layout_fits(&harness, &format!("{screen} sketch"));
         let canvas = harness.state().sketch.canvas.rect;
-        if width < tokens::NARROW_LAYOUT_BELOW_PX {
+        // Checked against the size, not the layout token, so that it fails on a wide layout.
+        if width <= 800.0 {
             assert!(
                 canvas.width() >= tokens::NARROW_CANVAS_MIN_SHARE * width,
                 "{screen}: the canvas is {} px wide",
