@@ -327,12 +327,17 @@ impl KamaeApp {
         // Before the panels: a loaded database or a change made between frames (a test's
         // action) is searched now, so this frame already shows its results.
         self.refresh_search(ctx);
-        if !ctx.egui_wants_keyboard_input()
+        // The canvas takes the keyboard focus on a press, and leaves Ctrl+Z to the app.
+        let keys_free = !ctx.egui_wants_keyboard_input() || self.sketch.canvas.has_focus(ctx);
+        if keys_free
             && !self.dialogs.is_open()
             && let Some(edit) = undo_redo_keys(ctx)
         {
             self.sketch.model.apply(edit);
         }
+        let modal_open = self.about.open || self.dialogs.is_open();
+        let escape = crate::panels::escape_action(ctx, modal_open, self.viewer.shown.is_some());
+        self.apply_some(ctx, escape);
     }
 
     fn poll_loads(&mut self, ctx: &egui::Context) {

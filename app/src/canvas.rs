@@ -16,6 +16,11 @@
 //! middle mouse buttons pan too. With a mouse or a hovering pen, the joint a press would grab
 //! is highlighted and the cursor shows a grab hand; nothing else depends on hover, and the
 //! canvas sits in no scroll area, so a drag never scrolls.
+//!
+//! A press on the canvas gives it egui's keyboard focus. While it has focus, the keys of
+//! [`KeyAction`] choose, nudge and remove joints, and Tab and the arrows stay with the canvas
+//! (egui's focus lock filter) rather than moving focus; Escape still releases the focus, so
+//! egui's Tab navigation works again from there.
 
 use crate::sketch::SketchModel;
 use crate::tokens;
@@ -145,11 +150,86 @@ pub struct CanvasParams<'a> {
     pub overlay: Option<[glam::Vec2; JOINT_COUNT]>,
 }
 
+/// What a key does while the canvas has keyboard focus.
+#[must_use]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum KeyAction {
+    /// Tab: select the next placed joint, in input order.
+    SelectNext,
+    /// Shift+Tab: select the previous placed joint.
+    SelectPrevious,
+    /// An arrow key: move the selected joint by this many logical points on screen.
+    Nudge(Vec2),
+    /// Delete or Backspace: remove the selected joint.
+    RemoveSelected,
+}
+
+impl KeyAction {
+    /// The keys pressed this frame that the canvas handles, in order; they are consumed, so
+    /// nothing else acts on them.
+    pub fn read(ctx: &egui::Context) -> Vec<KeyAction> {
+        use egui::{Key, Modifiers};
+        let step = tokens::NUDGE_STEP_PX;
+        let big = tokens::NUDGE_BIG_STEP_PX;
+        let arrows = [
+            (Key::ArrowLeft, vec2(-1.0, 0.0)),
+            (Key::ArrowRight, vec2(1.0, 0.0)),
+            (Key::ArrowUp, vec2(0.0, -1.0)),
+            (Key::ArrowDown, vec2(0.0, 1.0)),
+        ];
+        ctx.input_mut(|i| {
+            let mut actions = Vec::new();
+            // Shift first: a pattern without Shift also matches a press with it.
+            while i.consume_key(Modifiers::SHIFT, Key::Tab) {
+                actions.push(KeyAction::SelectPrevious);
+            }
+            while i.consume_key(Modifiers::NONE, Key::Tab) {
+                actions.push(KeyAction::SelectNext);
+            }
+            for (key, direction) in arrows {
+                while i.consume_key(Modifiers::SHIFT, key) {
+                    actions.push(KeyAction::Nudge(direction * big));
+                }
+                while i.consume_key(Modifiers::NONE, key) {
+                    actions.push(KeyAction::Nudge(direction * step));
+                }
+            }
+            for key in [Key::Delete, Key::Backspace] {
+                while i.consume_key(Modifiers::NONE, key) {
+                    actions.push(KeyAction::RemoveSelected);
+                }
+            }
+            actions
+        })
+    }
+
+    /// Applies the key to `model`, shown through `transform`, at time `now` (seconds).
+    pub fn apply(self, model: &mut SketchModel, transform: &CanvasTransform, now: f64) {
+        match self {
+            KeyAction::SelectNext => {
+                model.select_step(true);
+            }
+            KeyAction::SelectPrevious => {
+                model.select_step(false);
+            }
+            KeyAction::Nudge(points) => {
+                if let Some(joint) = model.selected() {
+                    let by = points / transform.zoom;
+                    model.nudge(joint, glam::Vec2::new(by.x, by.y), now);
+                }
+            }
+            KeyAction::RemoveSelected => model.apply(crate::sketch::SketchEdit::RemoveSelected),
+        }
+    }
+}
+
 /// What happened on the canvas this frame.
 #[derive(Clone, Copy, Debug)]
 pub struct CanvasOutcome {
     /// The canvas rect on screen.
     pub rect: Rect,
+    /// The canvas widget's id (it holds egui's keyboard focus while the canvas has it).
+    pub id: egui::Id,
     /// Whether the zoom or pan changed.
     pub view_changed: bool,
 }
@@ -217,6 +297,7 @@ pub fn canvas_ui(ui: &mut egui::Ui, params: CanvasParams<'_>) -> CanvasOutcome {
     });
     let mut outcome = CanvasOutcome {
         rect,
+        id: response.id,
         view_changed: false,
     };
 
@@ -239,6 +320,30 @@ pub fn canvas_ui(ui: &mut egui::Ui, params: CanvasParams<'_>) -> CanvasOutcome {
                 max_click_dist,
             },
         );
+    }
+    // A press on the canvas gives it the keyboard: the keys below act on the sketch.
+    if events.iter().any(|e| {
+        matches!(*e, egui::Event::PointerButton { pos, button: egui::PointerButton::Primary, pressed: true, .. } if covered.lets_through(pos))
+    }) {
+        response.request_focus();
+    }
+    if response.has_focus() {
+        ui.memory_mut(|m| {
+            m.set_focus_lock_filter(
+                response.id,
+                egui::EventFilter {
+                    tab: true,
+                    horizontal_arrows: true,
+                    vertical_arrows: true,
+                    // Escape releases the focus, so the keyboard is never trapped here.
+                    escape: false,
+                },
+            );
+        });
+        let now = ui.input(|i| i.time);
+        for key in KeyAction::read(ui.ctx()) {
+            key.apply(model, transform, now);
+        }
     }
     let gesture = &mut input.gesture;
 

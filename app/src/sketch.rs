@@ -11,6 +11,9 @@ use kamae_core::{INPUT_ORDER, JOINT_COUNT, Joint, Sketch};
 /// Most undo steps kept.
 pub const MAX_UNDO_STEPS: usize = 200;
 
+/// Seconds without a nudge after which the next nudge starts a new undo step.
+pub const NUDGE_PAUSE_S: f64 = 1.0;
+
 /// An edit of the whole sketch asked for by a button or a key (each one undo step).
 #[must_use]
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -25,6 +28,8 @@ pub enum SketchEdit {
     Mirror,
     /// Remove one joint.
     Remove(Joint),
+    /// Remove the selected joint, if any (Delete or Backspace on the canvas).
+    RemoveSelected,
 }
 
 /// The editing model of a sketch.
@@ -39,6 +44,9 @@ pub struct SketchModel {
     redo: Vec<Sketch>,
     /// The sketch before the gesture in progress, if any.
     gesture_start: Option<Sketch>,
+    /// The joint nudged last and when (seconds), while its nudges are still one undo step:
+    /// any other edit, a pointer gesture or a pause of [`NUDGE_PAUSE_S`] ends the run.
+    nudge_run: Option<(Joint, f64)>,
     /// Bumped on every change of the joints, so observers can tell cheaply.
     revision: u64,
 }
@@ -99,6 +107,7 @@ impl SketchModel {
     pub fn choose_next(&mut self, joint: Joint) {
         self.chosen_next = Some(joint);
         self.selected = Some(joint);
+        self.nudge_run = None;
     }
 
     /// The joint that "Remove joint" would remove: the last one touched, if it is placed.
@@ -109,6 +118,59 @@ impl SketchModel {
     /// Marks `joint` as the last one touched.
     pub fn select(&mut self, joint: Joint) {
         self.selected = Some(joint);
+        self.nudge_run = None;
+    }
+
+    /// Selects the placed joint after the selected one in input order (`forward`) or before
+    /// it, wrapping around; with none selected, the first placed joint (forward) or the last.
+    /// Returns the joint selected, or `None` when no joint is placed.
+    pub fn select_step(&mut self, forward: bool) -> Option<Joint> {
+        let placed: Vec<Joint> = INPUT_ORDER
+            .iter()
+            .copied()
+            .filter(|j| self.joints[j.index()].is_some())
+            .collect();
+        let current = self
+            .selected()
+            .and_then(|s| placed.iter().position(|&j| j == s));
+        let count = placed.len();
+        let index = match (current, forward) {
+            (Some(i), true) => (i + 1) % count.max(1),
+            (Some(i), false) => (i + count - 1) % count.max(1),
+            (None, true) => 0,
+            (None, false) => count.checked_sub(1)?,
+        };
+        let joint = *placed.get(index)?;
+        self.select(joint);
+        Some(joint)
+    }
+
+    /// Moves a placed `joint` by `by` (canvas units) at time `now` (seconds). Consecutive
+    /// nudges of one joint are one undo step, until another edit, a pointer gesture or a pause
+    /// of [`NUDGE_PAUSE_S`].
+    pub fn nudge(&mut self, joint: Joint, by: Vec2, now: f64) {
+        let Some(at) = self.joints[joint.index()] else {
+            return;
+        };
+        let to = at + by;
+        if !to.is_finite() || to == at {
+            return;
+        }
+        let before = self.joints;
+        self.joints[joint.index()] = Some(to);
+        self.selected = Some(joint);
+        self.changed();
+        if self.gesture_start.is_some() {
+            // Mid-drag: the drag's undo step takes the nudge in.
+            return;
+        }
+        let continues = self
+            .nudge_run
+            .is_some_and(|(run_joint, last)| run_joint == joint && now - last <= NUDGE_PAUSE_S);
+        if !continues {
+            self.push_undo(before);
+        }
+        self.nudge_run = Some((joint, now));
     }
 
     /// The placed joint nearest `pos` within `radius`, if any.
@@ -122,6 +184,8 @@ impl SketchModel {
     }
 
     fn push_undo(&mut self, before: Sketch) {
+        // A new step of any kind ends a run of nudges.
+        self.nudge_run = None;
         self.undo.push(before);
         if self.undo.len() > MAX_UNDO_STEPS {
             self.undo.remove(0);
@@ -177,6 +241,7 @@ impl SketchModel {
     /// Starts a gesture (a press that may become a drag): everything until
     /// [`end_gesture`](Self::end_gesture) is one undo step.
     pub fn begin_gesture(&mut self) {
+        self.nudge_run = None;
         if self.gesture_start.is_none() {
             self.gesture_start = Some(self.joints);
         }
@@ -220,6 +285,11 @@ impl SketchModel {
             SketchEdit::Clear => self.clear(),
             SketchEdit::Mirror => self.mirror(),
             SketchEdit::Remove(joint) => self.remove(joint),
+            SketchEdit::RemoveSelected => {
+                if let Some(joint) = self.selected() {
+                    self.remove(joint);
+                }
+            }
         }
     }
 
@@ -311,6 +381,7 @@ impl SketchModel {
     }
 
     fn after_history_move(&mut self) {
+        self.nudge_run = None;
         self.chosen_next = None;
         self.selected = None;
         self.changed();
@@ -422,6 +493,55 @@ mod tests {
         assert!(m.is_empty());
         assert!(m.undo());
         assert_eq!(m.placed_count(), 2);
+    }
+
+    #[test]
+    fn tab_order_follows_the_input_order_of_placed_joints() {
+        let mut m = SketchModel::new();
+        assert_eq!(m.select_step(true), None);
+        m.place(Joint::Pelvis, p(0.0, 30.0));
+        m.place(Joint::Neck, p(0.0, 0.0));
+        m.place(Joint::LeftWrist, p(9.0, 0.0));
+        m.selected = None;
+        assert_eq!(m.select_step(true), Some(Joint::Neck));
+        assert_eq!(m.select_step(true), Some(Joint::Pelvis));
+        assert_eq!(m.select_step(true), Some(Joint::LeftWrist));
+        assert_eq!(m.select_step(true), Some(Joint::Neck));
+        assert_eq!(m.select_step(false), Some(Joint::LeftWrist));
+        m.selected = None;
+        assert_eq!(m.select_step(false), Some(Joint::LeftWrist));
+    }
+
+    #[test]
+    fn a_run_of_nudges_is_one_undo_step_until_a_pause_or_another_edit() {
+        let mut m = SketchModel::new();
+        m.place(Joint::Neck, p(0.0, 0.0));
+        m.place(Joint::Pelvis, p(0.0, 30.0));
+        let steps = m.undo.len();
+        for i in 0..5 {
+            m.nudge(Joint::Neck, p(1.0, 0.0), f64::from(i) * 0.1);
+        }
+        assert_eq!(m.position(Joint::Neck), Some(p(5.0, 0.0)));
+        assert_eq!(m.undo.len(), steps + 1);
+        // Another joint, or the same after a pause, is a new step.
+        m.nudge(Joint::Pelvis, p(0.0, 1.0), 0.5);
+        m.nudge(Joint::Pelvis, p(0.0, 1.0), 0.5 + NUDGE_PAUSE_S + 0.1);
+        assert_eq!(m.undo.len(), steps + 3);
+        // Another kind of edit ends the run.
+        m.mirror();
+        m.nudge(Joint::Pelvis, p(0.0, 1.0), 2.0);
+        assert_eq!(m.undo.len(), steps + 5);
+        m.undo();
+        m.undo();
+        m.undo();
+        m.undo();
+        assert_eq!(m.position(Joint::Neck), Some(p(5.0, 0.0)));
+        assert!(m.undo());
+        assert_eq!(m.position(Joint::Neck), Some(p(0.0, 0.0)));
+        // Delete removes the selected joint.
+        m.select(Joint::Pelvis);
+        m.apply(SketchEdit::RemoveSelected);
+        assert_eq!(m.position(Joint::Pelvis), None);
     }
 
     #[test]

@@ -19,6 +19,12 @@ pub const MIN_TARGET_PX: f32 = 44.0;
 /// Radius around a placed joint on the canvas within which a press grabs it, logical pixels.
 pub const JOINT_HIT_RADIUS_PX: f32 = MIN_TARGET_PX / 2.0;
 
+/// How far an arrow key moves the selected joint on the canvas, logical pixels.
+pub const NUDGE_STEP_PX: f32 = 1.0;
+
+/// How far Shift + an arrow key moves the selected joint on the canvas, logical pixels.
+pub const NUDGE_BIG_STEP_PX: f32 = 10.0;
+
 /// Radius of a joint dot drawn on the canvas, logical pixels.
 pub const JOINT_DOT_RADIUS_PX: f32 = 8.0;
 

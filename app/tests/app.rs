@@ -1162,3 +1162,160 @@ fn taps_on_the_zoom_buttons_zoom_and_place_no_joint() {
     harness.run_ok();
     assert!(harness.state().sketch.model.is_empty());
 }
+
+/// Presses `key` with `modifiers` and runs one frame, so that presses come a frame apart as a
+/// typist's do.
+fn key_frame(harness: &mut Harness<'_, KamaeApp>, modifiers: Modifiers, key: Key) {
+    harness.key_press_modifiers(modifiers, key);
+    harness.step();
+}
+
+fn canvas_focused(harness: &Harness<'_, KamaeApp>) -> bool {
+    harness.get_by_label_contains("Sketch canvas").is_focused()
+}
+
+/// Places the first `count` joints of [`FIGURE`] by tapping, which also gives the canvas the
+/// keyboard.
+fn place_first(harness: &mut Harness<'_, KamaeApp>, count: usize) {
+    for p in &FIGURE[..count] {
+        let pos = screen(harness, *p);
+        tap(harness, pos);
+    }
+    harness.run_ok();
+}
+
+#[test]
+fn tab_and_shift_tab_choose_the_joint_and_the_focus_stays_on_the_canvas() {
+    let mut harness = harness();
+    harness.run_ok();
+    place_first(&mut harness, 3);
+    let selected = |h: &Harness<'_, KamaeApp>| h.state().sketch.model.selected();
+    assert_eq!(selected(&harness), Some(INPUT_ORDER[2]));
+    assert!(
+        canvas_focused(&harness),
+        "a tap gives the canvas the keyboard"
+    );
+    // Forward wraps round to the first placed joint, in input order.
+    key_frame(&mut harness, Modifiers::NONE, Key::Tab);
+    assert_eq!(selected(&harness), Some(INPUT_ORDER[0]));
+    key_frame(&mut harness, Modifiers::NONE, Key::Tab);
+    assert_eq!(selected(&harness), Some(INPUT_ORDER[1]));
+    key_frame(&mut harness, Modifiers::SHIFT, Key::Tab);
+    assert_eq!(selected(&harness), Some(INPUT_ORDER[0]));
+    key_frame(&mut harness, Modifiers::SHIFT, Key::Tab);
+    assert_eq!(selected(&harness), Some(INPUT_ORDER[2]));
+    harness.run_ok();
+    // Tab stayed with the canvas: egui moved the focus nowhere else.
+    assert!(
+        canvas_focused(&harness),
+        "Tab moved the focus off the canvas"
+    );
+    assert_eq!(harness.state().sketch.model.placed_count(), 3);
+}
+
+#[test]
+fn tab_on_the_canvas_does_not_move_egui_focus_away() {
+    let mut harness = harness();
+    harness.run_ok();
+    place_first(&mut harness, 1);
+    for _ in 0..4 {
+        key_frame(&mut harness, Modifiers::NONE, Key::Tab);
+        key_frame(&mut harness, Modifiers::SHIFT, Key::Tab);
+    }
+    harness.run_ok();
+    assert!(canvas_focused(&harness), "the focus left the canvas");
+    // Escape lets go of the keyboard, so egui's Tab navigation works again.
+    key_frame(&mut harness, Modifiers::NONE, Key::Escape);
+    harness.run_ok();
+    assert!(!canvas_focused(&harness));
+}
+
+#[test]
+fn arrows_nudge_by_one_and_ten_points_and_a_run_of_nudges_undoes_at_once() {
+    let mut harness = harness();
+    harness.run_ok();
+    // Zoomed in, so that points on screen and canvas units differ.
+    harness.get_by_label("Zoom in").click();
+    harness.run_ok();
+    assert!((harness.state().sketch.canvas.transform.zoom - 1.25).abs() < 1e-6);
+    place_first(&mut harness, 2);
+    let joint = INPUT_ORDER[1];
+    let before = *harness.state().sketch.model.joints();
+    let on_screen = |h: &Harness<'_, KamaeApp>| {
+        let p = h.state().sketch.model.position(joint).expect("placed");
+        h.state().sketch.canvas.to_screen(p)
+    };
+    let start = on_screen(&harness);
+    let close = |a: Pos2, b: Pos2| (a - b).length() < 0.01;
+    key_frame(&mut harness, Modifiers::NONE, Key::ArrowRight);
+    assert!(close(on_screen(&harness), start + vec2(1.0, 0.0)));
+    key_frame(&mut harness, Modifiers::NONE, Key::ArrowRight);
+    key_frame(&mut harness, Modifiers::NONE, Key::ArrowUp);
+    assert!(close(on_screen(&harness), start + vec2(2.0, -1.0)));
+    key_frame(&mut harness, Modifiers::SHIFT, Key::ArrowDown);
+    key_frame(&mut harness, Modifiers::SHIFT, Key::ArrowLeft);
+    let end = on_screen(&harness);
+    assert!(
+        close(end, start + vec2(-8.0, 9.0)),
+        "{end:?} from {start:?}"
+    );
+    harness.run_ok();
+    // The whole run is one undo step; the tap that placed the joint is the one before.
+    key_frame(&mut harness, Modifiers::COMMAND, Key::Z);
+    harness.run_ok();
+    assert_eq!(harness.state().sketch.model.joints(), &before);
+    key_frame(&mut harness, Modifiers::COMMAND, Key::Z);
+    harness.run_ok();
+    assert_eq!(harness.state().sketch.model.placed_count(), 1);
+}
+
+#[test]
+fn delete_and_backspace_remove_the_selected_joint() {
+    let mut harness = harness();
+    harness.run_ok();
+    place_first(&mut harness, 3);
+    key_frame(&mut harness, Modifiers::NONE, Key::Delete);
+    harness.run_ok();
+    let model = &harness.state().sketch.model;
+    assert_eq!(model.placed_count(), 2);
+    assert!(model.position(INPUT_ORDER[2]).is_none());
+    key_frame(&mut harness, Modifiers::NONE, Key::Tab);
+    assert_eq!(
+        harness.state().sketch.model.selected(),
+        Some(INPUT_ORDER[0])
+    );
+    key_frame(&mut harness, Modifiers::NONE, Key::Backspace);
+    harness.run_ok();
+    let model = &harness.state().sketch.model;
+    assert_eq!(model.placed_count(), 1);
+    assert!(model.position(INPUT_ORDER[0]).is_none());
+    // Each removal is one undo step.
+    key_frame(&mut harness, Modifiers::COMMAND, Key::Z);
+    harness.run_ok();
+    assert_eq!(harness.state().sketch.model.placed_count(), 2);
+}
+
+#[test]
+fn escape_closes_the_about_box_and_then_the_3d_view() {
+    let mut harness = harness();
+    harness.run_ok();
+    place_figure(&mut harness);
+    settle(&mut harness);
+    harness.get_by_label_contains("Result 1: score").click();
+    settle(&mut harness);
+    assert!(harness.state().viewer.shown.is_some());
+    harness.get_by_label("About").click();
+    harness.run_ok();
+    assert!(harness.query_all_by_label(CMU_ATTRIBUTION).next().is_some());
+    key_frame(&mut harness, Modifiers::NONE, Key::Escape);
+    harness.run_ok();
+    assert!(harness.query_all_by_label(CMU_ATTRIBUTION).next().is_none());
+    assert!(
+        harness.state().viewer.shown.is_some(),
+        "one Escape, one close"
+    );
+    key_frame(&mut harness, Modifiers::NONE, Key::Escape);
+    harness.run_ok();
+    assert!(harness.state().viewer.shown.is_none());
+    assert_eq!(harness.state().sketch.model.placed_count(), JOINT_COUNT);
+}

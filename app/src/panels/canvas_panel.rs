@@ -58,6 +58,8 @@ pub struct CanvasPanel {
     pub input: CanvasInput,
     /// The canvas rect of the last frame, logical pixels.
     pub rect: Rect,
+    /// The canvas widget's id, once drawn (for its keyboard focus).
+    pub id: Option<egui::Id>,
 }
 
 impl CanvasPanel {
@@ -67,7 +69,13 @@ impl CanvasPanel {
             transform,
             input: CanvasInput::default(),
             rect: Rect::NOTHING,
+            id: None,
         }
+    }
+
+    /// True while the canvas has egui's keyboard focus (after a press on it).
+    pub fn has_focus(&self, ctx: &egui::Context) -> bool {
+        self.id.is_some_and(|id| ctx.memory(|m| m.has_focus(id)))
     }
 
     /// Where a canvas-space point is on screen (last frame's layout).
@@ -105,6 +113,7 @@ impl CanvasPanel {
             })
             .inner;
         self.rect = outcome.rect;
+        self.id = Some(outcome.id);
         if let Some(zoom) = zoom_buttons_ui(ui, outcome.rect) {
             zoom.apply(&mut self.transform, outcome.rect);
         }

@@ -60,6 +60,17 @@ pub enum Action {
     SaveJson(PathBuf),
 }
 
+/// Escape closes the topmost of an open menu, a modal and the 3D view. Menus (egui popups)
+/// and modals (the About box, the file dialog: `modal_open`) close themselves on Escape, so
+/// the key is left to them; otherwise, with the 3D view shown, it is consumed and closes it.
+pub fn escape_action(ctx: &egui::Context, modal_open: bool, viewer_shown: bool) -> Option<Action> {
+    if modal_open || egui::Popup::is_any_open(ctx) || !viewer_shown {
+        return None;
+    }
+    ctx.input_mut(|i| i.consume_key(egui::Modifiers::NONE, egui::Key::Escape))
+        .then_some(Action::CloseViewer)
+}
+
 /// A button that stays down while `value` is true; framed either way, so that it reads as a
 /// button without hovering.
 pub fn toggle_button(ui: &mut egui::Ui, value: &mut bool, text: &str) -> egui::Response {
