@@ -1319,3 +1319,26 @@ fn escape_closes_the_about_box_and_then_the_3d_view() {
     assert!(harness.state().viewer.shown.is_none());
     assert_eq!(harness.state().sketch.model.placed_count(), JOINT_COUNT);
 }
+
+#[test]
+fn the_empty_score_plot_shows_a_hint_and_the_full_score_range() {
+    let mut harness = harness();
+    harness.run_ok();
+    harness.get_by_label("Scores appear once two joints are placed");
+    let memory = egui_plot::PlotMemory::load(&harness.ctx, egui::Id::unique("score-distribution"))
+        .expect("the score plot is drawn");
+    let bounds = memory.bounds();
+    let (min, max) = (bounds.min()[0], bounds.max()[0]);
+    assert!(
+        min <= 0.0 && (90.0..100.0).contains(&max),
+        "x from {min} to {max}"
+    );
+    // With scores, the hint goes.
+    place_first(&mut harness, 2);
+    settle(&mut harness);
+    assert!(
+        harness
+            .query_by_label("Scores appear once two joints are placed")
+            .is_none()
+    );
+}

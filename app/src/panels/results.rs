@@ -217,18 +217,34 @@ fn search_settings_ui(ui: &mut egui::Ui, settings: &mut SearchSettings) {
     });
 }
 
+/// The score plot's egui id (tests read its bounds from egui_plot's memory).
+pub const SCORE_PLOT_ID: &str = "score-distribution";
+
+/// What the score plot says until a search has scored anything.
+pub const EMPTY_PLOT_HINT: &str = "Scores appear once two joints are placed";
+
 /// How many (pose, view) features scored each number of agreeing bits; the scores of the
-/// results shown are in the accent colour.
+/// results shown are in the accent colour. Until there are scores, the axis spans the score
+/// range of a full sketch and a hint says when scores appear.
 fn score_plot_ui(ui: &mut egui::Ui, search: &SearchState) {
     use egui_plot::{Bar, BarChart, Plot};
     let result = search.result();
-    let max = result.max_score as usize;
+    let scored = result.histogram.iter().any(|&n| n > 0);
+    let max = if scored {
+        result.max_score as usize
+    } else {
+        kamae_core::feature::BIT_COUNT
+    };
     let lowest_shown = result.hits.last().map_or(u32::MAX, |h| h.score);
     ui.label(RichText::new("Score distribution").strong())
         .on_hover_text("How many (pose, view) features scored each number of agreeing bits");
+    if !scored {
+        ui.label(RichText::new(EMPTY_PLOT_HINT).weak());
+    }
     let bars: Vec<Bar> = result.histogram[..=max.min(result.histogram.len() - 1)]
         .iter()
         .enumerate()
+        .filter(|_| scored)
         .map(|(score, &n)| {
             let shown = score as u32 >= lowest_shown;
             Bar::new(score as f64, f64::from(n))
@@ -242,7 +258,8 @@ fn score_plot_ui(ui: &mut egui::Ui, search: &SearchState) {
                 .name(format!("score {score}"))
         })
         .collect();
-    Plot::new("score-distribution")
+    Plot::new(SCORE_PLOT_ID)
+        .id(egui::Id::unique(SCORE_PLOT_ID))
         .height(tokens::PLOT_HEIGHT_PX)
         .allow_drag(false)
         .allow_zoom(false)
