@@ -12,7 +12,7 @@ use glam::Vec2;
 use kamae_app::AppConfig;
 use kamae_app::notices::Severity;
 use kamae_app::panels::Action;
-use kamae_app::panels::about::CMU_ATTRIBUTION;
+use kamae_app::panels::about::{CMU_ATTRIBUTION, SHORTCUTS};
 use kamae_app::template::template_label;
 use kamae_app::{KamaeApp, tokens};
 use kamae_core::{INPUT_ORDER, JOINT_COUNT, Joint};
@@ -1307,6 +1307,13 @@ fn escape_closes_the_about_box_and_then_the_3d_view() {
     harness.get_by_label("About").click();
     harness.run_ok();
     assert!(harness.query_all_by_label(CMU_ATTRIBUTION).next().is_some());
+    // The About box lists the shortcuts.
+    for (keys, what) in SHORTCUTS {
+        for label in [keys, what] {
+            let found = harness.query_all_by_label(label).next().is_some();
+            assert!(found, "About does not list {label:?}");
+        }
+    }
     key_frame(&mut harness, Modifiers::NONE, Key::Escape);
     harness.run_ok();
     assert!(harness.query_all_by_label(CMU_ATTRIBUTION).next().is_none());

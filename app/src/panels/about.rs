@@ -1,5 +1,5 @@
-//! The About box: what Kamae is, the motion-capture data's attribution, and the database in
-//! use (its metadata and how it was built).
+//! The About box: what Kamae is, the motion-capture data's attribution, the keyboard shortcuts,
+//! and the database in use (its metadata and how it was built).
 
 use crate::tokens;
 use egui::{Align, Layout, RichText};
@@ -8,6 +8,23 @@ use kamae_core::display::thousands;
 
 /// The attribution the CMU motion-capture database asks for.
 pub const CMU_ATTRIBUTION: &str = "The data used in this project was obtained from mocap.cs.cmu.edu. The database was created with funding from NSF EIA-0196217.";
+
+/// The keyboard shortcuts, as listed in the About box: keys, then what they do.
+pub const SHORTCUTS: [(&str, &str); 7] = [
+    (
+        "Tab / Shift+Tab",
+        "Select the next / previous joint (after a tap on the canvas)",
+    ),
+    (
+        "Arrow keys",
+        "Move the selected joint by 1 point; with Shift, by 10",
+    ),
+    ("Delete / Backspace", "Remove the selected joint"),
+    ("Ctrl+Z", "Undo"),
+    ("Ctrl+Shift+Z / Ctrl+Y", "Redo"),
+    ("Escape", "Close the open menu, dialog or the 3D view"),
+    ("Ctrl + wheel / wheel", "Zoom / pan the canvas"),
+];
 
 /// Most build notes listed.
 const MAX_NOTES_SHOWN: usize = 40;
@@ -43,7 +60,6 @@ impl AboutBox {
             ui.label(RichText::new(CMU_ATTRIBUTION).strong());
             ui.add_space(tokens::PARAGRAPH_SPACE_PX);
             ui.separator();
-            ui.label(RichText::new("Database in use").strong());
             let table_height = (ctx.content_rect().height() - tokens::ABOUT_TEXT_HEIGHT_PX)
                 .clamp(
                     tokens::ABOUT_TABLE_MIN_HEIGHT_PX,
@@ -89,7 +105,16 @@ impl AboutBox {
                 .min_scrolled_height(table_height)
                 .max_height(table_height)
                 .auto_shrink([false, false])
-                .show(ui, |ui| about_rows_ui(ui, &rows));
+                .show(ui, |ui| {
+                    ui.label(RichText::new("Keyboard").strong());
+                    let keys: Vec<(String, String)> = SHORTCUTS
+                        .iter()
+                        .map(|&(k, v)| (k.to_owned(), v.to_owned()))
+                        .collect();
+                    about_rows_ui(ui, &keys);
+                    ui.label(RichText::new("Database in use").strong());
+                    about_rows_ui(ui, &rows);
+                });
             ui.add_space(tokens::GAP_PX);
             ui.with_layout(Layout::right_to_left(Align::Center), |ui| ui.button("Close").clicked())
                 .inner
