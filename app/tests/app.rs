@@ -1321,6 +1321,15 @@ fn escape_closes_the_about_box_and_then_the_3d_view() {
         harness.state().viewer.shown.is_some(),
         "one Escape, one close"
     );
+    // An open menu is above the 3D view: Escape closes it first.
+    harness.get_by_label("Export").click();
+    harness.run_ok();
+    assert!(harness.query_by_label("Copy image").is_some());
+    key_frame(&mut harness, Modifiers::NONE, Key::Escape);
+    harness.run_ok();
+    assert!(harness.query_by_label("Copy image").is_none());
+    let shown = harness.state().viewer.shown.is_some();
+    assert!(shown, "Escape closed the menu only");
     key_frame(&mut harness, Modifiers::NONE, Key::Escape);
     harness.run_ok();
     assert!(harness.state().viewer.shown.is_none());
