@@ -372,12 +372,17 @@ impl KamaeApp {
         }
         self.results.begin_frame(ctx);
         self.poll_loads(ctx);
-        if !ctx.egui_wants_keyboard_input()
+        // The canvas takes the keyboard focus on a press, and leaves Ctrl+Z to the app.
+        let keys_free = !ctx.egui_wants_keyboard_input() || self.sketch.canvas.has_focus(ctx);
+        if keys_free
             && !self.dialogs.is_open()
             && let Some(edit) = undo_redo_keys(ctx)
         {
             self.sketch.model.apply(edit);
         }
+        let modal_open = self.about.open || self.dialogs.is_open();
+        let escape = crate::panels::escape_action(ctx, modal_open, self.viewer.shown.is_some());
+        self.apply_some(ctx, escape);
         // The panels are drawn with the newest answer and what it was asked for.
         self.search.sync(
             &self.sketch.model,
