@@ -10,6 +10,14 @@
 #        KAMAE_E2E_BIN         the binary to test (default target/e2e/kamae)
 #        KAMAE_E2E_ARGS        extra arguments for the app (e.g. "--synthetic 200000")
 #        KAMAE_E2E_DRAG_STEPS  pointer moves in the joint drag (default 6; more to measure)
+#        KAMAE_E2E_SCREEN      the X screen, WxH (default 1280x800); the app's window is opened at
+#                              that size
+#        KAMAE_E2E_FAST_TAPS=1 the fast-tap run instead: ten taps with 20 ms presses, 100 ms
+#                              apart, in one xdotool command chain (separate xdotool processes
+#                              would stretch the presses), must place all ten joints within 2 px
+#                              of the taps; 500 ms later, with the pointer still, the sketch
+#                              revision, the painted one and the painted results' one must be
+#                              equal; then a drag of 60 steps and a screenshot
 set -euo pipefail
 
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
@@ -19,6 +27,11 @@ out_dir="$target_dir/e2e"
 mkdir -p "$out_dir"
 screenshot="${KAMAE_E2E_SCREENSHOT:-$out_dir/kamae-e2e.png}"
 display_number="${KAMAE_E2E_DISPLAY:-99}"
+screen_size="${KAMAE_E2E_SCREEN:-1280x800}"
+fast_taps="${KAMAE_E2E_FAST_TAPS:-0}"
+if [ "$fast_taps" = 1 ]; then
+    screenshot="${KAMAE_E2E_SCREENSHOT:-$out_dir/kamae-e2e-fast-taps-$screen_size.png}"
+fi
 
 log() { echo "e2e: $*"; }
 
@@ -61,7 +74,7 @@ cleanup() {
 trap cleanup EXIT
 
 log "starting Xvfb :$display_number"
-Xvfb ":$display_number" -screen 0 1280x800x24 -nolisten tcp >"$work/xvfb.log" 2>&1 &
+Xvfb ":$display_number" -screen 0 "${screen_size}x24" -nolisten tcp >"$work/xvfb.log" 2>&1 &
 xvfb_pid=$!
 export DISPLAY=":$display_number"
 for _ in $(seq 50); do
@@ -76,7 +89,7 @@ mkdir -p -m 700 "$XDG_RUNTIME_DIR"
 export KAMAE_STATUS_FILE="$status" KAMAE_STATE_FILE="$state"
 log "starting $bin"
 # shellcheck disable=SC2086
-"$bin" ${KAMAE_E2E_ARGS:-} >"$work/app.log" 2>&1 &
+"$bin" --window-size "$screen_size" ${KAMAE_E2E_ARGS:-} >"$work/app.log" 2>&1 &
 app_pid=$!
 
 # The status file's fields, flattened: `field name` prints its value.
@@ -96,10 +109,13 @@ for _ in $(seq 300); do
 done
 [ -s "$status" ] || { cat "$work/app.log"; log "no status file after 30 s"; exit 1; }
 rect=""
+screen_w=${screen_size%x*}
+screen_h=${screen_size#*x}
 for _ in $(seq 40); do
-    xdotool mousemove 640 790
+    # Over the status bar, at the bottom middle of the screen: a frame, and no tap.
+    xdotool mousemove $((screen_w / 2)) $((screen_h - 10))
     sleep 0.3
-    xdotool mousemove 650 792
+    xdotool mousemove $((screen_w / 2 + 10)) $((screen_h - 8))
     sleep 0.4
     now=$(canvas_rect)
     w=$(echo "$now" | awk -F, '{print $3 - $1}')
@@ -119,6 +135,64 @@ joints=(
     "0 -150" "6 20" "-62 -92" "-92 -18" "58 -200" "84 -270"
     "-38 120" "-52 236" "44 112" "86 224"
 )
+# The status file's joints_pt lists the joints in the library's order (pelvis, neck, then as
+# above): the index there of each joint tapped above, in tap order.
+status_index=(1 0 2 3 4 5 6 7 8 9)
+
+if [ "$fast_taps" = 1 ]; then
+    chain=()
+    for xy in "${joints[@]}"; do
+        read -r dx dy <<<"$xy"
+        chain+=(mousemove $((cx + dx)) $((cy + dy)) mousedown 1 sleep 0.02 mouseup 1 sleep 0.1)
+    done
+    xdotool "${chain[@]}"
+    sleep 0.5
+    placed=$(field joints_placed)
+    revisions="$(field sketch_revision) $(field painted_revision) $(field painted_results_revision)"
+    log "fast taps at $screen_size: joints_placed=$placed; sketch, painted and painted results revisions $revisions"
+    positions=$(tr -d ' \n' <"$status" | sed -n 's/.*"joints_pt":\[\(.*\)\]\].*/\1]/p')
+    failed=0
+    for i in "${!joints[@]}"; do
+        read -r dx dy <<<"${joints[$i]}"
+        at=$(echo "$positions" | tr -d '[' | tr ']' '\n' | sed 's/^,//' | sed -n "$((status_index[i] + 1))p")
+        if ! awk -v at="$at" -v x=$((cx + dx)) -v y=$((cy + dy)) 'BEGIN {
+            n = split(at, p, ","); if (n != 2) exit 1;
+            d = sqrt((p[1] - x) ^ 2 + (p[2] - y) ^ 2); exit !(d <= 2) }'; then
+            log "FAIL: tap $((i + 1)) at $((cx + dx)),$((cy + dy)) placed its joint at [$at]"
+            failed=1
+        fi
+    done
+    read -r sketch_rev painted_rev results_rev <<<"$revisions"
+    if [ "$placed" != 10 ]; then
+        log "FAIL: expected 10 joints placed by the fast taps, got $placed"
+        failed=1
+    fi
+    if [ -z "$sketch_rev" ] || [ "$sketch_rev" != "$painted_rev" ] || [ "$sketch_rev" != "$results_rev" ]; then
+        log "FAIL: 500 ms after the last tap the screen shows an older state (revisions $revisions)"
+        failed=1
+    fi
+    # A drag of 60 steps of the right wrist, recorded in the status file's frame times.
+    xdotool mousemove $((cx - 92)) $((cy - 18)) mousedown 1 sleep 0.1
+    drag=()
+    for step in $(seq 60); do
+        k=$(( (step - 1) % 12 < 6 ? (step - 1) % 12 + 1 : 12 - (step - 1) % 12 ))
+        drag+=(mousemove $((cx - 92 - k * 4)) $((cy - 18 + k * 6)) sleep 0.016)
+    done
+    xdotool "${drag[@]}" mouseup 1
+    sleep 0.5
+    import -window root "$screenshot"
+    log "screenshot saved to $screenshot"
+    log "drag of 60 steps: drag_frame_cpu_ms_max=$(field drag_frame_cpu_ms_max) frame_cpu_ms=$(field frame_cpu_ms) search_micros=$(field search_micros)"
+    kill -0 "$app_pid" 2>/dev/null || { cat "$work/app.log"; log "the app died"; exit 1; }
+    [ "$(field joints_placed)" = 10 ] || { log "FAIL: the drag changed the joint count"; failed=1; }
+    if [ "$failed" = 0 ]; then
+        log "1 passed, 0 failed"
+        exit 0
+    fi
+    log "0 passed, 1 failed"
+    exit 1
+fi
+
 # Waits up to 3 s for the status to show at least $1 joints placed.
 wait_for_joints() {
     for _ in $(seq 30); do
