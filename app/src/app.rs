@@ -6,6 +6,7 @@
 //! run on other threads too, so a frame never waits for them.
 
 use crate::canvas::CanvasTransform;
+use crate::frame_log::{FrameLog, FrameRecord};
 use crate::library::{Library, LibraryEvent};
 use crate::notices::{Notice, Notices};
 use crate::panels::Action;
@@ -40,6 +41,9 @@ pub struct AppConfig {
     pub state_path: Option<PathBuf>,
     /// Where to write the machine-readable status after each search; `None` writes nothing.
     pub status_path: Option<PathBuf>,
+    /// Where to append a line per frame for measuring ([`crate::frame_log`]); `None` logs
+    /// nothing.
+    pub frame_log_path: Option<PathBuf>,
     /// Messages to show at the start (e.g. a `--db` file that could not be opened).
     pub notices: Vec<Notice>,
     /// Show measured times in the UI (tests turn this off for stable snapshots).
@@ -58,6 +62,7 @@ impl AppConfig {
             database_source: database_source.into(),
             state_path: None,
             status_path: None,
+            frame_log_path: None,
             notices: Vec::new(),
             show_timings: true,
             search_mode: SearchMode::Background,
@@ -98,6 +103,8 @@ pub struct KamaeApp {
     persistence: Persistence,
     /// The status file for end-to-end tests.
     status_file: StatusFile,
+    /// The per-frame measurements, when asked for.
+    frame_log: FrameLog,
     /// Writes the state and status files off the UI thread.
     writer: BackgroundWriter,
     /// The file dialog, when open.
@@ -164,6 +171,7 @@ impl KamaeApp {
             layout: LayoutState::default(),
             persistence,
             status_file: StatusFile::new(config.status_path),
+            frame_log: FrameLog::new(config.frame_log_path.as_deref()),
             writer: BackgroundWriter::new(),
             dialogs: Dialogs::default(),
             about: AboutBox::default(),
@@ -436,6 +444,46 @@ impl KamaeApp {
                 ctx.request_repaint_after(delay);
             }
         }
+    }
+
+    /// [`app_ui`](Self::app_ui), timed and written to the frame log when there is one;
+    /// `prev_cpu_ms` is eframe's CPU time of the previous frame, milliseconds.
+    pub fn logged_app_ui(&mut self, ui: &mut egui::Ui, prev_cpu_ms: Option<f32>) {
+        if !self.frame_log.is_enabled() {
+            self.app_ui(ui);
+            return;
+        }
+        let t_ms = self.frame_log.now_ms();
+        let started = std::time::Instant::now();
+        let in_gesture =
+            |app: &KamaeApp| app.sketch.model.in_gesture() || app.sketch.canvas.dragging_joint();
+        let gesture_at_start = in_gesture(self);
+        let release_seen = ui.ctx().input(|i| {
+            i.events.iter().any(|e| {
+                matches!(
+                    e,
+                    egui::Event::PointerButton {
+                        button: egui::PointerButton::Primary,
+                        pressed: false,
+                        ..
+                    }
+                )
+            })
+        });
+        self.app_ui(ui);
+        let record = FrameRecord {
+            t_ms,
+            ui_ms: started.elapsed().as_secs_f64() * 1000.0,
+            prev_cpu_ms,
+            gesture: gesture_at_start || in_gesture(self),
+            painted_sketch_rev: self.painted.sketch,
+            painted_results_rev: self.painted.results,
+            sketch_rev_end: self.search.revision(),
+            thumbs_missing: self.results.thumbnails_missing_drawn(),
+            release_seen,
+            search_us: self.search.elapsed().as_micros() as u64,
+        };
+        self.frame_log.record(&record);
     }
 
     /// Draws the whole app into `ui` (the root of the window) and handles its input.

@@ -23,6 +23,7 @@
 //! * [`reference`](mod@reference): reference images decoded with limits and downscaled.
 //! * [`persist`]: the sketch and settings kept between runs.
 //! * [`status`]: background file writes and the status file for end-to-end tests.
+//! * [`frame_log`]: a line per frame for measuring (`KAMAE_FRAME_LOG`), off by default.
 //! * [`tokens`]: design tokens: sizes and colours.
 //!
 //! Every interactive element is at least [`tokens::MIN_TARGET_PX`] logical pixels, nothing
@@ -34,6 +35,7 @@ pub mod background;
 pub mod canvas;
 pub mod export;
 pub mod file_dialog;
+pub mod frame_log;
 pub mod library;
 pub mod notices;
 pub mod panels;
@@ -60,8 +62,9 @@ pub fn default_database() -> Result<kamae_core::Database, kamae_core::db::DbErro
 
 impl eframe::App for KamaeApp {
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
-        self.set_frame_cpu_ms(frame.info().cpu_usage.map(|s| s * 1000.0));
-        self.app_ui(ui);
+        let prev_cpu_ms = frame.info().cpu_usage.map(|s| s * 1000.0);
+        self.set_frame_cpu_ms(prev_cpu_ms);
+        self.logged_app_ui(ui, prev_cpu_ms);
     }
 
     fn on_exit(&mut self) {

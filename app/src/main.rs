@@ -10,9 +10,11 @@
 //! portrait tablet.
 //!
 //! Environment: `KAMAE_STATE_FILE` overrides where the sketch and settings are kept;
-//! `KAMAE_STATUS_FILE` names a file to write a JSON status to after each search (for tests).
+//! `KAMAE_STATUS_FILE` names a file to write a JSON status to after each search (for tests);
+//! `KAMAE_FRAME_LOG` names a file to append a line per frame to (for measuring, see
+//! [`kamae_app::frame_log`]).
 
-use kamae_app::{AppConfig, KamaeApp, Notice, persist, status};
+use kamae_app::{AppConfig, KamaeApp, Notice, frame_log, persist, status};
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -29,7 +31,8 @@ options:
 
 environment:
   KAMAE_STATE_FILE     where the sketch and settings are kept
-  KAMAE_STATUS_FILE    write a JSON status here after each search (for tests)";
+  KAMAE_STATUS_FILE    write a JSON status here after each search (for tests)
+  KAMAE_FRAME_LOG      append a line of timings per frame here (for measuring)";
 
 #[derive(Debug, Default, PartialEq)]
 struct Args {
@@ -148,6 +151,7 @@ fn main() -> anyhow::Result<()> {
     let mut config = AppConfig::new(Arc::new(db), source);
     config.state_path = persist::default_state_path();
     config.status_path = var(status::STATUS_FILE_ENV).map(PathBuf::from);
+    config.frame_log_path = var(frame_log::FRAME_LOG_ENV).map(PathBuf::from);
     config.notices = notices;
     let app = KamaeApp::new(config);
 

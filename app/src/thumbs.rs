@@ -61,6 +61,8 @@ pub struct Thumbnails {
     wanted: Vec<ThumbKey>,
     last_sent: Vec<ThumbKey>,
     frame: u64,
+    /// Cards drawn this frame whose thumbnail was not ready (for the frame log).
+    missing_drawn: usize,
     worker: Option<std::thread::JoinHandle<()>>,
 }
 
@@ -85,6 +87,7 @@ impl Thumbnails {
             wanted: Vec::new(),
             last_sent: Vec::new(),
             frame: 0,
+            missing_drawn: 0,
             worker,
         }
     }
@@ -92,6 +95,7 @@ impl Thumbnails {
     /// Takes finished renderings and uploads them. Call once at the start of a frame.
     pub fn begin_frame(&mut self, ctx: &egui::Context) {
         self.frame += 1;
+        self.missing_drawn = 0;
         self.wanted.clear();
         while let Ok((key, image)) = self.results.try_recv() {
             match image {
@@ -119,6 +123,7 @@ impl Thumbnails {
                 Some(texture)
             }
             None => {
+                self.missing_drawn += 1;
                 if !self.wanted.contains(&key) {
                     self.wanted.push(key);
                 }
@@ -179,6 +184,11 @@ impl Thumbnails {
             .map(|q| q.current.is_some())
             .unwrap_or(false);
         self.wanted.len() + usize::from(busy)
+    }
+
+    /// Thumbnails asked for with [`get`](Self::get) in this frame that were not ready.
+    pub fn missing_drawn(&self) -> usize {
+        self.missing_drawn
     }
 
     /// Number of textures in the cache.

@@ -65,6 +65,13 @@ impl ResultsPanel {
         self.thumbnails.as_ref().map_or(0, Thumbnails::pending)
     }
 
+    /// Result cards drawn in this frame without their thumbnail (for the frame log).
+    pub fn thumbnails_missing_drawn(&self) -> usize {
+        self.thumbnails
+            .as_ref()
+            .map_or(0, Thumbnails::missing_drawn)
+    }
+
     /// The panel; returns the result tapped.
     pub fn ui(&mut self, ui: &mut egui::Ui, params: ResultsParams<'_>) -> Option<Action> {
         let ResultsParams {
