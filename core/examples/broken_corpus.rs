@@ -341,7 +341,7 @@ fn build(corpus: &mut Corpus) -> Result<(), String> {
     // with the header fixed (the decoder runs out of bytes).
     for (i, &end) in ends.iter().enumerate() {
         let cuts: Vec<(usize, String)> = if end == payload.len() {
-            vec![(end - 1, "kept-minus-one-byte".to_owned())]
+            vec![(end - 1, format!("{}-minus-one-byte", StoredDb::TABLES[i]))]
         } else {
             vec![(end, format!("after-{}", StoredDb::TABLES[i]))]
         };
@@ -742,6 +742,37 @@ fn build(corpus: &mut Corpus) -> Result<(), String> {
         &format!("kept-feature bitset has 1 words; 3 poses x 24 views need {words}"),
         "the kept-feature bitset lacks the features of the last poses",
     )?;
+    let mut s = stored.clone();
+    s.ranges.bones.reverse();
+    let (first, second) = (&s.ranges.bones[0].name, &s.ranges.bones[1].name);
+    let message = format!("bone ranges are not sorted by name: {first:?} before {second:?}");
+    corpus.add_stored(
+        "ranges-unsorted",
+        &s,
+        "Invalid",
+        &message,
+        "the joint ranges out of name order (lookups would miss bones)",
+    )?;
+    let mut s = stored.clone();
+    if let Some(bone) = s
+        .ranges
+        .bones
+        .iter_mut()
+        .find(|b| matches!(b.range, kamae_core::ranges::Range::Hinge { .. }))
+    {
+        let name = bone.name.clone();
+        bone.range = kamae_core::ranges::Range::Hinge {
+            min: 1.0,
+            max: f32::NAN,
+        };
+        corpus.add_stored(
+            "ranges-hinge-nan",
+            &s,
+            "Invalid",
+            &format!("the range of bone {name:?} has bounds that are not finite and ordered"),
+            "a hinge range with a NaN bound",
+        )?;
+    }
     let mut s = stored.clone();
     s.views.views.clear();
     s.kept.clear();

@@ -16,7 +16,7 @@
 //!   [`skeleton`] (Acclaim skeletons, forward kinematics, normalised pose joints) and [`align`]
 //!   (similarity fits that lay a result over the sketch, and 3D Procrustes).
 //! * Layer 2: [`columns`] (every pose's joints column by column, and whitened, for scans over
-//!   all poses).
+//!   all poses) and [`ranges`] (the joint ranges the captures show, for the refinement).
 //! * Layer 3: [`kernels`] (the scoring loops, compiled per CPU feature and chosen at run time).
 //! * Layer 4: [`search`] (the bitset scan: top k distinct poses at their best view, plus the
 //!   histogram).
@@ -43,6 +43,7 @@ pub mod fsutil;
 pub mod joints;
 pub mod kernels;
 pub mod query;
+pub mod ranges;
 pub mod render;
 pub mod search;
 pub mod serde_bounds;

@@ -40,6 +40,16 @@ impl Dof {
     pub fn is_rotation(self) -> bool {
         matches!(self, Dof::Rx | Dof::Ry | Dof::Rz)
     }
+
+    /// The axis of a rotational channel; `None` for translations and length.
+    pub fn rotation_axis(self) -> Option<Axis> {
+        match self {
+            Dof::Rx => Some(Axis::X),
+            Dof::Ry => Some(Axis::Y),
+            Dof::Rz => Some(Axis::Z),
+            _ => None,
+        }
+    }
 }
 
 /// The order of three fixed-axis rotations, e.g. `XYZ` (X applied first).
@@ -72,6 +82,15 @@ impl AxisOrder {
 }
 
 impl Axis {
+    /// The unit vector along this axis.
+    pub fn unit(self) -> Vec3 {
+        match self {
+            Axis::X => Vec3::X,
+            Axis::Y => Vec3::Y,
+            Axis::Z => Vec3::Z,
+        }
+    }
+
     /// Rotation by `radians` about this axis.
     pub fn rotation(self, radians: f32) -> Mat3 {
         match self {
@@ -119,6 +138,35 @@ pub struct Bone {
     pub side: Side,
     /// Drawing radius, metres: the limb's thickness in thumbnails; 0 hides the bone.
     pub radius: f32,
+    /// The ASF `limits`, one `[lower, upper]` per degree of freedom in `dofs` order (radians,
+    /// metres); empty when the file gives none. Kept for the joint ranges
+    /// ([`crate::ranges`]), which widen a hinge's captured range by them, and for reports.
+    #[serde(deserialize_with = "crate::serde_bounds::bounded_vec")]
+    pub limits: Vec<[f32; 2]>,
+}
+
+impl Bone {
+    /// The bone's rotation in its parent's frame, `C · M · C⁻¹`, from its own channel values
+    /// (in `dofs` order; translation and length values are skipped).
+    pub fn local_rotation(&self, values: &[f32]) -> Mat3 {
+        let mut axes = [Axis::X; 3];
+        let mut angles = [0.0f32; 3];
+        let mut count = 0;
+        for (&dof, &v) in self.dofs.iter().zip(values) {
+            if dof.is_rotation() && count < 3 {
+                axes[count] = axis_of(dof);
+                angles[count] = v;
+                count += 1;
+            }
+        }
+        let c = self.axis_order.rotation(self.axis);
+        c * fixed_axis_rotation(&axes[..count], &angles[..count]) * c.transpose()
+    }
+
+    /// How many of the bone's channels are rotations (at most three count).
+    pub fn rotation_count(&self) -> usize {
+        self.dofs.iter().filter(|d| d.is_rotation()).count().min(3)
+    }
 }
 
 /// Where one of the ten major joints sits on a skeleton.
@@ -210,6 +258,20 @@ impl Skeleton {
             .chain(self.bones.iter().flat_map(|b| b.dofs.iter().copied()))
     }
 
+    /// Where each bone's channel values start in a pose's channel list (the root's channels
+    /// come first), by bone index.
+    pub fn bone_channel_starts(&self) -> Vec<usize> {
+        let mut start = self.root.order.len();
+        self.bones
+            .iter()
+            .map(|b| {
+                let here = start;
+                start += b.dofs.len();
+                here
+            })
+            .collect()
+    }
+
     /// Checks that parents precede children, indices are in range and numbers are finite.
     pub fn validate(&self) -> Result<(), SkeletonError> {
         if self.bones.len() > u16::MAX as usize {
@@ -240,6 +302,9 @@ impl Skeleton {
             finite(&[bone.length], &|| format!("length of bone {}", bone.name))?;
             finite(&bone.axis, &|| format!("axis of bone {}", bone.name))?;
             finite(&[bone.radius], &|| format!("radius of bone {}", bone.name))?;
+            finite(bone.limits.as_flattened(), &|| {
+                format!("limits of bone {}", bone.name)
+            })?;
         }
         let count = self.bones.len();
         for (j, site) in self.major.iter().enumerate() {
@@ -435,6 +500,7 @@ mod tests {
             dofs,
             side: Side::Centre,
             radius: 0.05,
+            limits: Vec::new(),
         };
         Skeleton {
             name: "arm".into(),

@@ -66,6 +66,7 @@ fn bone(
         dofs: dofs.to_vec(),
         side,
         radius: 0.045,
+        limits: Vec::new(),
     }
 }
 

@@ -27,7 +27,7 @@ const LAYERS: &[(u8, &[&str])] = &[
         ],
     ),
     (1, &["query", "skeleton", "align"]),
-    (2, &["columns"]),
+    (2, &["columns", "ranges"]),
     (3, &["kernels"]),
     (4, &["search"]),
     (5, &["db"]),

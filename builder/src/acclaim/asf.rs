@@ -933,8 +933,10 @@ impl<'a> State<'a> {
             let parent = hierarchy.parent[old]
                 .filter(|&p| p != n)
                 .map(|p| order.new_index[p] as u16);
-            let bone = convert_bone(raw, parent, units)?;
-            limits.push(convert_limits(raw, &bone.dofs, units)?);
+            let mut bone = convert_bone(raw, parent, units)?;
+            let bone_limits = convert_limits(raw, &bone.dofs, units)?;
+            bone.limits = bone_limits.iter().map(|l| [l.min, l.max]).collect();
+            limits.push(bone_limits);
             bones.push(bone);
         }
         Ok(ConvertedBones { bones, limits })
@@ -1063,6 +1065,7 @@ fn convert_bone(raw: &RawBone<'_>, parent: Option<u16>, units: &Units) -> Result
         dofs,
         side,
         radius: drawing_radius(base),
+        limits: Vec::new(),
     })
 }
 

@@ -12,8 +12,8 @@
 //! byte after the header, stored little endian, so an outside tool can check a file: in Python,
 //! `xxhash.xxh3_64_intdigest(data[28:]) == int.from_bytes(data[20:28], "little")`.
 //!
-//! Versions: 1 had a home-grown multiply-xor checksum in the same field; 2 (this one) uses
-//! XXH3-64. A file of an older version is refused with an error that names its version and the
+//! Versions: 1 had a home-grown multiply-xor checksum in the same field; 2 uses XXH3-64; 3
+//! (this one) adds the joint ranges table (`ranges`) and each bone's ASF `limits`. A file of an older version is refused with an error that names its version and the
 //! command that rebuilds it ([`DbError::OlderVersion`]).
 //! Quantisation, chosen so that a database of the whole staged CMU data stays well under 20 MB:
 //! rotations as 1/65536 of a turn (0.0055 degrees), translations in micrometres, joints in
@@ -26,6 +26,7 @@
 use super::error::DbError;
 use super::meta::{DbMeta, Trial};
 use crate::columns::MILLIMETRES_PER_METRE;
+use crate::ranges::JointRanges;
 use crate::skeleton::Skeleton;
 use crate::view::ViewSet;
 use serde::{Deserialize, Serialize};
@@ -34,7 +35,7 @@ use serde::{Deserialize, Serialize};
 pub const MAGIC: [u8; 8] = *b"KAMAEDB\0";
 /// The format version this build writes and the only one it reads (older files are rebuilt
 /// from their mocap files; see [`DbError::OlderVersion`]).
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 /// Bytes before the payload.
 pub const HEADER_LEN: usize = 28;
 
@@ -82,11 +83,13 @@ pub struct StoredDb {
     /// Bit `pose * views + view` says whether that feature is kept; empty keeps every feature.
     #[serde(deserialize_with = "crate::serde_bounds::bounded_vec")]
     pub kept: Vec<u64>,
+    /// The joint ranges the captures show, for the refinement ([`crate::ranges`]).
+    pub ranges: JointRanges,
 }
 
 impl StoredDb {
     /// The tables' names, in file order.
-    pub const TABLES: [&'static str; 11] = [
+    pub const TABLES: [&'static str; 12] = [
         "meta",
         "views",
         "skeletons",
@@ -98,11 +101,12 @@ impl StoredDb {
         "rotations",
         "translations",
         "kept",
+        "ranges",
     ];
 
     /// The byte offset in the payload where each table of [`TABLES`](Self::TABLES) ends: the
     /// boundaries a truncated copy of the file is most likely to be cut at.
-    pub fn table_ends(&self) -> [usize; 11] {
+    pub fn table_ends(&self) -> [usize; 12] {
         let lengths = [
             encoded_len(&self.meta),
             encoded_len(&self.views),
@@ -115,6 +119,7 @@ impl StoredDb {
             encoded_len(&self.rotations),
             encoded_len(&self.translations),
             encoded_len(&self.kept),
+            encoded_len(&self.ranges),
         ];
         let mut end = 0;
         lengths.map(|len| {

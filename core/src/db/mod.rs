@@ -36,6 +36,7 @@ use crate::columns::{JointColumns, MILLIMETRES_PER_METRE};
 use crate::feature::Feature;
 use crate::joints::JOINT_COUNT;
 use crate::query::{Query, QueryOptions, Sketch};
+use crate::ranges::{JointRanges, RangeBuilder};
 use crate::search::{FeatureIndex, SearchOptions, SearchResult};
 use crate::skeleton::{Dof, PosedSkeleton, Skeleton, normalised_joints, unturn};
 use crate::view::{Camera, ViewSet};
@@ -84,6 +85,38 @@ pub struct Database {
     index: FeatureIndex,
 }
 
+/// The joint ranges of the stored (quantised) channels of every pose, so that every pose of
+/// the database lies inside them.
+fn ranges_of(
+    stored: &StoredDb,
+    channel_kinds: &[Vec<Dof>],
+    rotation_start: &[u32],
+    translation_start: &[u32],
+) -> JointRanges {
+    let starts: Vec<Vec<usize>> = stored
+        .skeletons
+        .iter()
+        .map(|s| s.bone_channel_starts())
+        .collect();
+    let mut builder = RangeBuilder::new();
+    for p in 0..stored.pose_trial.len() {
+        let Some(skeleton_index) = stored
+            .trials
+            .get(stored.pose_trial[p] as usize)
+            .map(|t| t.skeleton as usize)
+        else {
+            continue;
+        };
+        let channels = decode_channels(stored, channel_kinds, rotation_start, translation_start, p);
+        builder.add_pose(
+            &stored.skeletons[skeleton_index],
+            &starts[skeleton_index],
+            &channels,
+        );
+    }
+    builder.finish()
+}
+
 /// The features of ten joints seen from each camera, in view order.
 pub fn joint_features(
     joints: &[Vec3; JOINT_COUNT],
@@ -126,6 +159,7 @@ impl Database {
             rotations: Vec::new(),
             translations: Vec::new(),
             kept: Vec::new(),
+            ranges: JointRanges::default(),
         };
         // Quantise channels first; everything else derives from the quantised values.
         for (i, pose) in poses.iter().enumerate() {
@@ -183,6 +217,7 @@ impl Database {
                 })
                 .collect()
         };
+        stored.ranges = ranges_of(&stored, &channel_kinds, &rotation_start, &translation_start);
         for (joints, yaw) in &derived {
             stored.pose_yaw.push(quantise_turn(*yaw));
             for j in joints {
@@ -390,6 +425,11 @@ impl Database {
             joints,
             yaw: dequantise_turn(self.stored.pose_yaw[p]),
         })
+    }
+
+    /// The joint ranges its captures show ([`crate::ranges`]).
+    pub fn ranges(&self) -> &JointRanges {
+        &self.stored.ranges
     }
 
     /// The skeleton of pose `id`.

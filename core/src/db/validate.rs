@@ -40,6 +40,7 @@ pub(super) fn validate(s: &StoredDb) -> Result<(), DbError> {
             .validate()
             .map_err(|source| DbError::Skeleton { index, source })?;
     }
+    s.ranges.validate().map_err(DbError::Invalid)?;
     for (i, t) in s.trials.iter().enumerate() {
         if t.skeleton as usize >= s.skeletons.len() {
             return invalid(format!(
