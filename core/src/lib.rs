@@ -23,6 +23,8 @@
 //! * Layer 5: [`db`] (the pose database and its versioned, validated file format).
 //! * Layer 6: [`fit`] (the continuous view fit that re-ranks candidates, the affine pool, and
 //!   diversity).
+//! * Layer 7: [`refine`] (bend a result into the pose that was drawn: joint angles of its own
+//!   skeleton that put its joints on the sketch, within the ranges, near the captured pose).
 //! * Layer 8: [`render`] (the tiny-skia thumbnail renderer, off the GPU, usable from any
 //!   thread) and [`synthetic`] (reproducible synthetic skeletons, databases and traced sketches
 //!   for tests and benchmarks).
@@ -44,6 +46,7 @@ pub mod joints;
 pub mod kernels;
 pub mod query;
 pub mod ranges;
+pub mod refine;
 pub mod render;
 pub mod search;
 pub mod serde_bounds;

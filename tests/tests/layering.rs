@@ -6,14 +6,14 @@
 //! attribute's string (serde's `deserialize_with = "crate::..."`), and any use of a root
 //! re-export of `lib.rs` (`crate::Database`), counted as an import of the module that defines
 //! it. Comments (doc comments included) and test modules (`#[cfg(test)] mod tests { ... }`)
-//! are exempt: tests may build their fixtures from any layer.
+//! are exempt, as is a `tests.rs` file that its folder's `mod.rs` declares as
+//! `#[cfg(test)] mod tests;`: tests may build their fixtures from any layer.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 /// Core's layers, lowest first: a module may use the modules of its own layer and of the
-/// layers numbered below it. The same table is in ARCHITECTURE.md (checked below). Layer 7 is
-/// kept free for the refinement module, which uses `fit`.
+/// layers numbered below it. The same table is in ARCHITECTURE.md (checked below).
 const LAYERS: &[(u8, &[&str])] = &[
     (
         0,
@@ -32,6 +32,7 @@ const LAYERS: &[(u8, &[&str])] = &[
     (4, &["search"]),
     (5, &["db"]),
     (6, &["fit"]),
+    (7, &["refine"]),
     (8, &["render", "synthetic"]),
 ];
 
@@ -218,12 +219,12 @@ fn a_root_re_export_counts_as_its_defining_module() {
 
 #[test]
 fn a_module_missing_from_the_table_is_caught() {
-    let files = sources(&[("refine", "use crate::fit::rerank;"), ("fit", "")]);
+    let files = sources(&[("pose_prior", "use crate::fit::rerank;"), ("fit", "")]);
     let violations = check(&files, LAYERS);
     assert!(
         violations
             .iter()
-            .any(|v| v.contains("`refine`") && v.contains("not in the layer table")),
+            .any(|v| v.contains("`pose_prior`") && v.contains("not in the layer table")),
         "{violations:?}"
     );
 }
@@ -315,6 +316,9 @@ fn read_modules(dir: &Path) -> Vec<(String, String)> {
             let Ok(relative) = path.strip_prefix(dir) else {
                 continue;
             };
+            if is_test_module_file(&path) {
+                continue;
+            }
             let mut segments: Vec<String> = relative
                 .with_extension("")
                 .components()
@@ -334,6 +338,16 @@ fn read_modules(dir: &Path) -> Vec<(String, String)> {
     }
     files.sort();
     files
+}
+
+/// Whether `path` is a `tests.rs` that its folder's `mod.rs` declares as `#[cfg(test)] mod
+/// tests;`: a test module in its own file, exempt like an inline one.
+fn is_test_module_file(path: &Path) -> bool {
+    if path.file_name().is_none_or(|n| n != "tests.rs") {
+        return false;
+    }
+    let parent = path.with_file_name("mod.rs");
+    std::fs::read_to_string(parent).is_ok_and(|text| text.contains("#[cfg(test)]\nmod tests;"))
 }
 
 /// The layers that ARCHITECTURE.md's table under "## Core's layers" gives: each row's first
