@@ -90,6 +90,7 @@ fn rerank_bench(c: &mut Criterion, db: &Database) {
                         view,
                         jitter: 0.05,
                         placed,
+                        bone_change: kamae_builder::eval::BONE_CHANGE,
                     },
                     &mut rng,
                 ))

@@ -79,6 +79,16 @@ struct EvalArgs {
     /// Also evaluate a denser view set (80 views).
     #[arg(long)]
     dense_views: bool,
+    /// Also sweep the refinement's pull weight and largest change (24 more methods).
+    #[arg(long)]
+    refine_sweep: bool,
+    /// Score only the methods whose label contains this text.
+    #[arg(long, default_value = "")]
+    only_methods: String,
+    /// Largest relative change of a drawn bone's length (the protocol's 0.15); 0 draws every
+    /// bone at its true length.
+    #[arg(long, default_value_t = kamae_builder::eval::BONE_CHANGE)]
+    bone_change: f32,
     /// Write the report here (atomically); without it, print it.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -188,6 +198,12 @@ fn run_build(args: BuildArgs) -> Result<()> {
 }
 
 fn run_eval(args: EvalArgs) -> Result<()> {
+    if !(0.0..1.0).contains(&args.bone_change) {
+        anyhow::bail!(
+            "--bone-change must be at least 0 and below 1, found {}",
+            args.bone_change
+        );
+    }
     let (db, _) = load(&args.db)?;
     let config = kamae_builder::eval::EvalConfig {
         inputs: args.input.clone(),
@@ -195,6 +211,9 @@ fn run_eval(args: EvalArgs) -> Result<()> {
         seed: args.seed,
         held_out_every: args.held_out_every as usize,
         dense_views: args.dense_views,
+        refine_sweep: args.refine_sweep,
+        only_methods: args.only_methods.clone(),
+        bone_change: args.bone_change,
     };
     let log = |line: &str| eprintln!("eval: {line}");
     let rows = kamae_builder::eval::run(&db, &config, &log)?;
@@ -212,6 +231,15 @@ fn run_eval(args: EvalArgs) -> Result<()> {
     );
     if args.dense_views {
         command.push_str(" --dense-views");
+    }
+    if args.refine_sweep {
+        command.push_str(" --refine-sweep");
+    }
+    if args.bone_change != kamae_builder::eval::BONE_CHANGE {
+        command.push_str(&format!(" --bone-change {}", args.bone_change));
+    }
+    if !args.only_methods.is_empty() {
+        command.push_str(&format!(" --only-methods {:?}", args.only_methods));
     }
     let report = kamae_builder::eval::report(&rows, &config, &command);
     match &args.out {

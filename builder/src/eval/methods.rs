@@ -1,11 +1,18 @@
 //! The ranking methods compared: the paper's bit score, and the product's re-ranking with the
 //! variations of its settings that were measured against it.
 
+use glam::Vec3;
 use kamae_core::db::Database;
 use kamae_core::fit::{RerankOptions, search_and_rerank};
+use kamae_core::joints::JOINT_COUNT;
 use kamae_core::query::{Query, QueryOptions, Sketch};
+use kamae_core::refine::{RefineOptions, Refinement, refine_hit};
 use kamae_core::search::SearchOptions;
+use kamae_core::skeleton::{JointSite, Skeleton};
 use kamae_core::view::View;
+
+/// How many of a query's first results the refinement bends (all of the report's Hit@20).
+pub const REFINED_RESULTS: usize = 20;
 
 /// How one method retrieves: search settings and optional re-ranking.
 #[derive(Clone, Debug, PartialEq)]
@@ -16,10 +23,103 @@ pub struct Method {
     pub tolerance: f32,
     /// Re-ranking by view fit, or `None` for the bit score alone.
     pub rerank: Option<RerankOptions>,
+    /// Refinement of the first [`REFINED_RESULTS`] results, or `None` to keep them as captured.
+    /// Needs `rerank` (the refinement starts from the fitted view).
+    pub refine: Option<RefineOptions>,
 }
 
-/// One ranked result: pose and the view it is drawn from.
-pub type Ranked = (u32, View);
+/// One ranked result: the pose, the view it is drawn from, and its joints (refined, or as
+/// stored), in the database's frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Ranked {
+    /// Pose index.
+    pub pose: u32,
+    /// The view it is drawn from.
+    pub view: View,
+    /// Its ten joints, metres, pelvis at the origin.
+    pub joints: [Vec3; JOINT_COUNT],
+    /// The refinement's outcome, when the method refines: whether it was refined, the largest
+    /// change of a bone (degrees), and every solved bone inside its range.
+    pub refined: Option<RefinedStats>,
+}
+
+/// What the refinement did to one result.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RefinedStats {
+    /// Whether it was refined (not left as captured for a reason).
+    pub refined: bool,
+    /// The change of every solved bone (the root's orientation excluded), degrees.
+    pub bone_changes_deg: Vec<f32>,
+    /// Solved bones whose refined values lie inside the database's ranges, checked here
+    /// against [`Database::ranges`] (not taken from the solver's word).
+    pub bones_in_range: usize,
+    /// Whether every bone of the ten joints' paths of the captured pose lies inside its ASF
+    /// `limits` box, for comparison.
+    pub captured_inside_asf_limits: bool,
+    /// Time of this result's refinement, microseconds.
+    pub micros: f64,
+}
+
+/// The statistics of one refined result: `refinement` of pose `id` of `db`.
+fn refined_stats(db: &Database, id: u32, refinement: &Refinement, micros: f64) -> RefinedStats {
+    let mut stats = RefinedStats {
+        refined: refinement.not_refined.is_none(),
+        bone_changes_deg: Vec::new(),
+        bones_in_range: 0,
+        captured_inside_asf_limits: true,
+        micros,
+    };
+    let (Some(skeleton), Some(captured)) = (db.skeleton_of(id), db.channels(id)) else {
+        return stats;
+    };
+    let starts = skeleton.bone_channel_starts();
+    let ranges = db.ranges().of_skeleton(skeleton);
+    let values = |channels: &[f32], b: usize| {
+        let span = starts[b]..starts[b] + skeleton.bones[b].dofs.len();
+        channels.get(span).map(<[f32]>::to_vec).unwrap_or_default()
+    };
+    for change in &refinement.pose.changes {
+        let Some(b) = change.bone.map(usize::from) else {
+            continue;
+        };
+        stats.bone_changes_deg.push(change.change_deg);
+        let inside = match ranges.get(b).copied().flatten() {
+            Some(range) => range.allows(&skeleton.bones[b], &values(&refinement.pose.channels, b)),
+            None => true,
+        };
+        stats.bones_in_range += usize::from(inside);
+    }
+    stats.captured_inside_asf_limits = on_joint_paths(skeleton).into_iter().all(|b| {
+        let bone = &skeleton.bones[b];
+        bone.limits.len() != bone.dofs.len()
+            || values(&captured, b)
+                .iter()
+                .zip(&bone.limits)
+                .all(|(v, [lo, hi])| (*lo..=*hi).contains(&wrapped(*v)))
+    });
+    stats
+}
+
+/// An angle wrapped to ±π, as the ASF limits are written.
+fn wrapped(radians: f32) -> f32 {
+    (radians + std::f32::consts::PI).rem_euclid(std::f32::consts::TAU) - std::f32::consts::PI
+}
+
+/// The bones on a path from the root to one of the ten joint sites.
+fn on_joint_paths(skeleton: &Skeleton) -> Vec<usize> {
+    let mut on = vec![false; skeleton.bones.len()];
+    for site in skeleton.major {
+        let mut next = match site {
+            JointSite::Root => None,
+            JointSite::BoneEnd(b) => Some(usize::from(b)),
+        };
+        while let Some(b) = next.filter(|&b| b < on.len() && !on[b]) {
+            on[b] = true;
+            next = skeleton.bones[b].parent.map(usize::from);
+        }
+    }
+    (0..on.len()).filter(|&b| on[b]).collect()
+}
 
 /// Runs a method on one sketch, returning up to `k` results.
 pub fn retrieve(db: &Database, sketch: &Sketch, method: &Method, k: usize) -> Vec<Ranked> {
@@ -42,7 +142,14 @@ pub fn retrieve(db: &Database, sketch: &Sketch, method: &Method, k: usize) -> Ve
             result
                 .hits
                 .iter()
-                .filter_map(|h| Some((h.pose, db.views().get(h.view as usize)?)))
+                .filter_map(|h| {
+                    Some(Ranked {
+                        pose: h.pose,
+                        view: db.views().get(h.view as usize)?,
+                        joints: *db.pose(h.pose)?.joints,
+                        refined: None,
+                    })
+                })
                 .collect()
         }
         Some(options) => {
@@ -51,10 +158,30 @@ pub fn retrieve(db: &Database, sketch: &Sketch, method: &Method, k: usize) -> Ve
             let query_options = QueryOptions {
                 tolerance: method.tolerance,
             };
-            search_and_rerank(db, sketch, &query_options, &options, false)
-                .1
+            let fitted = search_and_rerank(db, sketch, &query_options, &options, false).1;
+            fitted
                 .iter()
-                .map(|f| (f.hit.pose, f.fit.view))
+                .enumerate()
+                .filter_map(|(rank, f)| {
+                    let stored = *db.pose(f.hit.pose)?.joints;
+                    let refine = method.refine.filter(|_| rank < REFINED_RESULTS);
+                    let (joints, refined) = match refine {
+                        None => (stored, None),
+                        Some(refine_options) => {
+                            let start = std::time::Instant::now();
+                            let r = refine_hit(db, f, sketch, &refine_options)?;
+                            let micros = start.elapsed().as_secs_f64() * 1e6;
+                            let stats = refined_stats(db, f.hit.pose, &r, micros);
+                            (r.pose.joints, Some(stats))
+                        }
+                    };
+                    Some(Ranked {
+                        pose: f.hit.pose,
+                        view: f.fit.view,
+                        joints,
+                        refined,
+                    })
+                })
                 .collect()
         }
     }
@@ -85,7 +212,15 @@ pub fn methods() -> Vec<(Method, bool)> {
         name: name.into(),
         tolerance,
         rerank,
+        refine: None,
     };
+    let refined = |name: &str, refine: RefineOptions| Method {
+        name: name.into(),
+        tolerance: 0.0,
+        rerank: Some(product),
+        refine: Some(refine),
+    };
+    let shipped = RefineOptions::default();
     vec![
         (method("paper: dedup 80, bit score", 0.0, None), true),
         (method("all poses, bit score", 0.0, None), false),
@@ -172,17 +307,80 @@ pub fn methods() -> Vec<(Method, bool)> {
             ),
             false,
         ),
+        (
+            refined(
+                &format!(
+                    "default, refined (pull {}, change {}°, depth {}, iterations {}) (default)",
+                    shipped.pull_weight,
+                    shipped.max_change_deg,
+                    shipped.depth_weight,
+                    shipped.max_iterations
+                ),
+                shipped,
+            ),
+            false,
+        ),
     ]
+}
+
+/// The refinement's sweep (`eval --refine-sweep`): one setting at a time moved away from the
+/// shipped [`RefineOptions::default`], to choose each by the numbers.
+pub fn refine_sweep() -> Vec<(Method, bool)> {
+    let shipped = RefineOptions::default();
+    let mut variants = Vec::new();
+    for pull_weight in [0.002f32, 0.005, 0.01, 0.05, 0.1] {
+        variants.push(RefineOptions {
+            pull_weight,
+            ..shipped
+        });
+    }
+    for max_change_deg in [10.0f32, 20.0, 90.0] {
+        variants.push(RefineOptions {
+            max_change_deg,
+            ..shipped
+        });
+    }
+    for depth_weight in [0.0f32, 0.3, 2.0, 4.0] {
+        variants.push(RefineOptions {
+            depth_weight,
+            ..shipped
+        });
+    }
+    for max_iterations in [2u32, 8] {
+        variants.push(RefineOptions {
+            max_iterations,
+            ..shipped
+        });
+    }
+    variants
+        .into_iter()
+        .map(|refine| {
+            let name = format!(
+                "refined, sweep (pull {}, change {}°, depth {}, iterations {})",
+                refine.pull_weight,
+                refine.max_change_deg,
+                refine.depth_weight,
+                refine.max_iterations
+            );
+            (
+                Method {
+                    name,
+                    tolerance: 0.0,
+                    rerank: Some(RerankOptions::default()),
+                    refine: Some(refine),
+                },
+                false,
+            )
+        })
+        .collect()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::eval::HIT_THRESHOLD;
     use crate::eval::metrics::{error_2d, error_3d, oracle_hit};
     use crate::eval::simulate::{Drawing, simulate_sketch};
-    use glam::Vec3;
-    use kamae_core::joints::JOINT_COUNT;
+    use crate::eval::{BONE_CHANGE, HIT_THRESHOLD};
     use kamae_core::synthetic::SplitMix64;
     use kamae_core::synthetic::random_database;
 
@@ -205,12 +403,14 @@ mod tests {
                 view,
                 jitter: 0.0,
                 placed: 10,
+                bone_change: BONE_CHANGE,
             },
             &mut rng,
         );
         let method = Method {
             name: "rerank".into(),
             tolerance: 0.0,
+            refine: None,
             rerank: Some(RerankOptions {
                 screened: 300,
                 candidates: 300,
@@ -218,13 +418,9 @@ mod tests {
             }),
         };
         let ranked = retrieve(&db, &sketch, &method, 10);
-        let found = ranked.iter().any(|&(id, view)| {
-            let joints = db
-                .pose(id)
-                .map(|p| *p.joints)
-                .unwrap_or([Vec3::ZERO; JOINT_COUNT]);
-            error_3d(&joints, &pose) < HIT_THRESHOLD
-                && error_2d(&joints, &view, &sketch) < HIT_THRESHOLD
+        let found = ranked.iter().any(|r| {
+            error_3d(&r.joints, &pose) < HIT_THRESHOLD
+                && error_2d(&r.joints, &r.view, &sketch) < HIT_THRESHOLD
         });
         assert!(found, "{ranked:?}");
         assert!(oracle_hit(&db, &pose));

@@ -50,6 +50,50 @@ pub struct Cell {
     pub ceiling_2d: usize,
     /// Total retrieval time, microseconds.
     pub total_micros: f64,
+    /// What the refinement did, for methods that refine.
+    pub refine: RefineTally,
+}
+
+/// What the refinement did over the results of a cell.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RefineTally {
+    /// Results the method refined or tried to.
+    pub results: usize,
+    /// Of those, refined (not left as captured for a reason).
+    pub refined: usize,
+    /// Solved bones, over every result.
+    pub bones: usize,
+    /// Solved bones inside the database's ranges.
+    pub bones_in_range: usize,
+    /// Results whose captured pose has every bone of the ten joints' paths inside its ASF
+    /// limits.
+    pub captured_inside_asf_limits: usize,
+    /// The change of every solved bone, degrees.
+    pub changes_deg: Vec<f32>,
+    /// Total refinement time, microseconds.
+    pub micros: f64,
+}
+
+impl RefineTally {
+    fn add(&mut self, stats: &super::methods::RefinedStats) {
+        self.results += 1;
+        self.refined += usize::from(stats.refined);
+        self.bones += stats.bone_changes_deg.len();
+        self.bones_in_range += stats.bones_in_range;
+        self.captured_inside_asf_limits += usize::from(stats.captured_inside_asf_limits);
+        self.changes_deg.extend(&stats.bone_changes_deg);
+        self.micros += stats.micros;
+    }
+
+    fn merge(&mut self, other: &RefineTally) {
+        self.results += other.results;
+        self.refined += other.refined;
+        self.bones += other.bones;
+        self.bones_in_range += other.bones_in_range;
+        self.captured_inside_asf_limits += other.captured_inside_asf_limits;
+        self.changes_deg.extend(&other.changes_deg);
+        self.micros += other.micros;
+    }
 }
 
 impl Cell {
@@ -109,6 +153,8 @@ struct QueryOutcome {
     hits_2d: [bool; 3],
     /// Retrieval time, microseconds.
     micros: f64,
+    /// What the refinement did to its results.
+    refine: RefineTally,
 }
 
 impl Cell {
@@ -123,6 +169,7 @@ impl Cell {
             self.hits_2d[i] += usize::from(outcome.hits_2d[i]);
         }
         self.total_micros += outcome.micros;
+        self.refine.merge(&outcome.refine);
     }
 }
 
@@ -214,14 +261,16 @@ fn refined_error_2d(joints: &[Vec3; JOINT_COUNT], sketch: &Sketch, start: View) 
 }
 
 /// [`oracle_2d_hit`] for every query of every cell, in the cells' order of [`evaluate`].
-pub fn oracle_2d(db: &Database, poses: &[QueryPose], seed: u64) -> Oracle2d {
+pub fn oracle_2d(db: &Database, poses: &[QueryPose], seed: u64, bone_change: f32) -> Oracle2d {
     let mut cells = Oracle2d::new();
     for ji in 0..JITTERS.len() {
         for &placed in &JOINT_COUNTS {
             let hits = poses
                 .iter()
                 .enumerate()
-                .map(|(q, pose)| oracle_2d_hit(db, &query_sketch(pose, q, ji, placed, seed).1))
+                .map(|(q, pose)| {
+                    oracle_2d_hit(db, &query_sketch(pose, q, ji, placed, seed, bone_change).1)
+                })
                 .collect();
             cells.insert((ji, placed), hits);
         }
@@ -237,6 +286,7 @@ pub fn evaluate(
     oracle_2d: &Oracle2d,
     method: &Method,
     seed: u64,
+    bone_change: f32,
 ) -> Vec<((f32, usize), Cell)> {
     let mut cells = Vec::new();
     for (ji, &jitter) in JITTERS.iter().enumerate() {
@@ -245,7 +295,8 @@ pub fn evaluate(
                 .par_iter()
                 .enumerate()
                 .map(|(q, pose)| {
-                    let mut outcome = score_query(db, pose, method, q, ji, placed, seed);
+                    let mut outcome =
+                        score_query(db, pose, method, q, (ji, placed), seed, bone_change);
                     outcome.oracle = oracle.get(q).copied().unwrap_or(false);
                     outcome.oracle_2d = oracle_2d
                         .get(&(ji, placed))
@@ -272,21 +323,24 @@ fn score_query(
     pose: &QueryPose,
     method: &Method,
     q: usize,
-    ji: usize,
-    placed: usize,
+    (ji, placed): (usize, usize),
     seed: u64,
+    bone_change: f32,
 ) -> QueryOutcome {
     let max_k = KS[KS.len() - 1];
-    let (view, sketch) = query_sketch(pose, q, ji, placed, seed);
+    let (view, sketch) = query_sketch(pose, q, ji, placed, seed, bone_change);
     let start = Instant::now();
     let ranked = retrieve(db, &sketch, method, max_k);
     let micros = start.elapsed().as_secs_f64() * 1e6;
     let mut hits_3d = [false; 3];
     let mut hits_2d = [false; 3];
-    for (rank, &(id, view)) in ranked.iter().enumerate() {
-        let Some(result) = db.pose(id) else { continue };
-        let hit3 = error_3d(result.joints, &pose.joints) < HIT_THRESHOLD;
-        let hit2 = error_2d(result.joints, &view, &sketch) < HIT_THRESHOLD;
+    let mut refine = RefineTally::default();
+    for stats in ranked.iter().filter_map(|r| r.refined.as_ref()) {
+        refine.add(stats);
+    }
+    for (rank, result) in ranked.iter().enumerate() {
+        let hit3 = error_3d(&result.joints, &pose.joints) < HIT_THRESHOLD;
+        let hit2 = error_2d(&result.joints, &result.view, &sketch) < HIT_THRESHOLD;
         for (i, &k) in KS.iter().enumerate() {
             if rank < k {
                 hits_3d[i] |= hit3;
@@ -302,12 +356,14 @@ fn score_query(
         hits_3d,
         hits_2d,
         micros,
+        refine,
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::eval::BONE_CHANGE;
     use crate::eval::simulate::{Drawing, random_view, simulate_sketch};
     use kamae_core::synthetic::SplitMix64;
     use kamae_core::synthetic::random_database;
@@ -328,6 +384,7 @@ mod tests {
                 view: random_view(&mut rng),
                 jitter: [0.0, 0.05, 0.12, 0.2][q as usize % 4],
                 placed: [10, 6, 8, 4][(q as usize / 4) % 4],
+                bone_change: BONE_CHANGE,
             };
             let sketch = simulate_sketch(&pose, &drawing, &mut rng);
             let every_pose = (0..db.pose_count() as u32)

@@ -39,10 +39,10 @@ mod report;
 mod simulate;
 
 pub use derive::{subset_database, with_views};
-pub use methods::{Method, Ranked, methods, retrieve};
+pub use methods::{Method, REFINED_RESULTS, Ranked, RefinedStats, methods, refine_sweep, retrieve};
 pub use metrics::{
-    Cell, Oracle2d, error_2d, error_3d, evaluate, oracle_2d, oracle_2d_hit, oracle_hit, searchable,
-    searchable_count,
+    Cell, Oracle2d, RefineTally, error_2d, error_3d, evaluate, oracle_2d, oracle_2d_hit,
+    oracle_hit, searchable, searchable_count,
 };
 pub use report::report;
 pub use simulate::{
@@ -85,6 +85,13 @@ pub struct EvalConfig {
     pub held_out_every: usize,
     /// Also evaluate a denser view set (slower).
     pub dense_views: bool,
+    /// Add the refinement's sweep of its pull and largest change ([`refine_sweep`]).
+    pub refine_sweep: bool,
+    /// Score only the methods whose label contains this text (all when empty).
+    pub only_methods: String,
+    /// Largest relative change of a drawn bone's length ([`BONE_CHANGE`] in the protocol; 0
+    /// draws every bone at its true length, to see what the distortion costs).
+    pub bone_change: f32,
 }
 
 /// One row of the report.
@@ -125,6 +132,7 @@ pub fn run(db: &Database, config: &EvalConfig, log: &dyn Fn(&str)) -> anyhow::Re
             (&derived.held_paper, held_poses.as_slice()),
         ],
         config.seed,
+        config.bone_change,
         log,
     );
     let settings = [
@@ -140,20 +148,19 @@ pub fn run(db: &Database, config: &EvalConfig, log: &dyn Fn(&str)) -> anyhow::Re
         },
     ];
     let mut rows = Vec::new();
-    for (method, paper) in methods() {
+    let mut compared = methods();
+    if config.refine_sweep {
+        compared.extend(refine_sweep());
+    }
+    compared.retain(|(m, _)| m.name.contains(&config.only_methods));
+    for (method, paper) in compared {
         for setting in &settings {
             let judged = if paper { &setting.paper } else { &setting.full };
-            rows.push(score_method(
-                &method,
-                setting.name,
-                judged,
-                config.seed,
-                log,
-            ));
+            rows.push(score_method(&method, setting.name, judged, config, log));
         }
     }
     if config.dense_views {
-        rows.push(dense_views_row(db, &settings[0].full, config.seed)?);
+        rows.push(dense_views_row(db, &settings[0].full, config)?);
     }
     Ok(rows)
 }
@@ -252,6 +259,7 @@ struct Setting<'a> {
 fn judge<'a, const N: usize>(
     targets: [(&'a Database, &'a [QueryPose]); N],
     seed: u64,
+    bone_change: f32,
     log: &dyn Fn(&str),
 ) -> [Judged<'a>; N] {
     let mut judged = targets.map(|(db, poses)| Judged {
@@ -270,7 +278,7 @@ fn judge<'a, const N: usize>(
     ));
     let start = Instant::now();
     for j in &mut judged {
-        j.oracle_2d = oracle_2d(j.db, j.poses, seed);
+        j.oracle_2d = oracle_2d(j.db, j.poses, seed, bone_change);
     }
     log(&format!(
         "2D oracle in {:.1} s",
@@ -289,7 +297,7 @@ fn score_method(
     method: &Method,
     setting: &'static str,
     judged: &Judged<'_>,
-    seed: u64,
+    config: &EvalConfig,
     log: &dyn Fn(&str),
 ) -> Row {
     let start = Instant::now();
@@ -299,7 +307,8 @@ fn score_method(
         &judged.oracle,
         &judged.oracle_2d,
         method,
-        seed,
+        config.seed,
+        config.bone_change,
     );
     log(&format!(
         "{} / {setting}: {:.1} s",
@@ -315,7 +324,7 @@ fn score_method(
 }
 
 /// The product's method on 80 views (16 azimuths at 5 elevations), in-database.
-fn dense_views_row(db: &Database, in_db: &Judged<'_>, seed: u64) -> anyhow::Result<Row> {
+fn dense_views_row(db: &Database, in_db: &Judged<'_>, config: &EvalConfig) -> anyhow::Result<Row> {
     let dense = with_views(
         db,
         kamae_core::ViewSet::grid(16, &[-45.0, -22.5, 0.0, 22.5, 45.0]),
@@ -325,6 +334,7 @@ fn dense_views_row(db: &Database, in_db: &Judged<'_>, seed: u64) -> anyhow::Resu
         name: "80 views (16 x 5), default re-ranking".into(),
         tolerance: 0.0,
         rerank: Some(RerankOptions::default()),
+        refine: None,
     };
     // The 2D oracle is the poses', whatever the stored views.
     let cells = evaluate(
@@ -333,7 +343,8 @@ fn dense_views_row(db: &Database, in_db: &Judged<'_>, seed: u64) -> anyhow::Resu
         &oracle_dense,
         &in_db.oracle_2d,
         &method,
-        seed,
+        config.seed,
+        config.bone_change,
     );
     Ok(Row {
         method: method.name,

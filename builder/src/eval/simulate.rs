@@ -1,7 +1,9 @@
 //! Simulated artists: the query poses taken from the source trials and the sketches drawn of
 //! them, as the [protocol](super) says.
 
-use super::{BONE_CHANGE, JITTERS, SKETCH_TORSO_PX};
+#[cfg(doc)]
+use super::BONE_CHANGE;
+use super::{JITTERS, SKETCH_TORSO_PX};
 use glam::{Vec2, Vec3};
 use kamae_core::joints::{INPUT_ORDER, JOINT_COUNT, Joint, STICK_BONES};
 use kamae_core::query::Sketch;
@@ -29,6 +31,8 @@ pub struct Drawing {
     pub jitter: f32,
     /// Joints placed (first n of the input order).
     pub placed: usize,
+    /// Largest relative change of a drawn bone's length ([`BONE_CHANGE`] in the protocol).
+    pub bone_change: f32,
 }
 
 /// Draws a pose as the protocol says; `rng` supplies the bone changes and the jitter.
@@ -41,7 +45,7 @@ pub fn simulate_sketch(
     // before children, so each child follows its already-moved parent.
     let mut drawn = *joints;
     for &(parent, child) in &STICK_BONES {
-        let factor = 1.0 + rng.range(-BONE_CHANGE, BONE_CHANGE);
+        let factor = 1.0 + rng.range(-drawing.bone_change, drawing.bone_change);
         let bone = joints[child.index()] - joints[parent.index()];
         drawn[child.index()] = drawn[parent.index()] + bone * factor;
     }
@@ -88,6 +92,7 @@ pub fn query_sketch(
     ji: usize,
     placed: usize,
     seed: u64,
+    bone_change: f32,
 ) -> (View, Sketch) {
     let mut rng =
         SplitMix64::new(seed ^ (q as u64).wrapping_mul(0x9e37_79b9) ^ ((ji as u64) << 40));
@@ -99,6 +104,7 @@ pub fn query_sketch(
             view,
             jitter,
             placed,
+            bone_change,
         },
         &mut rng,
     );
@@ -143,6 +149,7 @@ pub fn sample_query_poses(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::eval::BONE_CHANGE;
     use kamae_core::synthetic::random_database;
 
     #[test]
@@ -161,6 +168,7 @@ mod tests {
                 view,
                 jitter: 0.0,
                 placed: 10,
+                bone_change: BONE_CHANGE,
             },
             &mut rng,
         );
@@ -177,6 +185,7 @@ mod tests {
                 view,
                 jitter: 0.05,
                 placed: 6,
+                bone_change: BONE_CHANGE,
             },
             &mut rng,
         );
