@@ -12,19 +12,40 @@
 //! `fit_error`, and each `view` is the fitted one; `false` gives the paper's bit ranking at the
 //! stored views), and `mirrored` (default `false`; `true` also matches the sketch with its sides
 //! swapped, for drawings whose left and right are unsure, and marks such results with
-//! `"mirrored": true`). Each query gets one line back:
+//! `"mirrored": true`), and `refine` (default `false`; `true` bends every result into the drawn
+//! pose, [`kamae_core::refine`], and adds its `"refined"` object; needs `rerank`). Each query
+//! gets one line back:
 //! ```json
 //! {"results": [{"pose": 12, "score": 88, "fit_error": 0.031,
 //!               "source": {"subject": "01", "trial": "01", "frame": 121, "description": "..."},
 //!               "view": {"azimuth": 45.0, "elevation": 30.0, "roll": 0.0},
-//!               "joints2d": {"pelvis": [x, y], ...}}, ...],
+//!               "joints2d": {"pelvis": [x, y], ...},
+//!               "facing_deg": -31.5, "joints3d": {"pelvis": [0.0, 0.0, 0.0], ...},
+//!               "refined": {"channels": {"root": [...], "lowerback": [...], ...},
+//!                           "facing_deg": -31.5, "joints3d": {...}, "joints2d": {...},
+//!                           "fit_error": 0.012, "max_change_deg": 14.2,
+//!                           "mean_change_deg": 3.1}}, ...],
 //!  "micros": 1234}
 //! ```
 //! Results are in ranking order; `score` is the number of agreeing bits; the view's angles are
 //! degrees by the core's convention ([`kamae_core::view`]); `joints2d` is the result's ten
 //! joints projected from its view and laid over the sketch by the best similarity transform
 //! ([`overlay_on_sketch`]), in the sketch's coordinates; `micros` is the time of the search
-//! itself. A line that is not a valid query gets `{"error": "line N: ..."}` and the stream goes
+//! itself (and of the refinement, when asked).
+//!
+//! `facing_deg` is the turn about y that the database removed to make the figure face +z, and
+//! `joints3d` = `R_y(−facing) · (FK(channels) − pelvis)` in metres, at these sites: pelvis = the
+//! root; neck = the end of `thorax`; elbows, wrists, knees and ankles = the ends of
+//! `l/rhumerus`, `l/rradius`, `l/rfemur` and `l/rtibia`. A refined pose's `channels` give, for
+//! `root` and every bone with degrees of freedom, the values in the ASF's `dof` order, rotations
+//! in degrees (whatever the ASF's angle unit) and translations in metres; its `joints3d` are in
+//! the captured pose's frame (the same `facing_deg`, the same pelvis). The forward kinematics
+//! (FK) is Acclaim's: a bone's `axis` angles give `C` (rotations about fixed axes, the first
+//! listed applied first), its `dof` values give `M` the same way, its global rotation is
+//! `parent · C · M · C⁻¹`, and its end is its start plus `global · direction · length`; the
+//! root's global rotation is `C_root · M_root · C_root⁻¹` and its position the `:root` position
+//! plus its translation channels, lengths in the ASF's `:units length` converted to metres
+//! (CMU's `0.45` means 1 unit = 1/0.45 inches). A line that is not a valid query gets `{"error": "line N: ..."}` and the stream goes
 //! on. Blank lines are ignored. Every answer is flushed at once, so a script may write a query
 //! and wait for its answer.
 
@@ -32,7 +53,9 @@ use glam::Vec2;
 use kamae_core::align::Similarity;
 use kamae_core::align::overlay_on_sketch;
 use kamae_core::fit::{RerankOptions, search_and_rerank};
+use kamae_core::refine::{RefineOptions, Refinement, refine_hits};
 use kamae_core::search::Threads;
+use kamae_core::skeleton::{Dof, Skeleton, normalised_joints};
 use kamae_core::{Database, JOINT_COUNT, Joint, QueryOptions, SearchOptions, Sketch, View};
 use serde::Serialize;
 use serde::ser::SerializeMap;
@@ -115,10 +138,75 @@ pub struct ResultJson {
     pub view: ViewJson,
     /// Its ten joints from that view, laid over the sketch.
     pub joints2d: JointMap<[f32; 2]>,
+    /// The turn about y that the database removed from the pose, degrees.
+    pub facing_deg: f32,
+    /// Its ten joints in 3D: `R_y(−facing) · (FK(channels) − pelvis)`, metres.
+    pub joints3d: JointMap<[f32; 3]>,
     /// With `"mirrored": true` in the query: `true` when the result matched the sketch with its
     /// sides swapped (its left joints lie on the sketch's right ones, as `joints2d` shows).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub mirrored: bool,
+    /// With `"refine": true` in the query: the pose refined into the drawn one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub refined: Option<RefinedJson>,
+}
+
+/// A refined result.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RefinedJson {
+    /// Its channel values by bone ([`ChannelMap`]).
+    pub channels: ChannelMap,
+    /// The facing turn the database removed, degrees (the captured pose's: a refined pose is
+    /// never turned again).
+    pub facing_deg: f32,
+    /// Its ten joints in 3D, in the captured pose's frame, metres.
+    pub joints3d: JointMap<[f32; 3]>,
+    /// Its ten joints from the result's view, laid over the sketch.
+    pub joints2d: JointMap<[f32; 2]>,
+    /// Mean distance to the sketch, in units of the sketch's torso.
+    pub fit_error: f32,
+    /// The largest change of a bone from the captured pose, degrees.
+    pub max_change_deg: f32,
+    /// The mean change of the solved bones, degrees.
+    pub mean_change_deg: f32,
+    /// Why the pose was left as captured, when it was.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub not_refined: Option<String>,
+}
+
+/// Channel values by bone name: `root` first, then every bone with degrees of freedom, each in
+/// its ASF `dof` order; rotations in degrees, translations in metres.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChannelMap(pub Vec<(String, Vec<f32>)>);
+
+impl ChannelMap {
+    /// The channels of a pose of `skeleton`.
+    pub fn of(skeleton: &Skeleton, channels: &[f32]) -> ChannelMap {
+        let unit = |dof: Dof, v: f32| if dof.is_rotation() { v.to_degrees() } else { v };
+        let mut values = skeleton.channels().zip(channels.iter().copied());
+        let mut take = |dofs: &[Dof]| -> Vec<f32> {
+            dofs.iter()
+                .filter_map(|_| values.next().map(|(d, v)| unit(d, v)))
+                .collect()
+        };
+        let mut map = vec![("root".to_owned(), take(&skeleton.root.order))];
+        for bone in &skeleton.bones {
+            if !bone.dofs.is_empty() {
+                map.push((bone.name.clone(), take(&bone.dofs)));
+            }
+        }
+        ChannelMap(map)
+    }
+}
+
+impl Serialize for ChannelMap {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut map = s.serialize_map(Some(self.0.len()))?;
+        for (name, values) in &self.0 {
+            map.serialize_entry(name, values)?;
+        }
+        map.end()
+    }
 }
 
 /// The answer to one query.
@@ -144,6 +232,8 @@ pub struct Request {
     /// Also match the sketch with its sides swapped ([`RerankOptions::mirrored`]; needs
     /// `rerank`).
     pub mirrored: bool,
+    /// Refine every result into the drawn pose ([`kamae_core::refine`]; needs `rerank`).
+    pub refine: bool,
 }
 
 /// Largest magnitude of a sketch coordinate. Beyond it the similarity fit that lays results
@@ -175,6 +265,7 @@ pub fn parse_request(line: &str) -> Result<Request, String> {
         tolerance: 0.0,
         rerank: true,
         mirrored: false,
+        refine: false,
     };
     let mut joints_given = false;
     for (key, value) in &object {
@@ -237,10 +328,15 @@ pub fn parse_request(line: &str) -> Result<Request, String> {
                     .as_bool()
                     .ok_or_else(|| format!("`mirrored` must be true or false, found {value}"))?;
             }
+            "refine" => {
+                request.refine = value
+                    .as_bool()
+                    .ok_or_else(|| format!("`refine` must be true or false, found {value}"))?;
+            }
             other => {
                 return Err(format!(
-                    "unknown field `{other}` (expected `joints`, `k`, `tolerance`, `rerank` or \
-                     `mirrored`)"
+                    "unknown field `{other}` (expected `joints`, `k`, `tolerance`, `rerank`, \
+                     `mirrored` or `refine`)"
                 ));
             }
         }
@@ -251,12 +347,23 @@ pub fn parse_request(line: &str) -> Result<Request, String> {
     if request.mirrored && !request.rerank {
         return Err("`mirrored` needs the re-ranking (`\"rerank\": false` was given)".into());
     }
+    if request.refine && !request.rerank {
+        return Err("`refine` needs the re-ranking (`\"rerank\": false` was given)".into());
+    }
     Ok(request)
 }
 
-/// One ranked result before it becomes JSON: pose, score, fit error, view, and the overlay of
-/// that view's projection onto the sketch (when fitted).
-type Ranked = (u32, u32, Option<f32>, View, Option<Similarity>, bool);
+/// One ranked result before it becomes JSON.
+struct Ranked {
+    pose: u32,
+    score: u32,
+    fit_error: Option<f32>,
+    view: View,
+    /// The overlay of the view's projection onto the sketch (when fitted).
+    overlay: Option<Similarity>,
+    mirrored: bool,
+    refinement: Option<Refinement>,
+}
 
 /// Answers a parsed query.
 pub fn answer(db: &Database, request: &Request) -> Answer {
@@ -265,7 +372,6 @@ pub fn answer(db: &Database, request: &Request) -> Answer {
     };
     let started = Instant::now();
     let views = db.views();
-    // (pose, score, fit error, view, overlay from that view's projection onto the sketch)
     let fitted = if request.rerank {
         let options = RerankOptions {
             k: request.k,
@@ -276,19 +382,31 @@ pub fn answer(db: &Database, request: &Request) -> Answer {
     } else {
         Vec::new()
     };
+    let mut refinements = if request.refine {
+        refine_hits(
+            db,
+            &fitted,
+            &request.sketch,
+            &RefineOptions::default(),
+            fitted.len(),
+        )
+    } else {
+        Vec::new()
+    };
+    refinements.resize(fitted.len(), None);
     // A sketch too degenerate to fit a camera to (all joints at one point) keeps the bit ranking.
     let ranked: Vec<Ranked> = if !fitted.is_empty() {
         fitted
             .iter()
-            .map(|f| {
-                (
-                    f.hit.pose,
-                    f.hit.score,
-                    Some(f.fit.error),
-                    f.fit.view,
-                    Some(f.fit.overlay),
-                    f.mirrored,
-                )
+            .zip(refinements)
+            .map(|(f, refinement)| Ranked {
+                pose: f.hit.pose,
+                score: f.hit.score,
+                fit_error: Some(f.fit.error),
+                view: f.fit.view,
+                overlay: Some(f.fit.overlay),
+                mirrored: f.mirrored,
+                refinement,
             })
             .collect()
     } else {
@@ -302,45 +420,71 @@ pub fn answer(db: &Database, request: &Request) -> Answer {
             .hits
             .iter()
             .filter_map(|h| {
-                Some((
-                    h.pose,
-                    h.score,
-                    None,
-                    views.get(h.view as usize)?,
-                    None,
-                    false,
-                ))
+                Some(Ranked {
+                    pose: h.pose,
+                    score: h.score,
+                    fit_error: None,
+                    view: views.get(h.view as usize)?,
+                    overlay: None,
+                    mirrored: false,
+                    refinement: None,
+                })
             })
             .collect()
     };
     let micros = u64::try_from(started.elapsed().as_micros()).unwrap_or(u64::MAX);
     let results = ranked
         .iter()
-        .filter_map(|&(id, score, fit_error, view, overlay, mirrored)| {
-            let pose = db.pose(id)?;
-            let camera = view.camera();
-            let projected: [Vec2; JOINT_COUNT] =
-                std::array::from_fn(|j| camera.project(pose.joints[j]));
-            let laid = match overlay {
-                Some(similarity) => projected.map(|p| similarity.apply(p)),
-                None => overlay_on_sketch(&projected, &request.sketch).0,
-            };
-            Some(ResultJson {
-                pose: id,
-                score,
-                fit_error,
-                source: Source::of(db, id)?,
-                view: ViewJson {
-                    azimuth: view.azimuth_deg,
-                    elevation: view.elevation_deg,
-                    roll: view.roll_deg,
-                },
-                joints2d: JointMap(laid.map(|p| [p.x, p.y])),
-                mirrored,
-            })
-        })
+        .filter_map(|r| result_json(db, request, r))
         .collect();
     Answer { results, micros }
+}
+
+/// The JSON of one result.
+fn result_json(db: &Database, request: &Request, r: &Ranked) -> Option<ResultJson> {
+    let pose = db.pose(r.pose)?;
+    let skeleton = db.skeleton_of(r.pose)?;
+    let channels = db.channels(r.pose)?;
+    let camera = r.view.camera();
+    let projected: [Vec2; JOINT_COUNT] = std::array::from_fn(|j| camera.project(pose.joints[j]));
+    let laid = match r.overlay {
+        Some(similarity) => projected.map(|p| similarity.apply(p)),
+        None => overlay_on_sketch(&projected, &request.sketch).0,
+    };
+    let joints3d = normalised_joints(skeleton, &skeleton.pose(&channels), pose.yaw);
+    let facing_deg = pose.yaw.to_degrees();
+    let refined = r.refinement.as_ref().map(|refinement| {
+        let refined = &refinement.pose;
+        let on_sketch = refined
+            .joints
+            .map(|j| refined.overlay.apply(camera.project(j)));
+        RefinedJson {
+            channels: ChannelMap::of(skeleton, &refined.channels),
+            facing_deg,
+            joints3d: JointMap(refined.joints.map(|j| j.to_array())),
+            joints2d: JointMap(on_sketch.map(|p| [p.x, p.y])),
+            fit_error: refined.fit_error,
+            max_change_deg: refined.max_change_deg,
+            mean_change_deg: refined.mean_change_deg,
+            not_refined: refinement.not_refined.map(|reason| reason.to_string()),
+        }
+    });
+    Some(ResultJson {
+        pose: r.pose,
+        score: r.score,
+        fit_error: r.fit_error,
+        source: Source::of(db, r.pose)?,
+        view: ViewJson {
+            azimuth: r.view.azimuth_deg,
+            elevation: r.view.elevation_deg,
+            roll: r.view.roll_deg,
+        },
+        joints2d: JointMap(laid.map(|p| [p.x, p.y])),
+        facing_deg,
+        joints3d: JointMap(joints3d.map(|j| j.to_array())),
+        mirrored: r.mirrored,
+        refined,
+    })
 }
 
 /// The answer line (without the newline) for one input line, or `None` for a blank line.
@@ -514,6 +658,73 @@ mod tests {
     }
 
     #[test]
+    fn refine_adds_the_refined_pose_and_every_result_has_its_3d_joints() {
+        let db = synthetic::random_database(60, 5);
+        let line = sketch_json(&db, 17, 9, 250.0);
+        let plain: Value = serde_json::from_str(&answer_line(&db, &line, 1).unwrap()).unwrap();
+        let refined_line = line.replace("\"k\": 5", "\"k\": 5, \"refine\": true");
+        let refined_text = answer_line(&db, &refined_line, 1).unwrap();
+        // Channels by bone, the root first (a parsed `Value` sorts its keys, so the text).
+        assert!(
+            refined_text.contains("\"channels\":{\"root\":["),
+            "{refined_text}"
+        );
+        let refined: Value = serde_json::from_str(&refined_text).unwrap();
+        let (plain, refined) = (
+            plain["results"].as_array().unwrap(),
+            refined["results"].as_array().unwrap(),
+        );
+        assert_eq!(plain.len(), refined.len());
+        for (p, r) in plain.iter().zip(refined) {
+            // Off by default; every result has its 3D joints and facing either way.
+            assert!(p.get("refined").is_none(), "{p}");
+            assert_eq!(p["joints3d"], r["joints3d"]);
+            assert!(p["facing_deg"].is_number());
+            let pelvis = &p["joints3d"]["pelvis"];
+            assert_eq!(pelvis, &serde_json::json!([0.0, 0.0, 0.0]), "{p}");
+            let refined = &r["refined"];
+            for key in [
+                "channels",
+                "facing_deg",
+                "joints3d",
+                "joints2d",
+                "fit_error",
+            ] {
+                assert!(refined.get(key).is_some(), "{key} missing in {refined}");
+            }
+            assert_eq!(refined["facing_deg"], p["facing_deg"]);
+            // The refined pose fits the drawing at least as well as the captured one, up to
+            // the stored joints' rounding to whole millimetres (the fit error of `fit_error`
+            // uses them, the refinement the forward kinematics of the channels): 0.002 torso.
+            let (before, after) = (
+                p["fit_error"].as_f64().unwrap(),
+                refined["fit_error"].as_f64().unwrap(),
+            );
+            assert!(after <= before + 2e-3, "{before} -> {after}");
+            let channels = refined["channels"].as_object().unwrap();
+            assert_eq!(channels["root"].as_array().unwrap().len(), 6);
+        }
+        // The traced pose itself stays where it is: bent by well under a degree.
+        let own = refined.iter().find(|r| r["pose"] == 17).unwrap();
+        assert!(
+            own["refined"]["max_change_deg"].as_f64().unwrap() < 1.0,
+            "{own}"
+        );
+        let refused = answer_line(
+            &db,
+            &refined_line.replace("\"refine\": true", "\"refine\": true, \"rerank\": false"),
+            3,
+        )
+        .unwrap();
+        assert!(refused.contains("`refine` needs"), "{refused}");
+        let refused = answer_line(&db, &line.replace("\"k\": 5", "\"refine\": 1"), 2).unwrap();
+        assert!(
+            refused.contains("`refine` must be true or false"),
+            "{refused}"
+        );
+    }
+
+    #[test]
     fn a_stored_pose_finds_itself_and_is_laid_over_the_sketch() {
         let db = synthetic::random_database(60, 5);
         let line = sketch_json(&db, 17, 9, 250.0);
@@ -628,7 +839,7 @@ mod tests {
         assert!(errors[4].contains("`tolerance` must be"), "{}", errors[4]);
         assert!(errors[5].contains("missing `joints`"), "{}", errors[5]);
         assert!(
-            errors[6].contains("unknown field `colour`"),
+            errors[6].contains("unknown field `colour`") && errors[6].contains("`refine`"),
             "{}",
             errors[6]
         );
