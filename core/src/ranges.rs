@@ -122,16 +122,23 @@ impl Range {
                 .zip(values)
                 .find(|(d, _)| d.is_rotation())
                 .is_none_or(|(_, v)| (*min..=*max).contains(v)),
-            Range::Ball { cells } => {
-                let (cell, twist) =
-                    direction_cell_and_twist(bone.local_rotation(values), bone.direction);
-                cells
-                    .binary_search_by_key(&cell, |c| c.cell)
-                    .ok()
-                    .and_then(|i| cells.get(i))
-                    .is_some_and(|c| (c.twist_min..=c.twist_max).contains(&twist))
-            }
+            Range::Ball { .. } => self.allows_rotation(bone.local_rotation(values), bone.direction),
         }
+    }
+
+    /// Whether a ball joint whose bone has rest direction `rest` lies in the range at local
+    /// rotation `local` (its `C · M · C⁻¹`); true for the other kinds, which a rotation alone
+    /// does not decide.
+    pub fn allows_rotation(&self, local: Mat3, rest: Vec3) -> bool {
+        let Range::Ball { cells } = self else {
+            return true;
+        };
+        let (cell, twist) = direction_cell_and_twist(local, rest);
+        cells
+            .binary_search_by_key(&cell, |c| c.cell)
+            .ok()
+            .and_then(|i| cells.get(i))
+            .is_some_and(|c| (c.twist_min..=c.twist_max).contains(&twist))
     }
 }
 

@@ -225,12 +225,14 @@ struct Problem<'a> {
     targets: Targets,
     unknowns: Vec<Unknown>,
     groups: Vec<Group<'a>>,
-    /// `affects[u][k]`: unknown `u` moves the target `k`.
-    affects: Vec<Vec<bool>>,
     /// The captured depth of each target along the camera's axis, metres.
     captured_depths: Vec<f32>,
     /// The bones on a target's path: the only ones the kinematics needs.
     needed: Vec<bool>,
+    /// The unknowns that move each target, in increasing order.
+    target_unknowns: Vec<Vec<usize>>,
+    /// `cos` of the largest change.
+    cos_max_change: f32,
 }
 
 /// The state at one set of channel values.
@@ -325,7 +327,7 @@ impl<'a> Problem<'a> {
         let needed: Vec<bool> = (0..bone_count)
             .map(|b| chains.iter().any(|chain| chain[b]))
             .collect();
-        let affects = unknowns
+        let affects: Vec<Vec<bool>> = unknowns
             .iter()
             .map(|u| {
                 chains
@@ -333,6 +335,9 @@ impl<'a> Problem<'a> {
                     .map(|chain| u.bone.is_none_or(|b| chain[b]))
                     .collect()
             })
+            .collect();
+        let target_unknowns = (0..targets.joints.len())
+            .map(|k| (0..unknowns.len()).filter(|&u| affects[u][k]).collect())
             .collect();
         let mut problem = Problem {
             pose,
@@ -343,9 +348,10 @@ impl<'a> Problem<'a> {
             targets,
             unknowns,
             groups,
-            affects,
             captured_depths: Vec::new(),
             needed,
+            target_unknowns,
+            cos_max_change: options.max_change_deg.to_radians().cos(),
         };
         let captured = kinematics(skeleton, &problem.starts, &problem.needed, pose.channels);
         problem.captured_depths = problem.depths(&captured);
@@ -409,54 +415,52 @@ impl<'a> Problem<'a> {
         })
     }
 
-    /// The normal equations `H = JᵀJ / n + w·I`, `g = Jᵀr / n + w·(θ − θ₀)` at `at`.
+    /// The normal equations `H = JᵀJ / n + w·I`, `g = Jᵀr / n + w·(θ − θ₀)` at `at`, summed
+    /// target by target over the unknowns that move it (a wrist does not depend on a knee).
     fn normal_equations(&self, channels: &[f32], at: &Evaluated) -> (Vec<f64>, Vec<f64>) {
         let m = self.unknowns.len();
         let n = self.targets.joints.len();
         let kin = &at.kinematics;
         let (c, s) = (at.similarity.c, at.similarity.s);
         let depth_factor = self.options.depth_weight.sqrt() * at.similarity.scale();
-        // Row-major J, three rows per target: its 2D residual and its depth.
-        let mut jacobian = vec![0.0f64; 3 * n * m];
-        for (u, unknown) in self.unknowns.iter().enumerate() {
-            let (axis, pivot) = match unknown.bone {
-                None => (kin.root_axes[unknown.slot], kin.root),
-                Some(b) => (kin.axes[b][unknown.slot], kin.start[b]),
-            };
-            for (k, &joint) in self.targets.joints.iter().enumerate() {
-                if !self.affects[u][k] {
-                    continue;
-                }
-                let moved = self.turn * axis.cross(self.site(kin, joint) - pivot);
-                let d = self.camera.project(moved);
-                let dr = Vec2::new(c * d.x - s * d.y, s * d.x + c * d.y);
-                jacobian[(3 * k) * m + u] = f64::from(dr.x);
-                jacobian[(3 * k + 1) * m + u] = f64::from(dr.y);
-                jacobian[(3 * k + 2) * m + u] = f64::from(depth_factor * self.camera.depth(moved));
-            }
-        }
-        let residual: Vec<f64> = at
-            .residuals
-            .iter()
-            .zip(&at.depth_residuals)
-            .flat_map(|(r, d)| [f64::from(r.x), f64::from(r.y), f64::from(*d)])
-            .collect();
         let inv_n = 1.0 / n as f64;
-        let w = f64::from(self.options.pull_weight);
         let mut h = vec![0.0f64; m * m];
         let mut g = vec![0.0f64; m];
-        for (row, &r) in jacobian.chunks_exact(m).zip(&residual) {
-            for a in 0..m {
-                let ja = row[a];
-                if ja == 0.0 {
-                    continue;
-                }
-                g[a] += ja * r * inv_n;
-                for b in a..m {
-                    h[a * m + b] += ja * row[b] * inv_n;
+        // The target's three rows (2D residual and depth) for each unknown that moves it.
+        let mut rows: Vec<[f64; 3]> = Vec::with_capacity(m);
+        for (k, &joint) in self.targets.joints.iter().enumerate() {
+            let site = self.site(kin, joint);
+            let list = &self.target_unknowns[k];
+            rows.clear();
+            for &u in list {
+                let unknown = &self.unknowns[u];
+                let (axis, pivot) = match unknown.bone {
+                    None => (kin.root_axes[unknown.slot], kin.root),
+                    Some(b) => (kin.axes[b][unknown.slot], kin.start[b]),
+                };
+                let moved = self.turn * axis.cross(site - pivot);
+                let d = self.camera.project(moved);
+                rows.push([
+                    f64::from(c * d.x - s * d.y),
+                    f64::from(s * d.x + c * d.y),
+                    f64::from(depth_factor * self.camera.depth(moved)),
+                ]);
+            }
+            let r = at.residuals[k];
+            let residual = [
+                f64::from(r.x),
+                f64::from(r.y),
+                f64::from(at.depth_residuals[k]),
+            ];
+            for (i, &a) in list.iter().enumerate() {
+                let ja = rows[i];
+                g[a] += (ja[0] * residual[0] + ja[1] * residual[1] + ja[2] * residual[2]) * inv_n;
+                for (jb, &b) in rows[i..].iter().zip(&list[i..]) {
+                    h[a * m + b] += (ja[0] * jb[0] + ja[1] * jb[1] + ja[2] * jb[2]) * inv_n;
                 }
             }
         }
+        let w = f64::from(self.options.pull_weight);
         for a in 0..m {
             for b in 0..a {
                 h[a * m + b] = h[b * m + a];
@@ -470,15 +474,27 @@ impl<'a> Problem<'a> {
 
     /// The change of a group's rotation from its captured one, degrees.
     fn change_deg(&self, group: &Group<'_>, channels: &[f32]) -> f32 {
+        rotation_angle_deg(group.captured_inverse * self.rotation_of(group, channels))
+    }
+
+    /// A group's rotation at `channels` (`C · M · C⁻¹` of its bone, or the root's).
+    fn rotation_of(&self, group: &Group<'_>, channels: &[f32]) -> Mat3 {
         let skeleton = self.pose.skeleton;
-        let now = match group.bone {
+        match group.bone {
             None => root_rotation(skeleton, channels),
             Some(b) => {
                 let bone = &skeleton.bones[b];
                 bone.local_rotation(&channels[self.starts[b]..self.starts[b] + bone.dofs.len()])
             }
-        };
-        rotation_angle_deg(group.captured_inverse * now)
+        }
+    }
+
+    /// Whether a group's rotation turned more than the largest change from its captured one:
+    /// `cos θ = (trace − 1) / 2` of `M_captured⁻¹ · M`, compared without an inverse cosine.
+    fn beyond_largest_change(&self, group: &Group<'_>, rotation: Mat3) -> bool {
+        let turn = group.captured_inverse * rotation;
+        let cos = 0.5 * (turn.x_axis.x + turn.y_axis.y + turn.z_axis.z - 1.0);
+        cos < self.cos_max_change
     }
 
     /// Projects a step onto the ranges, group by group (see the module docs of
@@ -496,32 +512,35 @@ impl<'a> Problem<'a> {
                     next[ch] = next[ch].clamp(*min, *max);
                 }
             }
-            if self.change_deg(group, next) > self.options.max_change_deg {
-                let step: Vec<(usize, f32)> =
-                    channels().map(|ch| (ch, next[ch] - captured[ch])).collect();
+            let mut rotation = self.rotation_of(group, next);
+            if self.beyond_largest_change(group, rotation) {
+                let mut step = [(0usize, 0.0f32); 3];
+                let count = group.unknowns.len().min(3);
+                for (slot, ch) in step.iter_mut().zip(channels()) {
+                    *slot = (ch, next[ch] - captured[ch]);
+                }
                 let (mut inside, mut outside) = (0.0f32, 1.0f32);
                 for _ in 0..PULL_BACK_STEPS {
                     let mid = 0.5 * (inside + outside);
-                    for &(ch, d) in &step {
+                    for &(ch, d) in &step[..count] {
                         next[ch] = captured[ch] + mid * d;
                     }
-                    if self.change_deg(group, next) > self.options.max_change_deg {
+                    if self.beyond_largest_change(group, self.rotation_of(group, next)) {
                         outside = mid;
                     } else {
                         inside = mid;
                     }
                 }
-                for &(ch, d) in &step {
+                for &(ch, d) in &step[..count] {
                     next[ch] = captured[ch] + inside * d;
                 }
+                rotation = self.rotation_of(group, next);
             }
-            if let (Some(range @ Range::Ball { .. }), Some(b)) = (group.range, group.bone) {
-                let bone = &self.pose.skeleton.bones[b];
-                let span = self.starts[b]..self.starts[b] + bone.dofs.len();
-                if !range.allows(bone, &next[span]) {
-                    for ch in channels() {
-                        next[ch] = previous[ch];
-                    }
+            if let (Some(range @ Range::Ball { .. }), Some(b)) = (group.range, group.bone)
+                && !range.allows_rotation(rotation, self.pose.skeleton.bones[b].direction)
+            {
+                for ch in channels() {
+                    next[ch] = previous[ch];
                 }
             }
         }
