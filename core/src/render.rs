@@ -8,7 +8,7 @@
 
 use crate::db::Database;
 use crate::joints::{JOINT_COUNT, Joint, STICK_BONES, Side};
-use crate::skeleton::{PosedSkeleton, Skeleton};
+use crate::skeleton::{PosedSkeleton, Skeleton, normalised_joints, unturn};
 use crate::view::{Camera, View};
 use glam::{Vec2, Vec3};
 use tiny_skia::{Color, FillRule, LineCap, Paint, PathBuilder, Pixmap, Stroke, Transform};
@@ -118,6 +118,34 @@ impl Figure {
             }
             _ => Some(Figure::stick(pose.joints)),
         }
+    }
+
+    /// Pose `id`'s skeleton with other channel values (radians, metres, in its channel order),
+    /// such as a refined pose's ([`crate::refine::RefinedPose::channels`]): in the same frame
+    /// as [`Figure::of_pose`] (the stored facing turn removed, pelvis at 0), so the pose's
+    /// fitted view still applies. `None` without the pose or its skeleton, or when `channels`
+    /// do not fit the skeleton.
+    pub fn of_channels(db: &Database, id: u32, channels: &[f32]) -> Option<Figure> {
+        let skeleton = db.skeleton_of(id)?;
+        if channels.len() != skeleton.channel_count() {
+            return None;
+        }
+        let yaw = db.pose(id)?.yaw;
+        let posed = skeleton.pose(channels);
+        // The placement of `Database::posed_skeleton`: the captured facing turn, never the
+        // new pose's own, so that a refined pose is not turned again.
+        let turn = unturn(yaw);
+        let origin = posed.root;
+        let place = |p: Vec3| turn * (p - origin);
+        let placed = PosedSkeleton {
+            root: Vec3::ZERO,
+            bone_start: posed.bone_start.iter().map(|&p| place(p)).collect(),
+            bone_end: posed.bone_end.iter().map(|&p| place(p)).collect(),
+        };
+        let mut figure = Figure::from_skeleton(skeleton, &placed);
+        // The joints as the database and the refinement compute them (pelvis at 0).
+        figure.joints = normalised_joints(skeleton, &posed, yaw);
+        Some(figure)
     }
 
     fn points(&self) -> impl Iterator<Item = (Vec3, f32)> + '_ {
@@ -473,6 +501,35 @@ mod tests {
             .map(|c| c.demultiply())
             .map(|c| [c.red(), c.green(), c.blue(), c.alpha()]);
         c.unwrap_or([0; 4])
+    }
+
+    #[test]
+    fn a_figure_of_other_channels_is_in_the_captured_frame() {
+        let db = synthetic::random_database(6, 3);
+        let id = 4;
+        let captured = db.channels(id).unwrap();
+        let of_pose = Figure::of_pose(&db, id).unwrap();
+        let same = Figure::of_channels(&db, id, &captured).unwrap();
+        assert_eq!(same.limbs, of_pose.limbs);
+        for (a, b) in same.joints.iter().zip(of_pose.joints.iter()) {
+            // The stored joints are rounded to millimetres.
+            assert!(a.distance(*b) < 1e-3, "{a} against the stored {b}");
+        }
+        // Bend every bone (the root's six channels stay): the figure moves, in the frame the
+        // refinement gives its joints (the captured facing turn removed, pelvis at 0).
+        let skeleton = db.skeleton_of(id).unwrap();
+        let mut bent = captured.clone();
+        for value in bent.iter_mut().skip(6) {
+            *value += 0.3;
+        }
+        let figure = Figure::of_channels(&db, id, &bent).unwrap();
+        assert_ne!(figure.limbs, of_pose.limbs);
+        let yaw = db.pose(id).unwrap().yaw;
+        let expected = normalised_joints(skeleton, &skeleton.pose(&bent), yaw);
+        assert_eq!(figure.joints, expected);
+        assert_eq!(figure.joints[Joint::Pelvis.index()], Vec3::ZERO);
+        assert!(Figure::of_channels(&db, id, &bent[1..]).is_none());
+        assert!(Figure::of_channels(&db, 99, &bent).is_none());
     }
 
     #[test]
