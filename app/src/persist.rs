@@ -35,6 +35,9 @@ pub struct SearchSettings {
     /// Also match the sketch with its sides swapped, for drawings whose left and right are
     /// unsure (`RerankOptions::mirrored`; needs `rerank`).
     pub mirrored: bool,
+    /// Bend the first results into the drawn pose (`kamae_core::refine`; needs `rerank`) and
+    /// show them that way; off shows every result as captured.
+    pub follow_drawing: bool,
 }
 
 impl Default for SearchSettings {
@@ -44,6 +47,7 @@ impl Default for SearchSettings {
             tolerance: 0.0,
             rerank: true,
             mirrored: false,
+            follow_drawing: true,
         }
     }
 }
@@ -69,6 +73,7 @@ impl SearchSettings {
             },
             rerank: self.rerank,
             mirrored: self.mirrored,
+            follow_drawing: self.follow_drawing,
         }
     }
 }

@@ -13,10 +13,12 @@
 //! old answer never replaces a newer one and an answer computed on a database no longer in use
 //! is dropped. The score histogram is part of the answer, computed on the worker too.
 //!
-//! The worker's job is "answer a [`SearchRequest`] with a [`SearchAnswer`]": a later step
-//! that works on each answer before it is shown (the refinement of the shown results against
-//! the sketch) joins it in the worker's loop (`worker_loop`), between the search and the
-//! answer being sent, and is superseded the same way.
+//! The worker's job is "answer a [`SearchRequest`] with a [`SearchAnswer`]": [`answer_request`] runs
+//! the search and then, with "Follow drawing" on ([`SearchSettings::follow_drawing`]) and the
+//! results re-ranked, refines the first [`REFINED_RESULT_COUNT`] of them against the sketch
+//! ([`refine_outcome`]). Both are one answer with the request's revision, so a newer sketch
+//! supersedes a refinement exactly as it does a search, and the refinement stays outside the
+//! search function that tests replace.
 //!
 //! Tests and scripts that need the answer right after a frame use [`SearchMode::Blocking`]: the
 //! same worker answers, but [`SearchState::refresh`] waits for the answer to the newest
@@ -24,7 +26,8 @@
 
 use crate::persist::SearchSettings;
 use crate::sketch::SketchModel;
-use kamae_core::fit::{RerankOptions, search_and_rerank};
+use kamae_core::fit::{FittedHit, RerankOptions, search_and_rerank};
+use kamae_core::refine::{REFINED_RESULT_COUNT, RefineOptions, Refinement, refine_hits};
 use kamae_core::search::{HISTOGRAM_BINS, SearchResult};
 use kamae_core::{Database, QueryOptions, SearchOptions, Sketch, View};
 use std::sync::mpsc::{Receiver, Sender, channel};
@@ -42,7 +45,14 @@ pub struct SearchOutcome {
     pub fitted_views: Vec<Option<View>>,
     /// For each hit, whether it matched the sketch with its sides swapped.
     pub mirrored: Vec<bool>,
-    /// How long the search took.
+    /// The re-ranked results with their fits, aligned with `result.hits`; empty when not
+    /// re-ranked (what the refinement starts from).
+    pub fitted: Vec<FittedHit>,
+    /// The first [`REFINED_RESULT_COUNT`] results bent into the sketch, aligned with
+    /// `result.hits` (`None` for a pose the database lacks); empty when "Follow drawing" is
+    /// off or the results were not re-ranked. The hits past it are shown as captured.
+    pub refinements: Vec<Option<Refinement>>,
+    /// How long the search took, with its refinement.
     pub elapsed: Duration,
 }
 
@@ -58,6 +68,8 @@ impl SearchOutcome {
             },
             fitted_views: Vec::new(),
             mirrored: Vec::new(),
+            fitted: Vec::new(),
+            refinements: Vec::new(),
             elapsed: Duration::ZERO,
         }
     }
@@ -108,8 +120,55 @@ pub fn run_search(db: &Database, sketch: &Sketch, settings: &SearchSettings) -> 
         result,
         fitted_views,
         mirrored,
+        fitted,
+        refinements: Vec::new(),
         elapsed: started.elapsed(),
     }
+}
+
+/// With "Follow drawing" on and the results re-ranked, bends the first
+/// [`REFINED_RESULT_COUNT`] results of `outcome` into `sketch` ([`refine_hits`]) and adds
+/// them to it; otherwise leaves it as it is. The refinement's time is added to the outcome's.
+pub fn refine_outcome(
+    db: &Database,
+    sketch: &Sketch,
+    settings: &SearchSettings,
+    outcome: &mut SearchOutcome,
+) {
+    // Only the fitted view says where the pose is seen from: without it there is nothing to
+    // bend toward. A fake search may give no fits, or fits not aligned with its hits.
+    if !(settings.rerank && settings.follow_drawing)
+        || outcome.fitted.len() != outcome.result.hits.len()
+        || outcome.fitted.is_empty()
+    {
+        return;
+    }
+    let started = Instant::now();
+    outcome.refinements = refine_hits(
+        db,
+        &outcome.fitted,
+        sketch,
+        &RefineOptions::default(),
+        REFINED_RESULT_COUNT,
+    );
+    outcome.elapsed += started.elapsed();
+}
+
+/// The worker's answer to one request: `search`, then [`refine_outcome`]. A bug in either
+/// must cost one answer, not the worker (which would leave the results frozen): the answer
+/// is then empty.
+pub fn answer_request(
+    search: &SearchFunction,
+    db: &Database,
+    sketch: &Sketch,
+    settings: &SearchSettings,
+) -> SearchOutcome {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        let mut outcome = search(db, sketch, settings);
+        refine_outcome(db, sketch, settings, &mut outcome);
+        outcome
+    }))
+    .unwrap_or_else(|_| SearchOutcome::empty())
 }
 
 /// The search the worker runs: [`run_search`] in the product, a fake in tests.
@@ -273,13 +332,12 @@ fn worker_loop(
             slot.running = Some(request.revision);
             request
         };
-        // A bug in the search must cost one answer, not the worker (which would leave the
-        // results frozen): the answer is then empty.
-        let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            search(&request.database, &request.sketch, &request.settings)
-        }))
-        .unwrap_or_else(|_| SearchOutcome::empty());
-        // A later step on each answer (refining the shown results) goes here.
+        let outcome = answer_request(
+            search,
+            &request.database,
+            &request.sketch,
+            &request.settings,
+        );
         let answer = SearchAnswer {
             revision: request.revision,
             database_generation: request.database_generation,
@@ -432,7 +490,7 @@ impl SearchState {
         });
         if !worker.is_alive() {
             // No thread to answer: search here rather than never.
-            let outcome = (self.search)(db, model.joints(), settings);
+            let outcome = answer_request(&self.search, db, model.joints(), settings);
             let answered = self.accept(SearchAnswer {
                 revision: request.revision,
                 database_generation,
@@ -559,6 +617,19 @@ impl SearchState {
         self.shown.fitted_views.get(at).copied().flatten()
     }
 
+    /// Each result's refinement, aligned with the result's hits: the first
+    /// [`REFINED_RESULT_COUNT`] with "Follow drawing" on and the results re-ranked; empty
+    /// otherwise.
+    pub fn refinements(&self) -> &[Option<Refinement>] {
+        &self.shown.refinements
+    }
+
+    /// The refinement of result `pose`, when it is among the refined results.
+    pub fn refinement(&self, pose: u32) -> Option<&Refinement> {
+        let at = self.position(pose)?;
+        self.shown.refinements.get(at)?.as_ref()
+    }
+
     /// Whether result `pose` matched the sketch with its sides swapped.
     pub fn is_mirrored(&self, pose: u32) -> bool {
         self.position(pose)
@@ -643,6 +714,55 @@ mod tests {
         assert_eq!(search.revision(), 3);
         assert_eq!(search.results_revision(), 3);
         assert!(!search.is_searching());
+    }
+
+    #[test]
+    fn follow_drawing_refines_the_first_results_in_the_answer() {
+        let db = db(200);
+        // Another pose's joints, bent: the sketch no stored pose matches exactly.
+        let mut sketch = kamae_core::synthetic::traced_sketch(&db, 17, &View::new(30.0, 10.0), 10);
+        if let Some(wrist) = sketch[kamae_core::Joint::LeftWrist.index()].as_mut() {
+            *wrist += Vec2::new(0.15, -0.1);
+        }
+        let search = default_search_function();
+        let on = SearchSettings::default();
+        assert!(on.follow_drawing, "on by default");
+        let outcome = answer_request(&search, &db, &sketch, &on);
+        let refined = outcome.refinements.len();
+        assert_eq!(refined, REFINED_RESULT_COUNT.min(outcome.result.hits.len()));
+        assert!(refined > 0);
+        assert!(
+            outcome
+                .refinements
+                .iter()
+                .flatten()
+                .any(|r| r.not_refined.is_none() && r.pose.max_change_deg > 0.0)
+        );
+        let off = SearchSettings {
+            follow_drawing: false,
+            ..on
+        };
+        let plain = answer_request(&search, &db, &sketch, &off);
+        assert!(plain.refinements.is_empty());
+        assert_eq!(
+            plain.result.hits.iter().map(|h| h.pose).collect::<Vec<_>>(),
+            outcome
+                .result
+                .hits
+                .iter()
+                .map(|h| h.pose)
+                .collect::<Vec<_>>(),
+            "the refinement never changes the ranking"
+        );
+        let unranked = SearchSettings {
+            rerank: false,
+            ..on
+        };
+        assert!(
+            answer_request(&search, &db, &sketch, &unranked)
+                .refinements
+                .is_empty()
+        );
     }
 
     #[test]

@@ -194,7 +194,8 @@ impl ResultsPanel {
     }
 }
 
-/// The search settings: how many results, either side, the tie tolerance and the view fit.
+/// The search settings: how many results, either side, following the drawing, the tie
+/// tolerance and the view fit.
 fn search_settings_ui(ui: &mut egui::Ui, settings: &mut SearchSettings) {
     ui.horizontal(|ui| {
         let mut count = settings.result_count;
@@ -211,6 +212,10 @@ fn search_settings_ui(ui: &mut egui::Ui, settings: &mut SearchSettings) {
             toggle_button(ui, &mut settings.mirrored, "Either side").on_hover_text(
                 "Also match the drawing with its left and right swapped, for figures whose \
                  sides are unsure (such as a figure seen from behind); needs Fit view",
+            );
+            toggle_button(ui, &mut settings.follow_drawing, "Follow drawing").on_hover_text(
+                "Bend the first ten matches into the drawn pose, within the joint ranges the \
+                 captures show (off: every match as captured); needs Fit view",
             );
         });
     });
