@@ -251,8 +251,9 @@ impl KamaeApp {
     fn select_hit(&mut self, hit: Hit) {
         let fitted = self.search.fitted_view(hit.pose);
         let mirrored = self.search.is_mirrored(hit.pose);
+        let refinement = self.search.refinement(hit.pose);
         self.viewer
-            .show(self.library.database(), hit, fitted, mirrored);
+            .show(self.library.database(), hit, fitted, mirrored, refinement);
     }
 
     fn copy_image(&mut self, ctx: &egui::Context) {
@@ -280,10 +281,12 @@ impl KamaeApp {
     }
 
     fn save_json(&mut self, path: &Path) {
+        // The pose as shown: refined, with "Follow drawing".
         let json = self
             .viewer
-            .pose()
-            .and_then(|pose| export::pose_json(self.library.database(), pose))
+            .shown
+            .as_ref()
+            .and_then(|v| export::pose_json(self.library.database(), v.pose, v.refined()))
             .ok_or_else(|| "no pose is selected".to_owned())
             .and_then(|v| serde_json::to_vec_pretty(&v).map_err(|e| e.to_string()));
         match json.and_then(|bytes| export::write_file(path, &bytes)) {
@@ -398,10 +401,25 @@ impl KamaeApp {
             self.library.generation(),
         );
         self.answered = self.search.poll();
+        self.follow_drawing();
         self.painted = PaintedRevisions {
             sketch: self.search.revision(),
             results: self.search.results_revision(),
         };
+    }
+
+    /// The 3D view shows its pose as the results shown refine it (a new sketch bends it
+    /// again, and "Follow drawing" off shows it as captured). A pose no longer among the
+    /// results keeps the last refinement it had.
+    fn follow_drawing(&mut self) {
+        let Some(pose) = self.viewer.pose() else {
+            return;
+        };
+        if self.search.position(pose).is_none() {
+            return;
+        }
+        let refinement = self.search.refinement(pose);
+        self.viewer.follow(self.library.database(), refinement);
     }
 
     fn poll_loads(&mut self, ctx: &egui::Context) {

@@ -1,16 +1,20 @@
 //! Exports: a pose's joints as JSON, and files written atomically.
 
+use kamae_core::refine::RefinedPose;
 use kamae_core::{Database, Joint};
 use serde_json::{Map, Value, json};
 use std::path::Path;
 
 /// A pose's ten major joints as JSON: joint names as keys, `[x, y, z]` in metres, y up, the
-/// pelvis at the origin and the figure facing +z; with the pose's source.
-pub fn pose_json(db: &Database, pose: u32) -> Option<Value> {
+/// pelvis at the origin and the figure facing +z; with the pose's source. With `refined` (the
+/// pose as shown with "Follow drawing") the joints are the refined ones, in the same frame,
+/// and `"refined"` says how far the pose was bent.
+pub fn pose_json(db: &Database, pose: u32, refined: Option<&RefinedPose>) -> Option<Value> {
     let p = db.pose(pose)?;
+    let shown = refined.map_or(p.joints, |r| &r.joints);
     let mut joints = Map::new();
     for joint in Joint::ALL {
-        let v = p.joints[joint.index()];
+        let v = shown[joint.index()];
         let round = |x: f32| (f64::from(x) * 1e4).round() / 1e4;
         joints.insert(
             joint.name().to_owned(),
@@ -26,6 +30,11 @@ pub fn pose_json(db: &Database, pose: u32) -> Option<Value> {
         "units": "metres",
         "axes": "y up, figure facing +z, its left towards +x, pelvis at the origin",
         "database": db.meta().title,
+        "refined": refined.map(|r| json!({
+            "max_change_deg": r.max_change_deg,
+            "mean_change_deg": r.mean_change_deg,
+            "fit_error": r.fit_error,
+        })),
         "joints": Value::Object(joints),
     }))
 }
@@ -64,7 +73,7 @@ mod tests {
     #[test]
     fn pose_json_has_every_joint_by_name() {
         let db = kamae_core::synthetic::random_database(3, 1);
-        let v = pose_json(&db, 2).unwrap();
+        let v = pose_json(&db, 2, None).unwrap();
         let joints = v["joints"].as_object().unwrap();
         assert_eq!(joints.len(), 10);
         for joint in Joint::ALL {
@@ -72,7 +81,31 @@ mod tests {
             assert_eq!(xyz.len(), 3);
         }
         assert_eq!(v["joints"]["pelvis"], json!([0.0, 0.0, 0.0]));
-        assert!(pose_json(&db, 99).is_none());
+        assert!(v["refined"].is_null());
+        assert!(pose_json(&db, 99, None).is_none());
+        // A refined pose's joints replace the stored ones.
+        let stored = *db.pose(2).unwrap().joints;
+        let mut joints = stored;
+        joints[Joint::LeftWrist.index()].x += 0.25;
+        let refined = RefinedPose {
+            channels: db.channels(2).unwrap(),
+            joints,
+            fit_error: 0.01,
+            overlay: kamae_core::align::Similarity {
+                c: 1.0,
+                s: 0.0,
+                t: glam::Vec2::ZERO,
+            },
+            max_change_deg: 14.0,
+            mean_change_deg: 3.0,
+            changes: Vec::new(),
+            iterations: 2,
+        };
+        let v = pose_json(&db, 2, Some(&refined)).unwrap();
+        let x = |v: &Value| v["joints"]["left_wrist"][0].as_f64().unwrap();
+        let round = |x: f32| (f64::from(x) * 1e4).round() / 1e4;
+        assert_eq!(x(&v), round(joints[Joint::LeftWrist.index()].x));
+        assert_eq!(v["refined"]["max_change_deg"], json!(14.0));
         assert!(export_file_name(&db, 0, "png").ends_with(".png"));
     }
 }

@@ -1,5 +1,8 @@
 //! Result thumbnails: rendered by the core's tiny-skia renderer on a worker thread, uploaded as
-//! textures on the UI thread, and cached by (pose, view, size), so a frame never waits for one.
+//! textures on the UI thread, and cached by (pose, view, refined channels, size), so a frame
+//! never waits for one. A refined result ("Follow drawing") is rendered from its refined
+//! channels, keyed by a fingerprint of them, so a new refinement is a new thumbnail and the
+//! same one again is a cache hit.
 //!
 //! Every frame the UI asks for the thumbnails it shows ([`Thumbnails::get`]); whatever is
 //! missing becomes the worker's to-do list, replacing the previous one, so results that
@@ -25,6 +28,9 @@ pub struct ThumbKey {
     /// The fitted view instead, in hundredths of a degree (azimuth, elevation, roll), when the
     /// result was re-ranked.
     pub fitted_cdeg: Option<[i32; 3]>,
+    /// The refined channels' [`ThumbKey::fingerprint`] when the result is shown refined;
+    /// `None` for the pose as captured.
+    pub refined: Option<u64>,
     /// Side of the square image, physical pixels.
     pub side_px: u32,
 }
@@ -35,11 +41,29 @@ impl ThumbKey {
         let c = |deg: f32| (deg * 100.0).round() as i32;
         [c(view.azimuth_deg), c(view.elevation_deg), c(view.roll_deg)]
     }
+
+    /// A fingerprint of channel values, for [`ThumbKey::refined`]: equal channels give equal
+    /// fingerprints (the hash is unseeded, so it is the same in every run).
+    pub fn fingerprint(channels: &[f32]) -> u64 {
+        use std::hash::{Hash, Hasher};
+        let mut hasher = std::collections::hash_map::DefaultHasher::new();
+        for value in channels {
+            value.to_bits().hash(&mut hasher);
+        }
+        hasher.finish()
+    }
+}
+
+/// A thumbnail to render: its key, and the refined channels when it shows a refined pose.
+#[derive(Clone, Debug, PartialEq)]
+struct Wanted {
+    key: ThumbKey,
+    channels: Option<Vec<f32>>,
 }
 
 #[derive(Default)]
 struct Queue {
-    wanted: Vec<ThumbKey>,
+    wanted: Vec<Wanted>,
     /// The key being rendered.
     current: Option<ThumbKey>,
     quit: bool,
@@ -58,7 +82,7 @@ pub struct Thumbnails {
     results: Receiver<Rendered>,
     textures: HashMap<ThumbKey, (TextureHandle, u64)>,
     failed: HashMap<ThumbKey, String>,
-    wanted: Vec<ThumbKey>,
+    wanted: Vec<Wanted>,
     last_sent: Vec<ThumbKey>,
     frame: u64,
     /// Cards drawn this frame whose thumbnail was not ready (for the frame log).
@@ -112,8 +136,8 @@ impl Thumbnails {
     }
 
     /// The thumbnail for `key` if it is ready; otherwise asks for it (in call order: ask for the
-    /// visible ones first).
-    pub fn get(&mut self, key: ThumbKey) -> Option<&TextureHandle> {
+    /// visible ones first), rendered from `channels` when given (a refined pose's).
+    pub fn get(&mut self, key: ThumbKey, channels: Option<&[f32]>) -> Option<&TextureHandle> {
         if self.failed.contains_key(&key) {
             return None;
         }
@@ -124,22 +148,33 @@ impl Thumbnails {
             }
             None => {
                 self.missing_drawn += 1;
-                if !self.wanted.contains(&key) {
-                    self.wanted.push(key);
+                if !self.wanted.iter().any(|w| w.key == key) {
+                    self.wanted.push(Wanted {
+                        key,
+                        channels: channels.map(<[f32]>::to_vec),
+                    });
                 }
                 None
             }
         }
     }
 
-    /// Asks for `key` at low priority without marking anything shown.
-    pub fn prefetch(&mut self, key: ThumbKey) {
+    /// Asks for `key` at low priority without marking anything shown; from `channels` as
+    /// [`get`](Self::get).
+    pub fn prefetch(&mut self, key: ThumbKey, channels: Option<&[f32]>) {
         if !self.textures.contains_key(&key)
             && !self.failed.contains_key(&key)
-            && !self.wanted.contains(&key)
+            && !self.is_wanted(key)
         {
-            self.wanted.push(key);
+            self.wanted.push(Wanted {
+                key,
+                channels: channels.map(<[f32]>::to_vec),
+            });
         }
+    }
+
+    fn is_wanted(&self, key: ThumbKey) -> bool {
+        self.wanted.iter().any(|w| w.key == key)
     }
 
     /// Why `key` could not be rendered, if it failed.
@@ -150,16 +185,20 @@ impl Thumbnails {
     /// Hands this frame's missing thumbnails to the worker and trims the cache. Call once at the
     /// end of a frame.
     pub fn end_frame(&mut self) {
-        if self.wanted != self.last_sent {
+        let wanted_keys: Vec<ThumbKey> = self.wanted.iter().map(|w| w.key).collect();
+        if wanted_keys != self.last_sent {
             if let Ok(mut queue) = self.shared.queue.lock() {
                 let current = queue.current;
                 queue.wanted.clear();
-                queue
-                    .wanted
-                    .extend(self.wanted.iter().filter(|&&k| Some(k) != current));
+                queue.wanted.extend(
+                    self.wanted
+                        .iter()
+                        .filter(|w| Some(w.key) != current)
+                        .cloned(),
+                );
             }
             self.shared.wake.notify_one();
-            self.last_sent.clone_from(&self.wanted);
+            self.last_sent = wanted_keys;
         }
         if self.textures.len() > MAX_CACHED_TEXTURES {
             let mut by_age: Vec<(u64, ThumbKey)> = self
@@ -225,14 +264,15 @@ fn worker_loop(db: &Database, shared: &Shared, sender: &Sender<Rendered>, ctx: &
             if queue.quit {
                 return;
             }
-            let key = queue.wanted.remove(0);
-            queue.current = Some(key);
-            key
+            let wanted = queue.wanted.remove(0);
+            queue.current = Some(wanted.key);
+            wanted
         };
+        let Wanted { key, channels } = key;
         // A bug in the renderer must cost one thumbnail, not the worker (which would leave
         // every later thumbnail blank): the failure is shown in that thumbnail's place.
         let image = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            render_thumbnail(db, key, &style)
+            render_thumbnail(db, key, channels.as_deref(), &style)
         }))
         .unwrap_or_else(|_| Err("the renderer failed on this pose".to_owned()));
         if sender.send((key, image)).is_err() {
@@ -242,13 +282,18 @@ fn worker_loop(db: &Database, shared: &Shared, sender: &Sender<Rendered>, ctx: &
     }
 }
 
-/// Renders one thumbnail.
+/// Renders one thumbnail: the pose as captured, or posed with `channels` (a refined pose's).
 pub fn render_thumbnail(
     db: &Database,
     key: ThumbKey,
+    channels: Option<&[f32]>,
     style: &RenderStyle,
 ) -> Result<ColorImage, String> {
-    let figure = Figure::of_pose(db, key.pose).ok_or_else(|| format!("no pose {}", key.pose))?;
+    let figure = match channels {
+        Some(channels) => Figure::of_channels(db, key.pose, channels),
+        None => Figure::of_pose(db, key.pose),
+    }
+    .ok_or_else(|| format!("no pose {}", key.pose))?;
     let view = match key.fitted_cdeg {
         Some([az, el, roll]) => kamae_core::View {
             azimuth_deg: az as f32 / 100.0,

@@ -190,8 +190,9 @@ pub const SEARCHING_HINT: &str = "Searching…";
 /// A result card's width beyond its thumbnail, logical pixels.
 pub const CARD_EXTRA_WIDTH_PX: f32 = 8.0;
 
-/// A result card's height beyond its thumbnail (score and two lines of text), logical pixels.
-pub const CARD_EXTRA_HEIGHT_PX: f32 = 62.0;
+/// A result card's height beyond its thumbnail (score and three lines of text: description,
+/// source, and how the pose follows the drawing), logical pixels.
+pub const CARD_EXTRA_HEIGHT_PX: f32 = 78.0;
 
 /// Smallest thumbnail texture rendered, physical pixels a side.
 pub const MIN_THUMBNAIL_TEXTURE_PX: f32 = 16.0;
@@ -231,6 +232,12 @@ pub const CARD_SOURCE_TEXT_PX: f32 = 11.5;
 
 /// Space under each of a card's lines of text, logical pixels.
 pub const CARD_LINE_GAP_PX: f32 = 5.0;
+
+/// Size of a card's note on how the pose follows the drawing ("bent 14°"), logical pixels.
+pub const CARD_NOTE_TEXT_PX: f32 = 11.5;
+
+/// Colour of a card's note on how the pose follows the drawing.
+pub const CARD_NOTE_INK: Color32 = ACCENT;
 
 /// How strong a card's secondary text is, as a factor on [`INK`].
 pub const CARD_TEXT_STRENGTH: f32 = 0.8;

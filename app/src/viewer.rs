@@ -1,7 +1,9 @@
 //! The 3D view of a selected result: the pose's whole skeleton as capsules, drawn back to front,
 //! orbited by dragging and zoomed by pinch or wheel, starting at the view that matched the
 //! sketch. The framing is fixed per pose (a sphere around the figure), so orbiting never makes
-//! the figure jump. Exports use the same framing at any size.
+//! the figure jump. Exports use the same framing at any size. With "Follow drawing" the pose is
+//! the refined one (its refined channels and joints, in the captured frame, so the fitted view
+//! still applies), and follows each new refinement of it.
 
 use crate::canvas::round_segment;
 use crate::tokens;
@@ -9,6 +11,7 @@ use egui::{Color32, Pos2, Rect, Sense, Stroke, vec2};
 use glam::{Vec2, Vec3};
 use kamae_core::align::{Similarity, overlay_on_sketch};
 use kamae_core::fit::MAX_ELEVATION_DEG;
+use kamae_core::refine::{RefinedPose, Refinement};
 use kamae_core::render::{Figure, Framing, RenderStyle, render_framed};
 use kamae_core::view::View;
 use kamae_core::{Database, JOINT_COUNT, Sketch};
@@ -28,8 +31,12 @@ pub struct Viewer {
     pub zoom: f32,
     /// The figure drawn.
     pub figure: Figure,
-    /// The ten major joints (metres, y up, pelvis at the origin).
+    /// The ten major joints (metres, y up, pelvis at the origin): the refined ones when the
+    /// pose is shown refined.
     pub joints: [Vec3; JOINT_COUNT],
+    /// The result's refinement, with "Follow drawing" on and the result among the refined
+    /// ones; the pose is drawn refined when it has no `not_refined` reason.
+    pub refinement: Option<Refinement>,
     /// Whether the pose matched the sketch with its sides swapped (mirrored matching): the
     /// sketch is laid over it that way round.
     pub mirrored: bool,
@@ -52,22 +59,86 @@ impl Viewer {
     const MIN_RADIUS_M: f32 = 0.1;
 
     /// The viewer for pose `pose`, starting at `fitted` (the re-ranking's fitted view) when
-    /// given, else at view index `view` of the database's view set.
-    pub fn new(db: &Database, pose: u32, view: u16, fitted: Option<View>) -> Option<Viewer> {
-        let figure = Figure::of_pose(db, pose)?;
-        let joints = *db.pose(pose)?.joints;
+    /// given, else at view index `view` of the database's view set; drawn as `refinement`
+    /// made it when given and refined.
+    pub fn new(
+        db: &Database,
+        pose: u32,
+        view: u16,
+        fitted: Option<View>,
+        refinement: Option<&Refinement>,
+    ) -> Option<Viewer> {
         // A hit whose view the database lacks has no 3D view, rather than a front view that
         // would not be the one the result was found from.
         let start = match fitted {
             Some(fitted) => fitted,
             None => db.views().get(usize::from(view))?,
         };
+        let shape = Shape::new(db, pose, refinement)?;
+        Some(Viewer {
+            pose,
+            mirrored: false,
+            matched_view: view,
+            start,
+            view: start,
+            zoom: 1.0,
+            figure: shape.figure,
+            joints: shape.joints,
+            refinement: refinement.cloned(),
+            centre: shape.centre,
+            radius: shape.radius,
+        })
+    }
+
+    /// The refined pose shown, when the pose is shown refined.
+    pub fn refined(&self) -> Option<&RefinedPose> {
+        self.refinement
+            .as_ref()
+            .filter(|r| r.not_refined.is_none())
+            .map(|r| &r.pose)
+    }
+
+    /// Shows the pose as `refinement` (a newer answer's) makes it, or as captured for `None`;
+    /// the camera stays where it is.
+    pub fn set_refinement(&mut self, db: &Database, refinement: Option<&Refinement>) {
+        if self.refinement.as_ref() == refinement {
+            return;
+        }
+        let Some(shape) = Shape::new(db, self.pose, refinement) else {
+            return;
+        };
+        self.figure = shape.figure;
+        self.joints = shape.joints;
+        self.centre = shape.centre;
+        self.radius = shape.radius;
+        self.refinement = refinement.cloned();
+    }
+}
+
+/// What the viewer draws of a pose, and the sphere it is framed by.
+struct Shape {
+    figure: Figure,
+    joints: [Vec3; JOINT_COUNT],
+    centre: Vec3,
+    radius: f32,
+}
+
+impl Shape {
+    fn new(db: &Database, pose: u32, refinement: Option<&Refinement>) -> Option<Shape> {
+        let refined = refinement.filter(|r| r.not_refined.is_none());
+        let (figure, joints) = match refined {
+            Some(r) => (
+                Figure::of_channels(db, pose, &r.pose.channels)?,
+                r.pose.joints,
+            ),
+            None => (Figure::of_pose(db, pose)?, *db.pose(pose)?.joints),
+        };
         let points: Vec<(Vec3, f32)> = figure
             .limbs
             .iter()
             .flat_map(|l| [(l.start, l.radius), (l.end, l.radius)])
             .chain(figure.head)
-            .chain(joints.iter().map(|&j| (j, Self::JOINT_RADIUS_M)))
+            .chain(joints.iter().map(|&j| (j, Viewer::JOINT_RADIUS_M)))
             .collect();
         let (lo, hi) = points.iter().fold(
             (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
@@ -82,21 +153,17 @@ impl Viewer {
             .iter()
             .map(|&(p, r)| p.distance(centre) + r)
             .fold(0.0f32, f32::max)
-            .max(Self::MIN_RADIUS_M);
-        Some(Viewer {
-            pose,
-            mirrored: false,
-            matched_view: view,
-            start,
-            view: start,
-            zoom: 1.0,
+            .max(Viewer::MIN_RADIUS_M);
+        Some(Shape {
             figure,
             joints,
             centre,
             radius,
         })
     }
+}
 
+impl Viewer {
     /// Back to the matched view at zoom 1.
     pub fn reset(&mut self) {
         self.view = self.start;
@@ -348,7 +415,7 @@ mod tests {
     #[test]
     fn orbit_keeps_the_figure_centred_and_exports_render() {
         let db = kamae_core::synthetic::random_database(4, 7);
-        let mut viewer = Viewer::new(&db, 1, 3, None).unwrap();
+        let mut viewer = Viewer::new(&db, 1, 3, None, None).unwrap();
         let rect = Rect::from_min_size(Pos2::ZERO, vec2(300.0, 400.0));
         let centre = screen_position(&viewer, rect, viewer.centre);
         viewer.orbit(vec2(90.0, 40.0));

@@ -711,6 +711,21 @@ fn exports_write_a_png_and_the_joints_through_the_file_dialog() {
     let json: serde_json::Value =
         serde_json::from_slice(&std::fs::read(&json_path).expect("read")).expect("JSON");
     assert_eq!(json["pose"], pose);
+    // With "Follow drawing" (on by default) the joints are the refined ones shown.
+    let refined = harness
+        .state()
+        .viewer
+        .shown
+        .as_ref()
+        .and_then(|v| v.refined().cloned())
+        .expect("the first result is shown refined");
+    assert!(json["refined"]["max_change_deg"].as_f64().is_some());
+    let wrist = refined.joints[Joint::LeftWrist.index()];
+    let exported = json["joints"]["left_wrist"][0].as_f64().expect("x");
+    assert!(
+        (exported - f64::from(wrist.x)).abs() < 1e-4,
+        "{exported} {wrist}"
+    );
     for joint in Joint::ALL {
         assert_eq!(
             json["joints"][joint.name()].as_array().map(Vec::len),
@@ -1247,6 +1262,15 @@ fn superseded_search_answers_never_replace_newer_ones() {
         result_poses_of(app.search.result()),
         result_poses_of(&expected.result)
     );
+    // The refinement shown is the newest sketch's, made in the same answer.
+    let refined = kamae_app::search::answer_request(
+        &kamae_app::search::default_search_function(),
+        app.library.database(),
+        app.sketch.model.joints(),
+        &app.settings.search,
+    );
+    assert!(!refined.refinements.is_empty());
+    assert_eq!(app.search.refinements(), refined.refinements.as_slice());
     // Superseded sketches were never searched.
     let revisions = app.search.revision() - first_revision;
     let searched = calls.load(Ordering::SeqCst) as u64 - 1;
@@ -1689,4 +1713,175 @@ fn the_empty_score_plot_shows_a_hint_and_the_full_score_range() {
             .query_by_label("Scores appear once two joints are placed")
             .is_none()
     );
+}
+
+/// The largest distance between two sets of ten joints, metres.
+fn largest_joint_distance(a: &[glam::Vec3; JOINT_COUNT], b: &[glam::Vec3; JOINT_COUNT]) -> f32 {
+    a.iter()
+        .zip(b.iter())
+        .map(|(p, q)| p.distance(*q))
+        .fold(0.0, f32::max)
+}
+
+/// The mean distance of an overlay's joints to the sketch's placed ones, canvas units.
+fn overlay_error(overlay: &[Vec2; JOINT_COUNT], sketch: &kamae_core::Sketch) -> f32 {
+    let distances: Vec<f32> = sketch
+        .iter()
+        .zip(overlay.iter())
+        .filter_map(|(s, o)| s.map(|s| s.distance(*o)))
+        .collect();
+    distances.iter().sum::<f32>() / distances.len() as f32
+}
+
+#[test]
+fn follow_drawing_is_on_by_default_and_survives_a_restart() {
+    let dir = temp_dir("follow-state");
+    let path = dir.join("state.json");
+    let mut first = config();
+    first.state_path = Some(path.clone());
+    let mut harness = harness_of(app_with(first));
+    harness.run_ok();
+    assert!(
+        harness.state().settings.search.follow_drawing,
+        "on by default"
+    );
+    harness.get_by_label("Follow drawing").click();
+    harness.run_ok();
+    assert!(!harness.state().settings.search.follow_drawing);
+    harness.state_mut().save_state_now();
+    drop(harness);
+
+    let mut second = config();
+    second.state_path = Some(path.clone());
+    assert!(!app_with(second).settings.search.follow_drawing, "kept off");
+
+    // A state file from before the setting existed loads, with the setting on.
+    let old = br#"{"version": 1, "sketch": [null, null, null, null, null, null, null, null,
+        null, null], "settings": {"search": {"result_count": 24, "tolerance": 0.0,
+        "rerank": true, "mirrored": false}}}"#;
+    std::fs::write(&path, old).expect("write");
+    let mut third = config();
+    third.state_path = Some(path.clone());
+    let app = app_with(third);
+    assert_eq!(
+        app.settings.search.result_count, 24,
+        "the old file was read"
+    );
+    assert!(app.settings.search.follow_drawing);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn with_follow_drawing_the_first_results_are_bent_into_the_sketch() {
+    // Tall enough that the eleventh card is on screen.
+    let mut harness = harness_sized(1280.0, 1500.0);
+    harness.run_ok();
+    place_figure(&mut harness);
+    settle(&mut harness);
+    let (first, refinement, stored) = {
+        let app = harness.state();
+        let hits = &app.search.result().hits;
+        assert!(hits.len() > kamae_core::refine::REFINED_RESULT_COUNT);
+        assert_eq!(
+            app.search.refinements().len(),
+            kamae_core::refine::REFINED_RESULT_COUNT
+        );
+        let first = hits[0];
+        let refinement = app.search.refinement(first.pose).expect("refined").clone();
+        let stored = *app
+            .library
+            .database()
+            .pose(first.pose)
+            .expect("pose")
+            .joints;
+        (first, refinement, stored)
+    };
+    // The drawing is no stored pose: the best match was bent toward it.
+    assert!(
+        refinement.not_refined.is_none(),
+        "{:?}",
+        refinement.not_refined
+    );
+    assert!(largest_joint_distance(&refinement.pose.joints, &stored) > 0.005);
+    let bent = format!("bent {}°", refinement.pose.max_change_deg.round() as i32);
+    let card = harness.get_by_label_contains("Result 1: score");
+    let label = card.accesskit_node().label().unwrap_or_default().to_owned();
+    assert!(label.contains(&bent), "{label}");
+    // Past the first ten, the results are shown as captured and say so.
+    let eleventh = harness.get_by_label_contains("Result 11: score");
+    let label = eleventh
+        .accesskit_node()
+        .label()
+        .unwrap_or_default()
+        .to_owned();
+    assert!(label.contains("as captured"), "{label}");
+    assert!(!label.contains("bent"), "{label}");
+
+    // The 3D view shows the refined pose, says how far it was bent, and lays it over the
+    // sketch through the refinement's fit, closer than the captured pose lies.
+    harness.get_by_label_contains("Result 1: score").click();
+    settle(&mut harness);
+    let app = harness.state();
+    let viewer = app.viewer.shown.as_ref().expect("open");
+    assert_eq!(viewer.pose, first.pose);
+    assert_eq!(viewer.joints, refinement.pose.joints);
+    assert!(largest_joint_distance(&viewer.joints, &stored) > 0.005);
+    assert!(
+        harness.query_by_label(&bent).is_some(),
+        "the 3D view says {bent}"
+    );
+    let sketch = app.viewer.sketch_as_matched(app.sketch.model.joints());
+    let overlay = app.viewer.match_overlay(&sketch).expect("an overlay");
+    let camera = viewer.start.camera();
+    let captured =
+        kamae_core::align::overlay_on_sketch(&stored.map(|j| camera.project(j)), &sketch).0;
+    assert!(
+        overlay_error(&overlay, &sketch) < overlay_error(&captured, &sketch),
+        "the refined overlay lies closer to the sketch"
+    );
+}
+
+#[test]
+fn with_follow_drawing_off_the_results_are_shown_as_captured() {
+    let mut harness = harness();
+    harness.run_ok();
+    harness.get_by_label("Follow drawing").click();
+    harness.run_ok();
+    place_figure(&mut harness);
+    settle(&mut harness);
+    let app = harness.state();
+    assert!(app.search.refinements().is_empty());
+    let first = app.search.result().hits[0];
+    let stored = *app
+        .library
+        .database()
+        .pose(first.pose)
+        .expect("pose")
+        .joints;
+    let label = harness
+        .get_by_label_contains("Result 1: score")
+        .accesskit_node()
+        .label()
+        .unwrap_or_default()
+        .to_owned();
+    assert!(
+        !label.contains("bent") && !label.contains("as captured"),
+        "{label}"
+    );
+    harness.get_by_label_contains("Result 1: score").click();
+    settle(&mut harness);
+    let viewer = harness.state().viewer.shown.as_ref().expect("open").clone();
+    assert_eq!(viewer.joints, stored);
+    assert!(viewer.refinement.is_none());
+
+    // On again, the search runs again and the open 3D view follows the drawing.
+    let searches = harness.state().search.count();
+    harness.get_by_label("Follow drawing").click();
+    settle(&mut harness);
+    let app = harness.state();
+    assert!(app.search.count() > searches, "toggling re-ran the search");
+    let viewer = app.viewer.shown.as_ref().expect("still open");
+    let refined = app.search.refinement(viewer.pose).expect("refined").clone();
+    assert_eq!(viewer.joints, refined.pose.joints);
+    assert!(largest_joint_distance(&viewer.joints, &stored) > 0.005);
 }

@@ -1,9 +1,23 @@
-//! One result in the grid: thumbnail, score, rank and source; a tap opens its 3D view.
+//! One result in the grid: thumbnail, score, rank, source and, with "Follow drawing", how far
+//! it was bent into the drawing; a tap opens its 3D view.
 
 use crate::tokens;
 use egui::{Color32, Rect, Sense, Stroke, Vec2, vec2};
 use kamae_core::Database;
+use kamae_core::refine::Refinement;
 use kamae_core::search::Hit;
+
+/// What a card says, with "Follow drawing" on, of a result past the refined first ones.
+pub const AS_CAPTURED: &str = "as captured";
+
+/// How a refined result is shown: "bent 14°" (its largest change, rounded), or why it was left
+/// as captured ([`kamae_core::refine::NotRefined`]'s text).
+pub fn refinement_note(refinement: &Refinement) -> String {
+    match refinement.not_refined {
+        None => format!("bent {}°", refinement.pose.max_change_deg.round() as i32),
+        Some(reason) => reason.to_string(),
+    }
+}
 
 /// A result card, drawn by [`ResultCard::ui`].
 pub struct ResultCard<'a> {
@@ -23,6 +37,8 @@ pub struct ResultCard<'a> {
     pub selected: bool,
     /// The card's size, logical pixels.
     pub size: Vec2,
+    /// How the pose is shown, with "Follow drawing" ([`refinement_note`], [`AS_CAPTURED`]).
+    pub note: Option<String>,
 }
 
 impl ResultCard<'_> {
@@ -41,8 +57,13 @@ impl ResultCard<'_> {
             ),
             None => (String::new(), format!("pose {}", self.hit.pose)),
         };
+        let note = self
+            .note
+            .as_ref()
+            .map(|n| format!("{n}, "))
+            .unwrap_or_default();
         let label = format!(
-            "Result {}: score {} of {}, {description}, {source}",
+            "Result {}: score {} of {}, {note}{description}, {source}",
             self.rank + 1,
             self.hit.score,
             self.max_score
@@ -122,14 +143,21 @@ impl ResultCard<'_> {
             tokens::CENTRE_SIDE,
         );
         y += tokens::CARD_SCORE_LINE_PX;
-        for (text, size) in [
-            (description, tokens::CARD_DESCRIPTION_TEXT_PX),
-            (source, tokens::CARD_SOURCE_TEXT_PX),
-        ] {
+        let secondary = tokens::INK.gamma_multiply(tokens::CARD_TEXT_STRENGTH);
+        let lines = [
+            (description, tokens::CARD_DESCRIPTION_TEXT_PX, secondary),
+            (source, tokens::CARD_SOURCE_TEXT_PX, secondary),
+        ]
+        .into_iter()
+        .chain(
+            self.note
+                .map(|n| (n, tokens::CARD_NOTE_TEXT_PX, tokens::CARD_NOTE_INK)),
+        );
+        for (text, size, colour) in lines {
             let mut job = egui::text::LayoutJob::simple_singleline(
                 text,
                 egui::FontId::proportional(size),
-                tokens::INK.gamma_multiply(tokens::CARD_TEXT_STRENGTH),
+                colour,
             );
             job.wrap = egui::text::TextWrapping::truncate_at_width(text_width);
             let galley = painter.layout_job(job);

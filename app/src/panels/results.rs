@@ -1,7 +1,7 @@
 //! The results panel on the right: the search settings, the grid of matching poses (each a
 //! [`ResultCard`]) with thumbnails rendered off the UI thread, and the score distribution.
 
-use super::result_card::ResultCard;
+use super::result_card::{AS_CAPTURED, ResultCard, refinement_note};
 use super::{Action, toggle_button};
 use crate::persist::SearchSettings;
 use crate::search::SearchState;
@@ -130,6 +130,29 @@ impl ResultsPanel {
             .iter()
             .map(|v| v.as_ref().map(ThumbKey::centidegrees))
             .collect();
+        let refinements = search.refinements();
+        // The refined channels a result is drawn with, when it was bent into the sketch.
+        let refined_channels = |rank: usize| -> Option<&[f32]> {
+            refinements
+                .get(rank)?
+                .as_ref()
+                .filter(|r| r.not_refined.is_none())
+                .map(|r| r.pose.channels.as_slice())
+        };
+        let refined_keys: Vec<Option<u64>> = (0..refinements.len())
+            .map(|rank| refined_channels(rank).map(ThumbKey::fingerprint))
+            .collect();
+        // With "Follow drawing", every card says how it is shown: bent (and how far), why
+        // not, or as captured (past the refined first results).
+        let note = |rank: usize| -> Option<String> {
+            if refinements.is_empty() {
+                return None;
+            }
+            Some(match refinements.get(rank) {
+                Some(Some(refinement)) => refinement_note(refinement),
+                _ => AS_CAPTURED.to_owned(),
+            })
+        };
         let max_score = search.result().max_score;
         if hits.is_empty() {
             ui.add_space(tokens::EMPTY_RESULTS_SPACE_PX);
@@ -155,6 +178,7 @@ impl ResultsPanel {
             pose: hit.pose,
             view: hit.view,
             fitted_cdeg: fitted_cdeg.get(rank).copied().flatten(),
+            refined: refined_keys.get(rank).copied().flatten(),
             side_px,
         };
         let thumbnails = self.thumbnails.as_mut()?;
@@ -168,7 +192,8 @@ impl ResultsPanel {
                             let rank = row * columns + col;
                             let Some(&hit) = hits.get(rank) else { break };
                             let key = key(rank, &hit);
-                            let texture = thumbnails.get(key).map(|t| t.id());
+                            let texture =
+                                thumbnails.get(key, refined_channels(rank)).map(|t| t.id());
                             let failed = thumbnails.error(key).is_some();
                             let card = ResultCard {
                                 db,
@@ -178,6 +203,7 @@ impl ResultsPanel {
                                 texture,
                                 failed,
                                 selected: selected_pose == Some(hit.pose),
+                                note: note(rank),
                                 size: cell,
                             };
                             if card.ui(ui).clicked() {
@@ -188,7 +214,7 @@ impl ResultsPanel {
                 }
             });
         for (rank, hit) in hits.iter().enumerate() {
-            thumbnails.prefetch(key(rank, hit));
+            thumbnails.prefetch(key(rank, hit), refined_channels(rank));
         }
         tapped
     }
@@ -213,10 +239,6 @@ fn search_settings_ui(ui: &mut egui::Ui, settings: &mut SearchSettings) {
                 "Also match the drawing with its left and right swapped, for figures whose \
                  sides are unsure (such as a figure seen from behind); needs Fit view",
             );
-            toggle_button(ui, &mut settings.follow_drawing, "Follow drawing").on_hover_text(
-                "Bend the first ten matches into the drawn pose, within the joint ranges the \
-                 captures show (off: every match as captured); needs Fit view",
-            );
         });
     });
     ui.horizontal(|ui| {
@@ -233,6 +255,15 @@ fn search_settings_ui(ui: &mut egui::Ui, settings: &mut SearchSettings) {
             "Re-rank the matches by fitting each one's camera to the sketch, and show them \
              from the fitted angle (off: the paper's ranking at 24 fixed views)",
         );
+    });
+    // A row of its own: beside the others it would widen the panel past its width.
+    ui.horizontal(|ui| {
+        ui.add_enabled_ui(settings.rerank, |ui| {
+            toggle_button(ui, &mut settings.follow_drawing, "Follow drawing").on_hover_text(
+                "Bend the first ten matches into the drawn pose, within the joint ranges the \
+                 captures show (off: every match as captured); needs Fit view",
+            );
+        });
     });
 }
 

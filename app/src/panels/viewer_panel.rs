@@ -1,13 +1,16 @@
-//! The 3D view panel beside the canvas: the selected result's source, the 3D view
-//! ([`crate::viewer`]) with the sketch over it if asked, and its controls: reset, the overlays,
-//! and the exports (PNG, clipboard, joints as JSON).
+//! The 3D view panel beside the canvas: the selected result's source and how far it was bent
+//! into the drawing, the 3D view ([`crate::viewer`]) with the sketch over it if asked, and its
+//! controls: reset, the overlays, and the exports (PNG, clipboard, joints as JSON), which use
+//! the pose as shown (refined, with "Follow drawing").
 
+use super::result_card::{AS_CAPTURED, refinement_note};
 use super::{Action, toggle_button};
 use crate::persist::Settings;
 use crate::sketch::SketchModel;
 use crate::tokens;
 use crate::viewer::{Viewer, viewer_ui};
 use egui::{Align, Layout, RichText, Vec2};
+use kamae_core::refine::Refinement;
 use kamae_core::search::Hit;
 use kamae_core::{Database, JOINT_COUNT, Sketch, View};
 
@@ -37,14 +40,31 @@ impl Default for ViewerPanel {
 
 impl ViewerPanel {
     /// Shows `hit` of `db`, from `fitted` (its fitted view) when given; `mirrored` when it
-    /// matched the sketch with its sides swapped. The result already shown stays as it is.
-    pub fn show(&mut self, db: &Database, hit: Hit, fitted: Option<View>, mirrored: bool) {
-        if self.shown.as_ref().is_some_and(|v| v.pose == hit.pose) {
+    /// matched the sketch with its sides swapped; as `refinement` made it when given. The
+    /// result already shown keeps its camera and takes `refinement`.
+    pub fn show(
+        &mut self,
+        db: &Database,
+        hit: Hit,
+        fitted: Option<View>,
+        mirrored: bool,
+        refinement: Option<&Refinement>,
+    ) {
+        if let Some(viewer) = self.shown.as_mut().filter(|v| v.pose == hit.pose) {
+            viewer.set_refinement(db, refinement);
             return;
         }
-        self.shown = Viewer::new(db, hit.pose, hit.view, fitted);
+        self.shown = Viewer::new(db, hit.pose, hit.view, fitted, refinement);
         if let Some(viewer) = self.shown.as_mut() {
             viewer.mirrored = mirrored;
+        }
+    }
+
+    /// Shows the pose shown as `refinement` (a newer answer's refinement of it) makes it, or
+    /// as captured for `None`.
+    pub fn follow(&mut self, db: &Database, refinement: Option<&Refinement>) {
+        if let Some(viewer) = self.shown.as_mut() {
+            viewer.set_refinement(db, refinement);
         }
     }
 
@@ -62,13 +82,29 @@ impl ViewerPanel {
         }
     }
 
-    /// The shown result's joints from its matched view, fitted onto `sketch_as_matched`.
+    /// The shown result's joints from its matched view, fitted onto `sketch_as_matched`: a
+    /// refined pose's through its refinement's overlay (the fit it was bent for), another's
+    /// by a fit made here.
     pub fn match_overlay(&self, sketch_as_matched: &Sketch) -> Option<[glam::Vec2; JOINT_COUNT]> {
         let viewer = self.shown.as_ref()?;
         let camera = viewer.start.camera();
         let projected = viewer.joints.map(|j| camera.project(j));
+        if let Some(refined) = viewer.refined() {
+            return Some(projected.map(|p| refined.overlay.apply(p)));
+        }
         let (mapped, _) = kamae_core::align::overlay_on_sketch(&projected, sketch_as_matched);
         Some(mapped)
+    }
+
+    /// How the shown pose follows the drawing ("bent 14°", why not, or "as captured"); `None`
+    /// with "Follow drawing" off.
+    pub fn note(&self, settings: &Settings) -> Option<String> {
+        let viewer = self.shown.as_ref()?;
+        match &viewer.refinement {
+            Some(refinement) => Some(refinement_note(refinement)),
+            None => (settings.search.follow_drawing && settings.search.rerank)
+                .then(|| AS_CAPTURED.to_owned()),
+        }
     }
 
     /// The export size: the 3D view's aspect, with a long side of `long_side_px`.
@@ -104,12 +140,16 @@ impl ViewerPanel {
                 p.trial.subject, p.trial.trial, p.frame
             )
         });
+        let note = self.note(settings);
         let mut action = None;
         let mut reset = false;
         ui.horizontal(|ui| {
             ui.with_layout(Layout::right_to_left(Align::Center), |ui| {
                 if ui.button("Close view").clicked() {
                     action = Some(Action::CloseViewer);
+                }
+                if let Some(note) = note {
+                    ui.label(RichText::new(note).color(tokens::CARD_NOTE_INK));
                 }
                 ui.with_layout(Layout::left_to_right(Align::Center), |ui| {
                     ui.add(
