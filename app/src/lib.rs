@@ -67,7 +67,7 @@ impl eframe::App for KamaeApp {
         self.logged_app_ui(ui, prev_cpu_ms);
     }
 
-    fn on_exit(&mut self) {
+    fn on_exit(&mut self, _gl: Option<&eframe::glow::Context>) {
         self.save_state_now();
     }
 

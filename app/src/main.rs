@@ -164,7 +164,10 @@ fn main() -> anyhow::Result<()> {
                     .unwrap_or(kamae_app::tokens::WINDOW_INITIAL_SIZE),
             )
             .with_min_inner_size(kamae_app::tokens::WINDOW_MIN_SIZE),
-        renderer: eframe::Renderer::Wgpu,
+        // OpenGL through egui_glow, not wgpu: on Mesa's software rasteriser (no GPU) egui-wgpu's
+        // fragment shader costs about six times as much per frame as egui_glow's, even for a
+        // trivial window, and that made every frame 100 ms or more (BENCHMARKS.md, "The app").
+        renderer: eframe::Renderer::Glow,
         ..Default::default()
     };
     eframe::run_native(

@@ -35,12 +35,12 @@ fi
 
 log() { echo "e2e: $*"; }
 
-# Tools: Xvfb, xdotool, ImageMagick's import, Mesa's software Vulkan/GL drivers.
+# Tools: Xvfb, xdotool, ImageMagick's import, Mesa's software GL driver (the app paints with GL).
 need=()
 command -v Xvfb >/dev/null || need+=(xvfb)
 command -v xdotool >/dev/null || need+=(xdotool)
 command -v import >/dev/null || need+=(imagemagick)
-[ -e /usr/share/vulkan/icd.d/lvp_icd.x86_64.json ] || ls /usr/share/vulkan/icd.d/lvp_icd.*.json >/dev/null 2>&1 || need+=(mesa-vulkan-drivers libvulkan1)
+ls /usr/lib/*/dri/swrast_dri.so >/dev/null 2>&1 || need+=(libgl1-mesa-dri libegl1)
 if [ ${#need[@]} -gt 0 ]; then
     log "installing ${need[*]}"
     if [ "$(id -u)" = 0 ]; then
