@@ -13,6 +13,8 @@
 # Usage: bash bench/app_latency.sh        (from anywhere in the repository)
 # Env:   BENCH_DRAGS=5          drags per database
 #        BENCH_NO_BUILD=1       use the binaries already built
+#        BENCH_BIN=FILE         measure this kamae binary (e.g. an older build kept aside, to
+#                               compare old and new code in the same hour) instead of the e2e one
 #        BENCH_DISPLAY=98       X display number
 #        BENCH_OUT=DIR          where the frame logs are kept (default target/bench)
 set -euo pipefail
@@ -51,7 +53,7 @@ if [ "${BENCH_NO_BUILD:-0}" != 1 ]; then
             --output "$stride1_db"
     fi
 fi
-bin="$target_dir/e2e/kamae"
+bin="${BENCH_BIN:-$target_dir/e2e/kamae}"
 [ -x "$bin" ] || die "no binary at $bin"
 [ -e "$stride1_db" ] || die "no stride-1 database at $stride1_db"
 
@@ -175,11 +177,11 @@ has() { case " $flags " in *" $1 "*) echo yes ;; *) echo no ;; esac; }
 
 python3 - "$out_dir/frames-default.tsv" "$out_dir/frames-stride1.tsv" \
     "$model" "$(has avx512vpopcntdq)" "$(has avx2)" "$(nproc)" "$load_before" "$load_after" \
-    "$(date -u '+%Y-%m-%d %H:%M UTC')" "$drags" <<'PY'
+    "$(date -u '+%Y-%m-%d %H:%M UTC')" "$drags" "$(basename "$bin")" <<'PY'
 import csv, sys
 
 paths = sys.argv[1:3]
-model, vpopcnt, avx2, cores, load_before, load_after, date, drags = sys.argv[3:11]
+model, vpopcnt, avx2, cores, load_before, load_after, date, drags, binary = sys.argv[3:12]
 
 def rows(path):
     with open(path, newline="") as f:
@@ -239,7 +241,8 @@ fmt = lambda v: "n/a" if v != v else ("never" if v == float("inf") else f"{v:.1f
 lst = lambda vs: ", ".join(fmt(v) for v in vs) if vs else "n/a"
 print(f"CPU: {model} ({cores} cores); avx512vpopcntdq: {vpopcnt}, avx2: {avx2}")
 print(f"Date: {date}; load average (1, 5, 15 min) before: {load_before}, after: {load_after}")
-print(f"Drags per database: {drags} (60 steps each); frames under Xvfb 1280x800, Mesa lavapipe")
+print(f"Drags per database: {drags} (60 steps each); frames under Xvfb 1280x800, Mesa software rendering")
+print(f"Binary: {binary}")
 print()
 print("| | default | stride 1 |")
 print("|---|---:|---:|")
