@@ -1885,3 +1885,7 @@ fn with_follow_drawing_off_the_results_are_shown_as_captured() {
     assert_eq!(viewer.joints, refined.pose.joints);
     assert!(largest_joint_distance(&viewer.joints, &stored) > 0.005);
 }
+
+// What a frame paints (an ignored measurement for BENCHMARKS.md), in this binary so that the
+// app keeps one integration-test binary.
+mod paint_stats;

@@ -4,35 +4,24 @@
 //! middle of a drag, at 1280 × 800. A measurement, not a check, so it is ignored by default:
 //!
 //! ```sh
-//! cargo test -p kamae --test paint_stats -- --ignored --nocapture
+//! cargo test -p kamae --test app paint_stats -- --ignored --nocapture
 //! ```
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use egui::epaint::{ClippedShape, Primitive};
-use egui::{Event, Modifiers, PointerButton, Pos2, Rect, vec2};
+use egui::{Event, Pos2, Rect, vec2};
 use egui_kittest::Harness;
 use glam::Vec2;
 use kamae_app::search::SearchMode;
 use kamae_app::{AppConfig, KamaeApp, tokens};
 use std::sync::Arc;
 
+// The stick figure the other app tests (and the bench) tap, and their press.
+use super::{FIGURE, press};
+
 /// The window, logical pixels (the bench's size).
 const WINDOW_PX: egui::Vec2 = vec2(1280.0, 800.0);
-
-/// The stick figure of app/tests/app.rs and the bench, canvas units, in input order.
-const FIGURE: [(f32, f32); 10] = [
-    (0.0, -150.0),
-    (6.0, 20.0),
-    (-62.0, -92.0),
-    (-92.0, -18.0),
-    (58.0, -200.0),
-    (84.0, -270.0),
-    (-38.0, 120.0),
-    (-52.0, 236.0),
-    (44.0, 112.0),
-    (86.0, 224.0),
-];
 
 /// `polygon` clipped to `rect` (Sutherland–Hodgman, one edge of the rect at a time).
 fn clip_to_rect(polygon: Vec<Pos2>, rect: Rect) -> Vec<Pos2> {
@@ -122,16 +111,6 @@ fn report(label: &str, harness: &Harness<'_, KamaeApp>) {
     for (shape_fragments, kind) in largest.iter().take(8) {
         println!("  {shape_fragments:>9.0}  {kind}");
     }
-}
-
-fn press(harness: &mut Harness<'_, KamaeApp>, pos: Pos2, pressed: bool) {
-    harness.event(Event::PointerMoved(pos));
-    harness.event(Event::PointerButton {
-        pos,
-        button: PointerButton::Primary,
-        pressed,
-        modifiers: Modifiers::NONE,
-    });
 }
 
 #[test]
