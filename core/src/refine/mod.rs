@@ -234,8 +234,12 @@ pub fn refine_hits(
     count: usize,
 ) -> Vec<Option<Refinement>> {
     use rayon::prelude::*;
-    hits.par_iter()
-        .take(count)
+    let first = hits.get(..count.min(hits.len())).unwrap_or(hits);
+    // One hit per task: refinements differ in cost (a sketch that leaves the ranges takes more
+    // steps), so halves of the list would leave one core idle.
+    first
+        .par_iter()
+        .with_max_len(1)
         .map(|hit| refine_hit(db, hit, sketch, options))
         .collect()
 }

@@ -251,7 +251,7 @@ impl<'a> Problem<'a> {
         view: View,
         sketch: &Sketch,
         options: &'a RefineOptions,
-    ) -> Option<Problem<'a>> {
+    ) -> Option<(Problem<'a>, Kinematics)> {
         let skeleton = pose.skeleton;
         let targets = Targets::of(sketch)?;
         let starts = skeleton.bone_channel_starts();
@@ -300,10 +300,15 @@ impl<'a> Problem<'a> {
             let range = pose.ranges.get(b).copied().flatten();
             let start = starts[b];
             let values = pose.channels.get(start..start + bone.dofs.len())?;
-            match range {
+            let local = bone.local_rotation(values);
+            let inside = match range {
                 Some(Range::Fixed) => continue,
-                Some(r) if !r.allows(bone, values) => continue,
-                _ => {}
+                Some(r @ Range::Ball { .. }) => r.allows_rotation(local, bone.direction),
+                Some(r) => r.allows(bone, values),
+                None => true,
+            };
+            if !inside {
+                continue;
             }
             let first = unknowns.len();
             let mut slot = 0;
@@ -321,11 +326,13 @@ impl<'a> Problem<'a> {
                 bone: Some(b),
                 unknowns: first..unknowns.len(),
                 range,
-                captured_inverse: bone.local_rotation(values).transpose(),
+                captured_inverse: local.transpose(),
             });
         }
+        // Every joint's path, placed or not: the final state's kinematics gives all ten joints.
+        let all_chains: Vec<Vec<bool>> = (0..JOINT_COUNT).map(chain_of).collect();
         let needed: Vec<bool> = (0..bone_count)
-            .map(|b| chains.iter().any(|chain| chain[b]))
+            .map(|b| all_chains.iter().any(|chain| chain[b]))
             .collect();
         let affects: Vec<Vec<bool>> = unknowns
             .iter()
@@ -355,7 +362,7 @@ impl<'a> Problem<'a> {
         };
         let captured = kinematics(skeleton, &problem.starts, &problem.needed, pose.channels);
         problem.captured_depths = problem.depths(&captured);
-        Some(problem)
+        Some((problem, captured))
     }
 
     fn site(&self, kin: &Kinematics, joint: usize) -> Vec3 {
@@ -389,6 +396,11 @@ impl<'a> Problem<'a> {
 
     fn evaluate(&self, channels: &[f32]) -> Option<Evaluated> {
         let kinematics = kinematics(self.pose.skeleton, &self.starts, &self.needed, channels);
+        self.evaluate_kinematics(kinematics, channels)
+    }
+
+    /// [`evaluate`](Self::evaluate) with the kinematics of `channels` already computed.
+    fn evaluate_kinematics(&self, kinematics: Kinematics, channels: &[f32]) -> Option<Evaluated> {
         let mut projected = [Vec2::ZERO; JOINT_COUNT];
         for &j in &self.targets.joints {
             let x = self.turn * (self.site(&kinematics, j) - kinematics.root);
@@ -597,12 +609,12 @@ pub(super) fn solve(
     sketch: &Sketch,
     options: &RefineOptions,
 ) -> Option<RefinedPose> {
-    let problem = Problem::new(pose, view, sketch, options)?;
+    let (problem, captured) = Problem::new(pose, view, sketch, options)?;
     if problem.unknowns.is_empty() {
         return None;
     }
     let mut current = pose.channels.to_vec();
-    let mut state = problem.evaluate(&current)?;
+    let mut state = problem.evaluate_kinematics(captured, &current)?;
     let mut damping = INITIAL_DAMPING;
     let mut iterations = 0;
     for _ in 0..options.max_iterations {
@@ -639,7 +651,22 @@ pub(super) fn solve(
         .iter()
         .map(|g| problem.change_deg(g, &current))
         .collect();
-    let mut refined = measured(pose, view, sketch, current);
+    // The final state has every joint's path posed, and its fit to the sketch.
+    let kin = &state.kinematics;
+    let joints: [Vec3; JOINT_COUNT] =
+        std::array::from_fn(|j| problem.turn * (problem.site(kin, j) - kin.root));
+    let fit_error = state.residuals.iter().map(|r| r.length()).sum::<f32>()
+        / state.residuals.len().max(1) as f32;
+    let mut refined = RefinedPose {
+        channels: current,
+        joints,
+        fit_error,
+        overlay: problem.targets.to_sketch(state.similarity),
+        max_change_deg: 0.0,
+        mean_change_deg: 0.0,
+        changes: Vec::new(),
+        iterations: 0,
+    };
     refined.max_change_deg = changes.iter().copied().fold(0.0, f32::max);
     refined.mean_change_deg = changes.iter().sum::<f32>() / changes.len().max(1) as f32;
     refined.changes = problem

@@ -99,8 +99,27 @@ fn a_bent_arm_is_followed_and_the_ranges_hold() {
             &pose.skeleton.pose(&refined.channels),
             pose.yaw,
         );
-        assert_eq!(again, refined.joints);
+        for (a, b) in again.iter().zip(&refined.joints) {
+            assert!(a.abs_diff_eq(*b, 1e-5), "{a} {b}");
+        }
         assert_eq!(refined.joints[Joint::Pelvis.index()], Vec3::ZERO);
+        // Its fit error is the overlay's: the mean distance to the sketch over the torso.
+        let scale = crate::query::sketch_scale(&sketch).unwrap();
+        let mean_px = (0..JOINT_COUNT)
+            .map(|j| {
+                refined
+                    .overlay
+                    .apply(view.camera().project(refined.joints[j]))
+                    .distance(sketch[j].unwrap())
+            })
+            .sum::<f32>()
+            / JOINT_COUNT as f32;
+        assert!(
+            (mean_px / scale - refined.fit_error).abs() < 1e-4,
+            "{} vs {}",
+            mean_px / scale,
+            refined.fit_error
+        );
         // The overlay lays the refined projection on the sketch.
         let camera = view.camera();
         let wrist = Joint::RightWrist.index();
