@@ -176,7 +176,7 @@ flags=$(grep -m1 '^flags' /proc/cpuinfo || true)
 has() { case " $flags " in *" $1 "*) echo yes ;; *) echo no ;; esac; }
 
 python3 - "$out_dir/frames-default.tsv" "$out_dir/frames-stride1.tsv" \
-    "$model" "$(has avx512vpopcntdq)" "$(has avx2)" "$(nproc)" "$load_before" "$load_after" \
+    "$model" "$(has avx512_vpopcntdq)" "$(has avx2)" "$(nproc)" "$load_before" "$load_after" \
     "$(date -u '+%Y-%m-%d %H:%M UTC')" "$drags" "$(basename "$bin")" <<'PY'
 import csv, sys
 

@@ -7,6 +7,8 @@
 //! Group `default_db`: the bit search alone. Group `default_db_rerank`: the whole retrieval
 //! (`search_and_rerank`: bit search, affine pool, view fits, diversity) for the evaluation's
 //! simulated artist's sketches (random camera, bones changed by up to 15 %, 5 % jitter).
+//! Group `default_db_refine`: the same query alone, and followed by the refinement of its
+//! first ten results (`kamae_core::refine::refine_hits`), side by side on the same sketches.
 //!
 //! `cargo bench -p kamae-builder --bench search_default`
 
@@ -70,32 +72,42 @@ fn bench(c: &mut Criterion) {
     rerank_bench(c, &db);
 }
 
+/// 128 sketches of random stored poses by the evaluation's simulated artist (random camera,
+/// bone lengths changed by up to 15%, 5% jitter), with the first `placed` joints.
+fn simulated_sketches(
+    db: &Database,
+    placed: usize,
+    rng: &mut kamae_core::synthetic::SplitMix64,
+) -> Vec<kamae_core::Sketch> {
+    use kamae_builder::eval::{BONE_CHANGE, Drawing, random_view, simulate_sketch};
+    (0..128)
+        .filter_map(|_| {
+            let pose = db.pose(rng.below(db.pose_count() as u64) as u32)?;
+            let view = random_view(rng);
+            Some(simulate_sketch(
+                pose.joints,
+                &Drawing {
+                    view,
+                    jitter: 0.05,
+                    placed,
+                    bone_change: BONE_CHANGE,
+                },
+                rng,
+            ))
+        })
+        .collect()
+}
+
 /// The product's whole query: bit search for the screening pool, then the view-fit re-ranking
 /// (`kamae_core::fit::rerank`), on sketches drawn by the evaluation's simulated artist (random
 /// camera, bone lengths changed by up to 15%, 5% jitter).
 fn rerank_bench(c: &mut Criterion, db: &Database) {
-    use kamae_builder::eval::{Drawing, random_view, simulate_sketch};
     use kamae_core::fit::{RerankOptions, search_and_rerank};
     use kamae_core::synthetic::SplitMix64;
     let mut rng = SplitMix64::new(7);
     let mut group = c.benchmark_group("default_db_rerank");
     for placed in [10usize, 6] {
-        let sketches: Vec<_> = (0..128)
-            .filter_map(|_| {
-                let pose = db.pose(rng.below(db.pose_count() as u64) as u32)?;
-                let view = random_view(&mut rng);
-                Some(simulate_sketch(
-                    pose.joints,
-                    &Drawing {
-                        view,
-                        jitter: 0.05,
-                        placed,
-                        bone_change: kamae_builder::eval::BONE_CHANGE,
-                    },
-                    &mut rng,
-                ))
-            })
-            .collect();
+        let sketches = simulated_sketches(db, placed, &mut rng);
         let previous = RerankOptions {
             screened: 2000,
             candidates: 100,
@@ -133,6 +145,38 @@ fn rerank_bench(c: &mut Criterion, db: &Database) {
                 })
             });
         }
+    }
+    group.finish();
+    refine_bench(c, db);
+}
+
+/// The product's query alone against the query plus the refinement of its first ten results.
+fn refine_bench(c: &mut Criterion, db: &Database) {
+    use kamae_core::fit::{RerankOptions, search_and_rerank};
+    use kamae_core::refine::{REFINED_RESULT_COUNT, RefineOptions, refine_hits};
+    use kamae_core::synthetic::SplitMix64;
+    let sketches = simulated_sketches(db, 10, &mut SplitMix64::new(11));
+    let options = RerankOptions::default();
+    let refine = RefineOptions::default();
+    let mut group = c.benchmark_group("default_db_refine");
+    for with_refinement in [false, true] {
+        let name = if with_refinement {
+            "joints-10/query+refine10"
+        } else {
+            "joints-10/query"
+        };
+        let mut i = 0;
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                let sketch = &sketches[i % sketches.len()];
+                i += 1;
+                let (_, hits) =
+                    search_and_rerank(db, sketch, &QueryOptions::default(), &options, false);
+                let refined = with_refinement
+                    .then(|| refine_hits(db, &hits, sketch, &refine, REFINED_RESULT_COUNT));
+                black_box((hits, refined))
+            })
+        });
     }
     group.finish();
 }
