@@ -201,12 +201,33 @@ pub fn refine_hit(
     sketch: &Sketch,
     options: &RefineOptions,
 ) -> Option<Refinement> {
-    let id = hit.hit.pose;
+    refine_stored(
+        db,
+        hit.hit.pose,
+        hit.fit.view,
+        hit.mirrored,
+        sketch,
+        options,
+    )
+}
+
+/// Refines pose `id` of the database seen through `view` against `sketch`, or against the
+/// sketch with its sides swapped when `mirrored` (as [`refine_hit`] does for a hit): for a
+/// pose that is not a result of the search, such as one the artist keeps selected while the
+/// drawing changes. `None` when the database does not have the pose.
+pub fn refine_stored(
+    db: &Database,
+    id: u32,
+    view: View,
+    mirrored: bool,
+    sketch: &Sketch,
+    options: &RefineOptions,
+) -> Option<Refinement> {
     let skeleton = db.skeleton_of(id)?;
     let channels = db.channels(id)?;
     let yaw = db.pose(id)?.yaw;
     let ranges = db.ranges().of_skeleton(skeleton);
-    let sketch = if hit.mirrored {
+    let sketch = if mirrored {
         sides_swapped(sketch)
     } else {
         *sketch
@@ -217,7 +238,7 @@ pub fn refine_hit(
         yaw,
         ranges: &ranges,
     };
-    Some(refine(&pose, hit.fit.view, &sketch, options))
+    Some(refine(&pose, view, &sketch, options))
 }
 
 /// How many of a query's first results the product refines (the app's first ten thumbnails,
