@@ -307,6 +307,7 @@ impl KamaeApp {
     /// Asks the search worker for the newest sketch if the sketch, the settings or the database
     /// changed, and asks for a frame when an answer was taken in or the "Searching…" hint is due.
     fn refresh_search(&mut self, ctx: &egui::Context) {
+        self.search.pin(self.viewer.pinned());
         let refresh = self.search.refresh(
             ctx,
             self.library.database(),
@@ -408,18 +409,23 @@ impl KamaeApp {
         };
     }
 
-    /// The 3D view shows its pose as the results shown refine it (a new sketch bends it
-    /// again, and "Follow drawing" off shows it as captured). A pose no longer among the
-    /// results keeps the last refinement it had.
+    /// The 3D view shows its pose as the answer shown fits and refines it (a new sketch bends
+    /// it again, and "Follow drawing" off shows it as captured), whether or not the search
+    /// still ranks it: an unranked pose has its own fit and refinement in the answer
+    /// ([`crate::search::SearchState::pin`]).
     fn follow_drawing(&mut self) {
         let Some(pose) = self.viewer.pose() else {
             return;
         };
-        if self.search.position(pose).is_none() {
-            return;
+        let db = self.library.database();
+        if self.search.position(pose).is_some() {
+            let refinement = self.search.refinement(pose);
+            self.viewer
+                .follow(db, refinement, self.search.fitted_view(pose));
+        } else if let Some(pinned) = self.search.pinned_answer(pose) {
+            self.viewer
+                .follow(db, pinned.refinement.as_ref(), Some(pinned.view));
         }
-        let refinement = self.search.refinement(pose);
-        self.viewer.follow(self.library.database(), refinement);
     }
 
     fn poll_loads(&mut self, ctx: &egui::Context) {

@@ -26,8 +26,10 @@
 
 use crate::persist::SearchSettings;
 use crate::sketch::SketchModel;
-use kamae_core::fit::{FittedHit, RerankOptions, search_and_rerank};
-use kamae_core::refine::{REFINED_RESULT_COUNT, RefineOptions, Refinement, refine_hits};
+use kamae_core::fit::{FittedHit, RerankOptions, fit_view, search_and_rerank};
+use kamae_core::refine::{
+    REFINED_RESULT_COUNT, RefineOptions, Refinement, refine_hits, refine_stored,
+};
 use kamae_core::search::{HISTOGRAM_BINS, SearchResult};
 use kamae_core::{Database, QueryOptions, SearchOptions, Sketch, View};
 use std::sync::mpsc::{Receiver, Sender, channel};
@@ -52,8 +54,33 @@ pub struct SearchOutcome {
     /// `result.hits` (`None` for a pose the database lacks); empty when "Follow drawing" is
     /// off or the results were not re-ranked. The hits past it are shown as captured.
     pub refinements: Vec<Option<Refinement>>,
+    /// The pose the artist keeps selected ([`SearchRequest::pinned`]) when the search no longer
+    /// ranks it: its camera fitted to this sketch anew, and bent into it with "Follow drawing".
+    pub pinned: Option<PinnedAnswer>,
     /// How long the search took, with its refinement.
     pub elapsed: Duration,
+}
+
+/// The pose the artist keeps selected while the drawing changes: the 3D view's.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pinned {
+    /// The pose.
+    pub pose: u32,
+    /// Whether it matched the sketch with its sides swapped.
+    pub mirrored: bool,
+    /// Its last fitted view, where the new fit starts.
+    pub start: View,
+}
+
+/// A pinned pose the search did not rank, fitted and refined against the new sketch.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PinnedAnswer {
+    /// The pose.
+    pub pose: u32,
+    /// Its camera, fitted to the sketch from its last view.
+    pub view: View,
+    /// Its refinement into the sketch, with "Follow drawing" on.
+    pub refinement: Option<Refinement>,
 }
 
 impl SearchOutcome {
@@ -70,6 +97,7 @@ impl SearchOutcome {
             mirrored: Vec::new(),
             fitted: Vec::new(),
             refinements: Vec::new(),
+            pinned: None,
             elapsed: Duration::ZERO,
         }
     }
@@ -122,6 +150,7 @@ pub fn run_search(db: &Database, sketch: &Sketch, settings: &SearchSettings) -> 
         mirrored,
         fitted,
         refinements: Vec::new(),
+        pinned: None,
         elapsed: started.elapsed(),
     }
 }
@@ -154,18 +183,68 @@ pub fn refine_outcome(
     outcome.elapsed += started.elapsed();
 }
 
-/// The worker's answer to one request: `search`, then [`refine_outcome`]. A bug in either
-/// must cost one answer, not the worker (which would leave the results frozen): the answer
-/// is then empty.
+/// With the results re-ranked, fits the camera of the `pinned` pose to `sketch` anew (from
+/// its last view) when the search did not rank it, and bends it into the sketch with "Follow
+/// drawing" on: the selected result follows the drawing whether or not it is still a result.
+pub fn answer_pinned(
+    db: &Database,
+    sketch: &Sketch,
+    settings: &SearchSettings,
+    pinned: &Pinned,
+    outcome: &mut SearchOutcome,
+) {
+    if !settings.rerank || outcome.result.hits.iter().any(|h| h.pose == pinned.pose) {
+        return;
+    }
+    let Some(stored) = db.pose(pinned.pose) else {
+        return;
+    };
+    let started = Instant::now();
+    let as_matched = if pinned.mirrored {
+        kamae_core::query::sides_swapped(sketch)
+    } else {
+        *sketch
+    };
+    let Some(fit) = fit_view(stored.joints, &as_matched, pinned.start) else {
+        return;
+    };
+    let refinement = settings
+        .follow_drawing
+        .then(|| {
+            refine_stored(
+                db,
+                pinned.pose,
+                fit.view,
+                pinned.mirrored,
+                sketch,
+                &RefineOptions::default(),
+            )
+        })
+        .flatten();
+    outcome.pinned = Some(PinnedAnswer {
+        pose: pinned.pose,
+        view: fit.view,
+        refinement,
+    });
+    outcome.elapsed += started.elapsed();
+}
+
+/// The worker's answer to one request: `search`, then [`refine_outcome`] and
+/// [`answer_pinned`]. A bug in any must cost one answer, not the worker (which would leave the
+/// results frozen): the answer is then empty.
 pub fn answer_request(
     search: &SearchFunction,
     db: &Database,
     sketch: &Sketch,
     settings: &SearchSettings,
+    pinned: Option<&Pinned>,
 ) -> SearchOutcome {
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         let mut outcome = search(db, sketch, settings);
         refine_outcome(db, sketch, settings, &mut outcome);
+        if let Some(pinned) = pinned {
+            answer_pinned(db, sketch, settings, pinned, &mut outcome);
+        }
         outcome
     }))
     .unwrap_or_else(|_| SearchOutcome::empty())
@@ -204,6 +283,8 @@ pub struct SearchRequest {
     pub sketch: Sketch,
     /// The search settings.
     pub settings: SearchSettings,
+    /// The pose the artist keeps selected, fitted and refined too when not ranked.
+    pub pinned: Option<Pinned>,
 }
 
 /// The worker's answer to a [`SearchRequest`].
@@ -337,6 +418,7 @@ fn worker_loop(
             &request.database,
             &request.sketch,
             &request.settings,
+            request.pinned.as_ref(),
         );
         let answer = SearchAnswer {
             revision: request.revision,
@@ -389,6 +471,8 @@ pub struct SearchState {
     /// Since when the results shown are older than the newest request.
     pending_since: Option<Instant>,
     count: u64,
+    /// The pose the artist keeps selected ([`SearchState::pin`]).
+    pinned: Option<Pinned>,
 }
 
 impl Default for SearchState {
@@ -423,7 +507,20 @@ impl SearchState {
             shown_revision: 0,
             pending_since: None,
             count: 0,
+            pinned: None,
         }
+    }
+
+    /// Keeps `pinned` (the 3D view's pose) fitted and refined against every new sketch, even
+    /// when the search stops ranking it; `None` when no result is open. Takes effect with the
+    /// next request (a new pin alone needs no new search: the pose was a result when chosen).
+    pub fn pin(&mut self, pinned: Option<Pinned>) {
+        self.pinned = pinned;
+    }
+
+    /// The answer for the pinned pose, when the results shown do not rank it.
+    pub fn pinned_answer(&self, pose: u32) -> Option<&PinnedAnswer> {
+        self.shown.pinned.as_ref().filter(|p| p.pose == pose)
     }
 
     /// Takes in the sketch, the settings and the database generation: bumps the revision if
@@ -482,6 +579,7 @@ impl SearchState {
             database: Arc::clone(db),
             sketch: *model.joints(),
             settings: *settings,
+            pinned: self.pinned,
         };
         let search = &self.search;
         let worker = self.worker.get_or_insert_with(|| {
@@ -490,7 +588,13 @@ impl SearchState {
         });
         if !worker.is_alive() {
             // No thread to answer: search here rather than never.
-            let outcome = answer_request(&self.search, db, model.joints(), settings);
+            let outcome = answer_request(
+                &self.search,
+                db,
+                model.joints(),
+                settings,
+                self.pinned.as_ref(),
+            );
             let answered = self.accept(SearchAnswer {
                 revision: request.revision,
                 database_generation,
@@ -727,7 +831,7 @@ mod tests {
         let search = default_search_function();
         let on = SearchSettings::default();
         assert!(on.follow_drawing, "on by default");
-        let outcome = answer_request(&search, &db, &sketch, &on);
+        let outcome = answer_request(&search, &db, &sketch, &on, None);
         let refined = outcome.refinements.len();
         assert_eq!(refined, REFINED_RESULT_COUNT.min(outcome.result.hits.len()));
         assert!(refined > 0);
@@ -742,7 +846,7 @@ mod tests {
             follow_drawing: false,
             ..on
         };
-        let plain = answer_request(&search, &db, &sketch, &off);
+        let plain = answer_request(&search, &db, &sketch, &off, None);
         assert!(plain.refinements.is_empty());
         assert_eq!(
             plain.result.hits.iter().map(|h| h.pose).collect::<Vec<_>>(),
@@ -759,10 +863,64 @@ mod tests {
             ..on
         };
         assert!(
-            answer_request(&search, &db, &sketch, &unranked)
+            answer_request(&search, &db, &sketch, &unranked, None)
                 .refinements
                 .is_empty()
         );
+    }
+
+    #[test]
+    fn a_pinned_pose_the_search_no_longer_ranks_is_fitted_and_refined_anew() {
+        let db = db(200);
+        let mut sketch = kamae_core::synthetic::traced_sketch(&db, 17, &View::new(30.0, 10.0), 10);
+        if let Some(wrist) = sketch[kamae_core::Joint::LeftWrist.index()].as_mut() {
+            *wrist += Vec2::new(0.15, -0.1);
+        }
+        let search = default_search_function();
+        let settings = SearchSettings {
+            result_count: 3,
+            ..SearchSettings::default()
+        };
+        let ranked = answer_request(&search, &db, &sketch, &settings, None);
+        let shown: Vec<u32> = ranked.result.hits.iter().map(|h| h.pose).collect();
+        let Some(outside) = (0..200u32).find(|p| !shown.contains(p)) else {
+            panic!("every pose ranked: {shown:?}");
+        };
+        let start = View::new(-40.0, 5.0);
+        let pinned = Pinned {
+            pose: outside,
+            mirrored: false,
+            start,
+        };
+        let outcome = answer_request(&search, &db, &sketch, &settings, Some(&pinned));
+        assert_eq!(
+            outcome.result.hits, ranked.result.hits,
+            "the pin changes no result"
+        );
+        let answer = outcome.pinned.expect("an answer for the unranked pose");
+        assert_eq!(answer.pose, outside);
+        // Its camera is fitted to this sketch: as good a fit as the fit from its start gives.
+        let joints = db.pose(outside).map(|p| *p.joints).expect("pose");
+        let fit = kamae_core::fit::fit_view(&joints, &sketch, start).expect("fit");
+        assert_eq!(answer.view, fit.view);
+        let refinement = answer.refinement.expect("refined with Follow drawing on");
+        assert_eq!(refinement.not_refined, None);
+        assert!(refinement.pose.fit_error <= fit.error + 1e-4);
+        // Without Follow drawing: fitted, shown as captured.
+        let off = SearchSettings {
+            follow_drawing: false,
+            ..settings
+        };
+        let outcome = answer_request(&search, &db, &sketch, &off, Some(&pinned));
+        let answer = outcome.pinned.expect("still fitted");
+        assert_eq!((answer.view, answer.refinement), (fit.view, None));
+        // A pinned pose that is a result needs nothing of its own.
+        let ranked_pin = Pinned {
+            pose: shown[0],
+            ..pinned
+        };
+        let outcome = answer_request(&search, &db, &sketch, &settings, Some(&ranked_pin));
+        assert!(outcome.pinned.is_none());
     }
 
     #[test]
@@ -878,6 +1036,7 @@ mod tests {
             database: db(10),
             sketch: [None; kamae_core::JOINT_COUNT],
             settings: SearchSettings::default(),
+            pinned: None,
         };
         for revision in 1..=2 {
             worker.submit(request(revision));

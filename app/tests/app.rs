@@ -1268,6 +1268,7 @@ fn superseded_search_answers_never_replace_newer_ones() {
         app.library.database(),
         app.sketch.model.joints(),
         &app.settings.search,
+        None,
     );
     assert!(!refined.refinements.is_empty());
     assert_eq!(app.search.refinements(), refined.refinements.as_slice());
@@ -1884,6 +1885,61 @@ fn with_follow_drawing_off_the_results_are_shown_as_captured() {
     let refined = app.search.refinement(viewer.pose).expect("refined").clone();
     assert_eq!(viewer.joints, refined.pose.joints);
     assert!(largest_joint_distance(&viewer.joints, &stored) > 0.005);
+}
+
+#[test]
+fn the_selected_result_follows_the_drawing_after_the_search_stops_ranking_it() {
+    let mut harness = harness();
+    harness.state_mut().settings.search.result_count = 3;
+    harness.run_ok();
+    place_figure(&mut harness);
+    settle(&mut harness);
+    harness.get_by_label_contains("Result 3: score").click();
+    settle(&mut harness);
+    let pose = harness.state().viewer.shown.as_ref().expect("open").pose;
+    // Move joints, one after another, until the three results no longer hold the pose.
+    let moves = [
+        (3, (150.0, -260.0)),
+        (5, (-160.0, -40.0)),
+        (9, (160.0, 60.0)),
+        (7, (-170.0, 90.0)),
+    ];
+    let mut unranked = false;
+    for (joint, to) in moves {
+        let from = screen(&harness, FIGURE[joint]);
+        let to = screen(&harness, to);
+        drag(&mut harness, from, to, 12);
+        settle(&mut harness);
+        if harness.state().search.position(pose).is_none() {
+            unranked = true;
+            break;
+        }
+    }
+    assert!(unranked, "pose {pose} stayed among the results");
+    let app = harness.state();
+    let viewer = app.viewer.shown.as_ref().expect("the 3D view stays open");
+    assert_eq!(viewer.pose, pose, "and keeps the selected pose");
+    let pinned = app
+        .search
+        .pinned_answer(pose)
+        .expect("the answer fitted and refined the unranked pose");
+    // Its camera was fitted to the new sketch, and it is bent into it.
+    assert_eq!(viewer.start, pinned.view);
+    let refinement = pinned.refinement.as_ref().expect("Follow drawing is on");
+    assert_eq!(viewer.refinement.as_ref(), Some(refinement));
+    let expected = kamae_core::refine::refine_stored(
+        app.library.database(),
+        pose,
+        pinned.view,
+        viewer.mirrored,
+        app.sketch.model.joints(),
+        &kamae_core::refine::RefineOptions::default(),
+    );
+    assert_eq!(
+        expected.as_ref(),
+        Some(refinement),
+        "refined against the newest sketch"
+    );
 }
 
 // What a frame paints (an ignored measurement for BENCHMARKS.md), in this binary so that the

@@ -61,11 +61,30 @@ impl ViewerPanel {
     }
 
     /// Shows the pose shown as `refinement` (a newer answer's refinement of it) makes it, or
-    /// as captured for `None`.
-    pub fn follow(&mut self, db: &Database, refinement: Option<&Refinement>) {
+    /// as captured for `None`, matched from `matched` (the newer answer's fitted view of it),
+    /// which its overlay on the sketch is drawn from; the camera the artist turned stays.
+    pub fn follow(
+        &mut self,
+        db: &Database,
+        refinement: Option<&Refinement>,
+        matched: Option<View>,
+    ) {
         if let Some(viewer) = self.shown.as_mut() {
+            if let Some(view) = matched {
+                viewer.start = view;
+            }
             viewer.set_refinement(db, refinement);
         }
+    }
+
+    /// The pose shown, to keep fitted and refined while the drawing changes
+    /// ([`crate::search::SearchState::pin`]).
+    pub fn pinned(&self) -> Option<crate::search::Pinned> {
+        self.shown.as_ref().map(|v| crate::search::Pinned {
+            pose: v.pose,
+            mirrored: v.mirrored,
+            start: v.start,
+        })
     }
 
     /// The pose shown, if any.
