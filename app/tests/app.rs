@@ -67,6 +67,11 @@ fn harness_of(app: KamaeApp) -> Harness<'static, KamaeApp> {
         })
 }
 
+/// The stored (captured) joints of pose `pose` of the app's database.
+fn stored_joints(app: &KamaeApp, pose: u32) -> [glam::Vec3; JOINT_COUNT] {
+    *app.library.database().pose(pose).expect("pose").joints
+}
+
 fn harness() -> Harness<'static, KamaeApp> {
     harness_of(app_with(config()))
 }
@@ -1789,12 +1794,7 @@ fn with_follow_drawing_the_first_results_are_bent_into_the_sketch() {
         );
         let first = hits[0];
         let refinement = app.search.refinement(first.pose).expect("refined").clone();
-        let stored = *app
-            .library
-            .database()
-            .pose(first.pose)
-            .expect("pose")
-            .joints;
+        let stored = stored_joints(app, first.pose);
         (first, refinement, stored)
     };
     // The drawing is no stored pose: the best match was bent toward it.
@@ -1853,12 +1853,7 @@ fn with_follow_drawing_off_the_results_are_shown_as_captured() {
     let app = harness.state();
     assert!(app.search.refinements().is_empty());
     let first = app.search.result().hits[0];
-    let stored = *app
-        .library
-        .database()
-        .pose(first.pose)
-        .expect("pose")
-        .joints;
+    let stored = stored_joints(app, first.pose);
     let label = harness
         .get_by_label_contains("Result 1: score")
         .accesskit_node()
