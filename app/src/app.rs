@@ -362,6 +362,11 @@ impl KamaeApp {
             sketch_revision: self.search.revision(),
             painted_revision: self.painted.sketch,
             painted_results_revision: self.painted.results,
+            first_result_rect: self
+                .results
+                .first_card_rect
+                .map(|r| [r.left(), r.top(), r.right(), r.bottom()]),
+            viewer_pose: self.viewer.pose(),
         };
         self.status_file.report(status, searched, &self.writer);
     }

@@ -45,6 +45,11 @@ pub struct Status {
     pub painted_revision: u64,
     /// The revision of the results the last painted frame showed.
     pub painted_results_revision: u64,
+    /// The first result's card in logical pixels, `[left, top, right, bottom]`, when on
+    /// screen: where a script taps to open a 3D view.
+    pub first_result_rect: Option<[f32; 4]>,
+    /// The pose the 3D view shows, when open.
+    pub viewer_pose: Option<u32>,
 }
 
 /// The status file: where it goes, and what was written last, so that a frame writes it only
@@ -67,7 +72,8 @@ impl StatusFile {
     }
 
     /// Writes `status` through `writer` after a search (`searched`), or when the joints, the
-    /// results shown, the canvas, the scale or a revision changed since the last write.
+    /// results shown, the canvas, the scale, a revision, the first card or the 3D view's pose
+    /// changed since the last write.
     pub fn report(&mut self, status: Status, searched: bool, writer: &BackgroundWriter) {
         let Some(path) = &self.path else {
             return;
@@ -81,6 +87,8 @@ impl StatusFile {
                 || last.sketch_revision != status.sketch_revision
                 || last.painted_revision != status.painted_revision
                 || last.painted_results_revision != status.painted_results_revision
+                || last.first_result_rect != status.first_result_rect
+                || last.viewer_pose != status.viewer_pose
         });
         if searched || changed {
             if let Ok(bytes) = serde_json::to_vec_pretty(&status) {

@@ -232,13 +232,25 @@ for step in $(seq "$drag_steps"); do
 done
 xdotool mouseup 1
 sleep 0.5
-# Open the best result's 3D view: the first card of the results grid, right of the canvas.
-card_x=$(echo "$rect" | awk -F, '{printf "%d", $3 + 80}')
-card_y=$(echo "$rect" | awk -F, '{printf "%d", $2 + 200}')
+# Open the best result's 3D view: tap the middle of the first card, where the status file says
+# it is (logical points; the window here has one pixel per point), and check it opened.
+first_card() {
+    tr -d ' \n' <"$status" | sed -n 's/.*"first_result_rect":\[\([^]]*\)\].*/\1/p'
+}
+card="$(first_card)"
+[ -n "$card" ] || { log "FAIL: the status file has no first result card"; exit 1; }
+card_x=$(echo "$card" | awk -F, '{printf "%d", ($1 + $3) / 2}')
+card_y=$(echo "$card" | awk -F, '{printf "%d", ($2 + $4) / 2}')
 xdotool mousemove "$card_x" "$card_y"
 sleep 0.15
 xdotool click 1
 sleep 0.8
+opened=$(field viewer_pose)
+if [ -z "$opened" ] || [ "$opened" = null ]; then
+    log "FAIL: tapping the first result card at $card_x,$card_y did not open its 3D view"
+    exit 1
+fi
+log "the first result's 3D view is open (pose $opened)"
 # Orbit the 3D view (the right half of the central area) a little.
 vx=$(echo "$rect" | awk -F, '{printf "%d", $1 + 0.75 * ($3 - $1)}')
 vy=$(echo "$rect" | awk -F, '{printf "%d", ($2 + $4) / 2}')

@@ -32,6 +32,9 @@ pub struct ResultsParams<'a> {
 #[derive(Default)]
 pub struct ResultsPanel {
     thumbnails: Option<Thumbnails>,
+    /// Where the first result's card was drawn in the last frame, for the status file (an
+    /// end-to-end script taps it); `None` when it was not on screen.
+    pub first_card_rect: Option<egui::Rect>,
 }
 
 impl ResultsPanel {
@@ -183,6 +186,7 @@ impl ResultsPanel {
         };
         let thumbnails = self.thumbnails.as_mut()?;
         let mut tapped: Option<Hit> = None;
+        let mut first_card_rect = None;
         egui::ScrollArea::vertical()
             .auto_shrink([false, false])
             .show_rows(ui, cell.y, rows, |ui, row_range| {
@@ -206,7 +210,11 @@ impl ResultsPanel {
                                 note: note(rank),
                                 size: cell,
                             };
-                            if card.ui(ui).clicked() {
+                            let response = card.ui(ui);
+                            if rank == 0 {
+                                first_card_rect = Some(response.rect);
+                            }
+                            if response.clicked() {
                                 tapped = Some(hit);
                             }
                         }
@@ -216,6 +224,7 @@ impl ResultsPanel {
         for (rank, hit) in hits.iter().enumerate() {
             thumbnails.prefetch(key(rank, hit), refined_channels(rank));
         }
+        self.first_card_rect = first_card_rect;
         tapped
     }
 }
