@@ -272,6 +272,22 @@ impl Skeleton {
             .collect()
     }
 
+    /// The bones on the path from the root to major joint `joint`'s site, as a flag per bone
+    /// index (none for a joint at the root, or for an index out of range).
+    pub fn joint_path(&self, joint: usize) -> Vec<bool> {
+        let count = self.bones.len();
+        let mut on = vec![false; count];
+        let mut next = match self.major.get(joint) {
+            Some(JointSite::BoneEnd(b)) => Some(usize::from(*b)),
+            _ => None,
+        };
+        while let Some(b) = next.filter(|&b| b < count && !on[b]) {
+            on[b] = true;
+            next = self.bones[b].parent.map(usize::from);
+        }
+        on
+    }
+
     /// Checks that parents precede children, indices are in range and numbers are finite.
     pub fn validate(&self) -> Result<(), SkeletonError> {
         if self.bones.len() > u16::MAX as usize {

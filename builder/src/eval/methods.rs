@@ -8,7 +8,7 @@ use kamae_core::joints::JOINT_COUNT;
 use kamae_core::query::{Query, QueryOptions, Sketch};
 use kamae_core::refine::{RefineOptions, Refinement, refine_hit};
 use kamae_core::search::SearchOptions;
-use kamae_core::skeleton::{JointSite, Skeleton};
+use kamae_core::skeleton::Skeleton;
 use kamae_core::view::View;
 
 /// How many of a query's first results the refinement bends (all of the report's Hit@20).
@@ -107,18 +107,10 @@ fn wrapped(radians: f32) -> f32 {
 
 /// The bones on a path from the root to one of the ten joint sites.
 fn on_joint_paths(skeleton: &Skeleton) -> Vec<usize> {
-    let mut on = vec![false; skeleton.bones.len()];
-    for site in skeleton.major {
-        let mut next = match site {
-            JointSite::Root => None,
-            JointSite::BoneEnd(b) => Some(usize::from(b)),
-        };
-        while let Some(b) = next.filter(|&b| b < on.len() && !on[b]) {
-            on[b] = true;
-            next = skeleton.bones[b].parent.map(usize::from);
-        }
-    }
-    (0..on.len()).filter(|&b| on[b]).collect()
+    let paths: Vec<Vec<bool>> = (0..JOINT_COUNT).map(|j| skeleton.joint_path(j)).collect();
+    (0..skeleton.bones.len())
+        .filter(|&b| paths.iter().any(|path| path[b]))
+        .collect()
 }
 
 /// Runs a method on one sketch, returning up to `k` results.

@@ -257,19 +257,9 @@ impl<'a> Problem<'a> {
         let starts = skeleton.bone_channel_starts();
         // The bones on the path of each target's site.
         let bone_count = skeleton.bones.len();
-        let chain_of = |joint: usize| -> Vec<bool> {
-            let mut on = vec![false; bone_count];
-            let mut next = match skeleton.major[joint] {
-                JointSite::Root => None,
-                JointSite::BoneEnd(b) => Some(b as usize),
-            };
-            while let Some(b) = next.filter(|&b| b < bone_count && !on[b]) {
-                on[b] = true;
-                next = skeleton.bones[b].parent.map(usize::from);
-            }
-            on
-        };
-        let chains: Vec<Vec<bool>> = targets.joints.iter().map(|&j| chain_of(j)).collect();
+        // Every joint's path, placed or not: the final state's kinematics gives all ten joints.
+        let all_chains: Vec<Vec<bool>> = (0..JOINT_COUNT).map(|j| skeleton.joint_path(j)).collect();
+        let chains: Vec<&Vec<bool>> = targets.joints.iter().map(|&j| &all_chains[j]).collect();
         let mut unknowns = Vec::new();
         let mut groups = Vec::new();
         // The root's orientation.
@@ -329,8 +319,6 @@ impl<'a> Problem<'a> {
                 captured_inverse: local.transpose(),
             });
         }
-        // Every joint's path, placed or not: the final state's kinematics gives all ten joints.
-        let all_chains: Vec<Vec<bool>> = (0..JOINT_COUNT).map(chain_of).collect();
         let needed: Vec<bool> = (0..bone_count)
             .map(|b| all_chains.iter().any(|chain| chain[b]))
             .collect();
