@@ -68,17 +68,9 @@ cleanup() {
 }
 trap cleanup EXIT
 
-log "starting Xvfb :$display_number"
-Xvfb ":$display_number" -screen 0 1280x800x24 -nolisten tcp >"$work/xvfb.log" 2>&1 &
-xvfb_pid=$!
-export DISPLAY=":$display_number"
-for _ in $(seq 50); do
-    xdotool getmouselocation >/dev/null 2>&1 && break
-    sleep 0.1
-done
-unset WAYLAND_DISPLAY
-export XDG_RUNTIME_DIR="$work/runtime"
-mkdir -p -m 700 "$XDG_RUNTIME_DIR"
+# shellcheck source=../app/tests/xvfb_session.sh
+source "$repo/app/tests/xvfb_session.sh"
+start_xvfb "$display_number" 1280x800 "$work"
 
 # Runs the gestures against the app with database arguments "$2..." and keeps the frame log
 # in $out_dir/frames-$1.tsv.

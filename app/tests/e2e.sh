@@ -73,19 +73,9 @@ cleanup() {
 }
 trap cleanup EXIT
 
-log "starting Xvfb :$display_number"
-Xvfb ":$display_number" -screen 0 "${screen_size}x24" -nolisten tcp >"$work/xvfb.log" 2>&1 &
-xvfb_pid=$!
-export DISPLAY=":$display_number"
-for _ in $(seq 50); do
-    xdotool getmouselocation >/dev/null 2>&1 && break
-    sleep 0.1
-done
-
-# Keep the app off any Wayland compositor, and give winit a runtime dir.
-unset WAYLAND_DISPLAY
-export XDG_RUNTIME_DIR="$work/runtime"
-mkdir -p -m 700 "$XDG_RUNTIME_DIR"
+# shellcheck source=xvfb_session.sh
+source "$repo/app/tests/xvfb_session.sh"
+start_xvfb "$display_number" "$screen_size" "$work"
 export KAMAE_STATUS_FILE="$status" KAMAE_STATE_FILE="$state"
 log "starting $bin"
 # shellcheck disable=SC2086
