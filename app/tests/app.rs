@@ -948,8 +948,11 @@ fn quick_tap_events(pos: Pos2) -> Vec<Event> {
 }
 
 /// Steps only while the app asks for an immediate repaint, as eframe does once the input stops.
+/// Frames come in real time, as in eframe: the thumbnails the app waits for render on their own
+/// thread, so a count of frames stepped back to back would depend on that thread's speed.
 fn frames_without_input(harness: &mut Harness<'_, KamaeApp>) {
-    for _ in 0..40 {
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while Instant::now() < deadline {
         let wants_frame = harness
             .output()
             .viewport_output
@@ -959,6 +962,7 @@ fn frames_without_input(harness: &mut Harness<'_, KamaeApp>) {
             return;
         }
         harness.step();
+        std::thread::sleep(Duration::from_millis(2));
     }
     panic!("the app kept asking for frames");
 }
