@@ -147,9 +147,54 @@ pub fn info_text(db: &Database, file: &Path, file_bytes: u64, load_time: Duratio
             t.to_owned()
         }
     };
-    let _ = writeln!(s, "attribution: {}", or_none(&meta.attribution));
+    // Formats and frame rates: (format, frames a second in hundredths) -> trials.
+    let mut formats: BTreeMap<(&str, u64), usize> = BTreeMap::new();
+    for trial in db.trials() {
+        let fps_centi = (100.0 / f64::from(trial.frame_time_s)).round() as u64;
+        *formats
+            .entry((trial.source.label(), fps_centi))
+            .or_default() += 1;
+    }
+    for (i, ((format, fps_centi), trials)) in formats.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "{} {format}: {trials} {} at {} frames a second",
+            if i == 0 {
+                "formats:    "
+            } else {
+                "            "
+            },
+            if *trials == 1 { "trial" } else { "trials" },
+            *fps_centi as f64 / 100.0
+        );
+    }
+    let attributions = meta.attributions(db.trials());
+    if attributions.is_empty() {
+        let _ = writeln!(s, "attribution: (none)");
+    }
+    for (i, line) in attributions.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "{} {line}",
+            if i == 0 {
+                "attribution:"
+            } else {
+                "            "
+            }
+        );
+    }
     let _ = writeln!(s, "provenance:  {}", or_none(&meta.provenance));
     let _ = writeln!(s, "licence:     {}", or_none(&meta.licence));
+    let mut own_terms: BTreeMap<&str, Vec<String>> = BTreeMap::new();
+    for trial in db.trials().iter().filter(|t| !t.licence.is_empty()) {
+        own_terms
+            .entry(trial.licence.as_str())
+            .or_default()
+            .push(format!("{}_{}", trial.subject, trial.trial));
+    }
+    for (licence, trials) in own_terms {
+        let _ = writeln!(s, "  trials {} under: {licence}", trials.join(", "));
+    }
     s
 }
 
@@ -217,6 +262,10 @@ mod tests {
         let info = info_text(&db, Path::new("x.kamae"), 1234, Duration::from_millis(3));
         assert!(info.contains("poses:       12"), "{info}");
         assert!(info.contains("paper-24"), "{info}");
+        assert!(
+            info.contains("formats:     ASF/AMC: 1 trial at 120 frames a second"),
+            "{info}"
+        );
         let mut out = Vec::new();
         dump(&db, &mut out).unwrap();
         let text = String::from_utf8(out).unwrap();

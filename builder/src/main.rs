@@ -136,6 +136,9 @@ struct BuildArgs {
     /// A file with the attribution line (default: CMU's when the input looks like CMU).
     #[arg(long)]
     attribution_file: Option<PathBuf>,
+    /// Frames a second of the AMC files, which do not store it (CMU captured at 120).
+    #[arg(long, default_value_t = 120.0)]
+    amc_fps: f32,
 }
 
 fn parse_view(text: &str) -> Result<View, String> {
@@ -172,6 +175,7 @@ fn run_build(args: BuildArgs) -> Result<()> {
             attribution: read_text(&args.attribution_file, "attribution")?,
         },
         progress: std::io::stderr().is_terminal(),
+        amc_fps: args.amc_fps,
     };
     let output = args.output;
     let run = || build::build_to_file(&options, &output);

@@ -81,6 +81,8 @@ fn base() -> Result<Database, String> {
         skeleton: 0,
         frame_count: 30,
         file: "99/99_01.amc".into(),
+
+        ..Trial::default()
     };
     Database::new(
         meta,
@@ -643,6 +645,28 @@ fn build(corpus: &mut Corpus) -> Result<(), String> {
         "trial 0 (99_01) names skeleton 7, but there are 1",
         "the trial points at skeleton 7; there is one",
     )?;
+    for (name, frame_time_s, what) in [
+        (
+            "trial-frame-time-zero",
+            0.0f32,
+            "a trial whose frame time is 0 s",
+        ),
+        (
+            "trial-frame-time-nan",
+            f32::NAN,
+            "a trial whose frame time is NaN",
+        ),
+    ] {
+        let mut s = stored.clone();
+        s.trials[0].frame_time_s = frame_time_s;
+        corpus.add_stored(
+            name,
+            &s,
+            "Invalid",
+            &format!("trial 0 (99_01) has frame time {frame_time_s} s, expected a positive number"),
+            what,
+        )?;
+    }
     let mut s = stored.clone();
     s.skeletons.clear();
     corpus.add_stored(

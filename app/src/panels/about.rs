@@ -71,8 +71,12 @@ impl AboutBox {
                 ("Provenance".into(), meta.provenance.clone()),
                 ("Licence".into(), meta.licence.clone()),
             ];
-            if !meta.attribution.is_empty() && meta.attribution != CMU_ATTRIBUTION {
-                rows.push(("Attribution".into(), meta.attribution.clone()));
+            // Every source's attribution (the database's and any trial's own), each once; CMU's
+            // is shown above in bold.
+            for line in meta.attributions(db.trials()) {
+                if line != CMU_ATTRIBUTION {
+                    rows.push(("Attribution".into(), line.to_owned()));
+                }
             }
             rows.extend([
                 ("Poses".into(), thousands(db.pose_count() as u64)),

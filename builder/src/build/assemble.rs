@@ -1,13 +1,13 @@
 //! Step 4 of a build, **assemble**: the trials that were read, in order, become the database's
 //! skeletons, trials and poses; the others become skipped files with the reason.
 
-use super::BuildReport;
 use super::find::{Skipped, TrialFile};
 use super::read::{Reads, SampledMotion, SkeletonRead, TrialRead};
+use super::{BuildOptions, BuildReport};
 use crate::acclaim::Asf;
 use crate::cmu::TrialIndex;
 use anyhow::{Context, Result, bail};
-use kamae_core::db::{NewPose, Trial};
+use kamae_core::db::{NewPose, SourceFormat, Trial};
 use kamae_core::skeleton::Skeleton;
 use std::collections::{BTreeSet, HashMap};
 use std::path::Path;
@@ -31,6 +31,7 @@ pub(super) fn assemble(
     trial_files: &[TrialFile],
     reads: Reads<'_>,
     index: Option<&TrialIndex>,
+    options: &BuildOptions,
     report: &mut BuildReport,
 ) -> Result<Assembled> {
     let Reads {
@@ -39,6 +40,7 @@ pub(super) fn assemble(
     } = reads;
     let mut assembler = Assembler {
         index,
+        amc_frame_time_s: 1.0 / options.amc_fps,
         skeleton_index: HashMap::new(),
         subjects: BTreeSet::new(),
         described: 0,
@@ -124,6 +126,8 @@ fn usable_motion<'r>(
 /// The assembly under way.
 struct Assembler<'a> {
     index: Option<&'a TrialIndex>,
+    /// Seconds per AMC frame (from `--amc-fps`).
+    amc_frame_time_s: f32,
     /// Where each skeleton file's skeleton went in `skeletons`.
     skeleton_index: HashMap<&'a Path, u16>,
     subjects: BTreeSet<String>,
@@ -169,6 +173,10 @@ impl<'a> Assembler<'a> {
             skeleton,
             frame_count: u32::try_from(motion.frames).unwrap_or(u32::MAX),
             file: t.rel.clone(),
+            frame_time_s: self.amc_frame_time_s,
+            source: SourceFormat::Amc,
+            licence: String::new(),
+            attribution: String::new(),
         });
         self.frames += motion.frames as u64;
         self.poses

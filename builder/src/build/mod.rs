@@ -78,8 +78,13 @@ pub fn build_database(options: &BuildOptions) -> Result<(Database, BuildReport)>
         .manifest
         .as_ref()
         .map(|m| manifest::check_manifest(m, &found.trials, &reads));
-    let assembled =
-        assemble::assemble(&found.trials, reads, references.index.as_ref(), &mut report)?;
+    let assembled = assemble::assemble(
+        &found.trials,
+        reads,
+        references.index.as_ref(),
+        options,
+        &mut report,
+    )?;
     report.timings.read = read_started.elapsed();
     assemble::check_usable(&report, options.strict)?;
 

@@ -41,6 +41,8 @@ pub struct BuildOptions {
     pub texts: MetaTexts,
     /// Draw progress bars (on standard error; only worth it on a terminal).
     pub progress: bool,
+    /// Frames a second of the AMC files, which do not say (CMU's are 120).
+    pub amc_fps: f32,
 }
 
 impl BuildOptions {
@@ -56,6 +58,7 @@ impl BuildOptions {
             strict: false,
             texts: MetaTexts::default(),
             progress: false,
+            amc_fps: 120.0,
         }
     }
 }
@@ -120,6 +123,12 @@ pub(super) fn check_options(options: &BuildOptions) -> Result<()> {
     }
     if options.views.is_empty() {
         bail!("the view set is empty");
+    }
+    if !(options.amc_fps.is_finite() && (1.0..=10_000.0).contains(&options.amc_fps)) {
+        bail!(
+            "the AMC frame rate must be from 1 to 10,000 frames a second, not {}",
+            options.amc_fps
+        );
     }
     Ok(())
 }

@@ -13,8 +13,10 @@
 //! `xxhash.xxh3_64_intdigest(data[28:]) == int.from_bytes(data[20:28], "little")`.
 //!
 //! Versions: 1 had a home-grown multiply-xor checksum in the same field; 2 uses XXH3-64; 3
-//! (this one) adds the joint ranges table (`ranges`) and each bone's ASF `limits`. A file of an older version is refused with an error that names its version and the
-//! command that rebuilds it ([`DbError::OlderVersion`]).
+//! adds the joint ranges table (`ranges`) and each bone's ASF `limits`; 4 (this one) gives each
+//! trial its frame time, source format, licence and attribution. A file of an older version is
+//! refused with an error that names its version and the command that rebuilds it
+//! ([`DbError::OlderVersion`]).
 //! Quantisation, chosen so that a database of the whole staged CMU data stays well under 20 MB:
 //! rotations as 1/65536 of a turn (0.0055 degrees), translations in micrometres, joints in
 //! millimetres relative to the pelvis.
@@ -35,7 +37,7 @@ use serde::{Deserialize, Serialize};
 pub const MAGIC: [u8; 8] = *b"KAMAEDB\0";
 /// The format version this build writes and the only one it reads (older files are rebuilt
 /// from their mocap files; see [`DbError::OlderVersion`]).
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 /// Bytes before the payload.
 pub const HEADER_LEN: usize = 28;
 

@@ -29,7 +29,7 @@ pub use format::{
     FORMAT_VERSION, HEADER_LEN, MAGIC, StoredDb, encode_part, encode_payload, file_bytes,
     payload_checksum,
 };
-pub use meta::{BuildParams, DbMeta, Note, Trial};
+pub use meta::{BuildParams, DEFAULT_AMC_FRAME_TIME_S, DbMeta, Note, SourceFormat, Trial};
 pub use validate::{MAX_FEATURES, MAX_VIEWS};
 
 use crate::columns::{JointColumns, MILLIMETRES_PER_METRE};

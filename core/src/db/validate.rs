@@ -51,6 +51,12 @@ pub(super) fn validate(s: &StoredDb) -> Result<(), DbError> {
                 s.skeletons.len()
             ));
         }
+        if !(t.frame_time_s.is_finite() && t.frame_time_s > 0.0) {
+            return invalid(format!(
+                "trial {i} ({}_{}) has frame time {} s, expected a positive number",
+                t.subject, t.trial, t.frame_time_s
+            ));
+        }
     }
     let n = s.pose_trial.len();
     // Before the tables' agreement: this bound is what keeps a small file from demanding a
