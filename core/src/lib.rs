@@ -26,7 +26,8 @@
 //! * Layer 7: [`refine`] (bend a result into the pose that was drawn: joint angles of its own
 //!   skeleton that put its joints on the sketch, within the ranges, near the captured pose).
 //! * Layer 8: [`render`] (the tiny-skia thumbnail renderer, off the GPU, usable from any
-//!   thread) and [`synthetic`] (reproducible synthetic skeletons, databases and traced sketches
+//!   thread), [`bvh`] (a pose or the motion around it as a BVH file for Blender and other 3D
+//!   tools) and [`synthetic`] (reproducible synthetic skeletons, databases and traced sketches
 //!   for tests and benchmarks).
 //!
 //! Data flow: the builder turns AMC frames into [`db::NewPose`]s (channel values of a
@@ -36,6 +37,7 @@
 //! returns [`search::Hit`]s; [`render`] draws each hit's figure from its view.
 
 pub mod align;
+pub mod bvh;
 pub mod columns;
 pub mod db;
 pub mod display;

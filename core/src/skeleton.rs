@@ -358,17 +358,16 @@ impl Skeleton {
         Ok(())
     }
 
-    /// Forward kinematics of one pose. Missing trailing channel values count as 0.
-    pub fn pose(&self, channels: &[f32]) -> PosedSkeleton {
+    /// The root's global rotation `C_root · M_root · C_root⁻¹` and its position (rest position
+    /// plus translation channels) for a pose's channel values; missing values count as 0.
+    pub fn root_transform(&self, channels: &[f32]) -> (Mat3, Vec3) {
         let mut values = channels.iter().copied();
-        let mut next = move || values.next().unwrap_or(0.0);
-        // Root.
         let mut translation = Vec3::ZERO;
         let mut rotation = [0.0f32; 3];
         let mut rotation_axes = [Axis::X; 3];
         let mut rotation_count = 0;
         for &dof in &self.root.order {
-            let v = next();
+            let v = values.next().unwrap_or(0.0);
             match dof {
                 Dof::Tx => translation.x = v,
                 Dof::Ty => translation.y = v,
@@ -386,8 +385,17 @@ impl Skeleton {
             &rotation_axes[..rotation_count],
             &rotation[..rotation_count],
         );
-        let root_global = root_c * root_m * root_c.transpose();
-        let root = self.root.position + translation;
+        (
+            root_c * root_m * root_c.transpose(),
+            self.root.position + translation,
+        )
+    }
+
+    /// Forward kinematics of one pose. Missing trailing channel values count as 0.
+    pub fn pose(&self, channels: &[f32]) -> PosedSkeleton {
+        let (root_global, root) = self.root_transform(channels);
+        let mut values = channels.iter().copied().skip(self.root.order.len());
+        let mut next = move || values.next().unwrap_or(0.0);
 
         let n = self.bones.len();
         let mut global = Vec::with_capacity(n);

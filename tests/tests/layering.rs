@@ -33,7 +33,7 @@ const LAYERS: &[(u8, &[&str])] = &[
     (5, &["db"]),
     (6, &["fit"]),
     (7, &["refine"]),
-    (8, &["render", "synthetic"]),
+    (8, &["bvh", "render", "synthetic"]),
 ];
 
 /// The module path of `lib.rs`, whose `pub use`s are the root re-exports.

@@ -74,6 +74,17 @@ pub struct PoseRef<'a> {
     pub yaw: f32,
 }
 
+/// Consecutive stored poses of one trial around a pose ([`Database::clip_around`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Clip {
+    /// Pose ids in frame order, one stride apart.
+    pub ids: Vec<u32>,
+    /// Where the pose the clip was made around is in `ids`.
+    pub centre: usize,
+    /// Seconds between two poses of the clip: the stride times the trial's frame time.
+    pub frame_time_s: f32,
+}
+
 /// The pose database: stored poses plus the feature index derived from them.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Database {
@@ -427,6 +438,61 @@ impl Database {
         })
     }
 
+    /// The stored poses of pose `id`'s trial from `seconds` before it to `seconds` after it,
+    /// in frame order: the motion around a match at the database's sampling (every `stride`-th
+    /// source frame). The clip stops early at a gap that is not one stride (which no builder
+    /// makes). `None` without the pose, or for a negative or non-finite `seconds`.
+    pub fn clip_around(&self, id: u32, seconds: f32) -> Option<Clip> {
+        if !(seconds.is_finite() && seconds >= 0.0) {
+            return None;
+        }
+        let pose = self.pose(id)?;
+        let stride = self.stored.meta.build.stride.max(1);
+        let frame_time_s = pose.trial.frame_time_s * stride as f32;
+        // Steps of one stride that fit in `seconds`, with slack for the rounding of an f32
+        // frame time (2 s are 40 steps of 1/120 s x 6, not 39.99999).
+        let steps = (f64::from(seconds) / f64::from(frame_time_s) + 1e-3).floor();
+        let steps = steps.min(f64::from(u32::MAX)) as u32;
+        let trial_of = |p: u32| self.stored.pose_trial.get(p as usize).copied();
+        let frame_of = |p: u32| self.stored.pose_frame.get(p as usize).copied();
+        let trial = trial_of(id)?;
+        let next_to = |from: u32, forward: bool| -> Option<u32> {
+            let to = if forward {
+                from.checked_add(1)?
+            } else {
+                from.checked_sub(1)?
+            };
+            let (a, b) = (frame_of(from)?, frame_of(to)?);
+            let gap = if forward {
+                b.checked_sub(a)?
+            } else {
+                a.checked_sub(b)?
+            };
+            (trial_of(to)? == trial && gap == stride).then_some(to)
+        };
+        let mut before = Vec::new();
+        let mut at = id;
+        while (before.len() as u32) < steps {
+            let Some(p) = next_to(at, false) else { break };
+            before.push(p);
+            at = p;
+        }
+        let mut ids: Vec<u32> = before.into_iter().rev().collect();
+        let centre = ids.len();
+        ids.push(id);
+        let mut at = id;
+        while ((ids.len() - centre - 1) as u32) < steps {
+            let Some(p) = next_to(at, true) else { break };
+            ids.push(p);
+            at = p;
+        }
+        Some(Clip {
+            ids,
+            centre,
+            frame_time_s,
+        })
+    }
+
     /// The joint ranges its captures show ([`crate::ranges`]).
     pub fn ranges(&self) -> &JointRanges {
         &self.stored.ranges
@@ -546,5 +612,64 @@ mod tests {
         assert_eq!(small.pose_count(), 4);
         let back = Database::from_bytes(&small.to_bytes()).unwrap();
         assert_eq!(back, small);
+    }
+    /// Eight poses: trial 0 at frames 1, 3, 5, 7, 9 (stride 2) and trial 1 at frames 1, 3, 7.
+    fn clip_database() -> Database {
+        let db = synthetic::random_database(8, 5);
+        let mut stored = db.stored.clone();
+        stored.meta.build.stride = 2;
+        stored.trials[0].frame_time_s = 0.01;
+        let mut second = stored.trials[0].clone();
+        second.trial = "02".into();
+        stored.trials.push(second);
+        let placement = [
+            (0, 1),
+            (0, 3),
+            (0, 5),
+            (0, 7),
+            (0, 9),
+            (1, 1),
+            (1, 3),
+            (1, 7),
+        ];
+        let poses: Vec<NewPose> = placement
+            .iter()
+            .enumerate()
+            .map(|(p, &(trial, frame))| NewPose {
+                trial,
+                frame,
+                channels: db.channels(p as u32).unwrap(),
+            })
+            .collect();
+        Database::new(
+            stored.meta,
+            stored.views,
+            stored.skeletons,
+            stored.trials,
+            &poses,
+            None,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn clips_stay_in_their_trial_and_window() {
+        let db = clip_database();
+        let clip = db.clip_around(2, 0.04).unwrap();
+        assert_eq!(clip.ids, [0, 1, 2, 3, 4]);
+        assert_eq!(clip.centre, 2);
+        assert!((clip.frame_time_s - 0.02).abs() < 1e-7);
+        // 0.03 s is one stride of 0.02 s and a half: one pose either side.
+        assert_eq!(db.clip_around(2, 0.03).unwrap().ids, [1, 2, 3]);
+        assert_eq!(db.clip_around(2, 0.0).unwrap().ids, [2]);
+        // At the ends of a trial, and never into the next trial.
+        let end = db.clip_around(4, 1.0).unwrap();
+        assert_eq!((end.ids.as_slice(), end.centre), (&[0, 1, 2, 3, 4][..], 4));
+        // A gap of two strides (frames 3 to 7) ends the clip.
+        assert_eq!(db.clip_around(6, 1.0).unwrap().ids, [5, 6]);
+        assert_eq!(db.clip_around(7, 1.0).unwrap().ids, [7]);
+        assert!(db.clip_around(8, 1.0).is_none());
+        assert!(db.clip_around(2, -1.0).is_none());
+        assert!(db.clip_around(2, f32::NAN).is_none());
     }
 }
