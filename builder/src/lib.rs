@@ -6,12 +6,16 @@
 //! * [`acclaim`]: reading Acclaim ASF skeletons and AMC motions (the CMU database's format) into
 //!   [`kamae_core::skeleton::Skeleton`]s and [`acclaim::Motion`]s of channel values, with
 //!   errors that name the file, the line and what was expected.
+//! * [`build`]: the whole build, from folders of mocap files to the database file.
+//! * [`export`]: a pose or the motion around it as BVH, with the reference joints that check
+//!   an importer (`kamae-builder bvh`).
 
 pub mod acclaim;
 pub mod build;
 pub mod cmu;
 pub mod dedup;
 pub mod eval;
+pub mod export;
 pub mod inspect;
 pub mod query;
 pub mod sketches;

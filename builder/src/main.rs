@@ -58,6 +58,28 @@ enum Command {
     },
     /// Measure retrieval quality with simulated sketches and write a Markdown report.
     Eval(EvalArgs),
+    /// Export a pose, or the motion around it, as a BVH file for Blender, Maya and others.
+    Bvh(BvhArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct BvhArgs {
+    /// The database file.
+    db: PathBuf,
+    /// The pose id (as `query` and `dump` give it).
+    #[arg(long)]
+    pose: u32,
+    /// Export the pose's trial from S seconds before the pose to S seconds after it, at the
+    /// database's sampling, as captured; without it one frame.
+    #[arg(long, value_name = "S")]
+    clip_seconds: Option<f32>,
+    /// The BVH file to write (atomically); without it, standard output.
+    #[arg(long)]
+    output: Option<PathBuf>,
+    /// Also write the ten joints of every frame (metres, to 0.01 mm, in the BVH file's frame)
+    /// as JSON: the reference to check an importer against.
+    #[arg(long, value_name = "F")]
+    joints_json: Option<PathBuf>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -201,6 +223,42 @@ fn run_build(args: BuildArgs) -> Result<()> {
     Ok(())
 }
 
+fn run_bvh(args: BvhArgs) -> Result<()> {
+    use kamae_builder::export::{self, BvhRequest};
+    let (db, _) = load(&args.db)?;
+    let request = match args.clip_seconds {
+        Some(seconds) => BvhRequest::Clip {
+            pose: args.pose,
+            seconds,
+        },
+        None => BvhRequest::Pose(args.pose),
+    };
+    let bvh = export::export(&db, request)?;
+    if let Some(path) = &args.joints_json {
+        write_output(path, export::joints_json(&db, &bvh)?.as_bytes())?;
+    }
+    match &args.output {
+        Some(path) => {
+            write_output(path, bvh.text.as_bytes())?;
+            eprintln!(
+                "wrote {} ({} frames, {} s apart)",
+                path.display(),
+                bvh.joints.len(),
+                bvh.frame_time_s
+            );
+        }
+        None => {
+            use std::io::Write;
+            let mut stdout = std::io::stdout().lock();
+            stdout
+                .write_all(bvh.text.as_bytes())
+                .and_then(|()| stdout.flush())
+                .context("cannot write the BVH file to standard output")?;
+        }
+    }
+    Ok(())
+}
+
 fn run_eval(args: EvalArgs) -> Result<()> {
     if !(0.0..1.0).contains(&args.bone_change) {
         anyhow::bail!(
@@ -321,6 +379,7 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Build(args) => run_build(args),
         Command::Eval(args) => run_eval(args),
+        Command::Bvh(args) => run_bvh(args),
         Command::Info { file } => {
             let (db, took) = load(&file)?;
             let bytes = std::fs::metadata(&file)
