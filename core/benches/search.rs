@@ -200,7 +200,7 @@ fn affine(c: &mut Criterion) {
             sketch[joint.index()] = Some(p + Vec2::new(rng.range(-4.0, 4.0), rng.range(-4.0, 4.0)));
         }
         let query = Query::from_sketch(&sketch, &QueryOptions::default());
-        for kernel in Kernel::available() {
+        for kernel in kamae_core::AffineKernel::available() {
             group.bench_function(
                 BenchmarkId::new(kernel.name(), format!("{placed}-joint")),
                 |b| {

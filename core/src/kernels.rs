@@ -3,20 +3,35 @@
 //! The default x86-64 target has no POPCNT instruction, so a plain `count_ones()` compiles to a
 //! bit-twiddling sequence that is several times slower than the instruction. A binary that artists
 //! download cannot assume the build machine's CPU, so the same portable loop is compiled several
-//! times with `#[target_feature]` and the best one this CPU supports is picked once, at run time.
-//! The portable variant serves every other CPU (on aarch64 `count_ones` is already a vector
-//! instruction).
+//! times with `#[target_feature]`, and at run time [`Kernel::detect`] times every variant this
+//! CPU supports on the same features and keeps the fastest. The portable variant serves every
+//! other CPU.
 //!
-//! Each variant is the same loop, which the compiler vectorises for the features it may use:
-//! with AVX-512 VPOPCNTDQ it scores 32 features per iteration with vector popcounts. A query
-//! whose mask has no bit in the high word (every sketch of at most the first six joints in the
-//! app's input order: neck, pelvis and both arms) skips the high words entirely, a third less
-//! memory to read.
+//! Four variants are the same loop, which the compiler vectorises for the features it may use:
+//! with AVX-512 VPOPCNTDQ it scores 32 features per iteration with vector popcounts. Without
+//! VPOPCNTDQ the compiler's AVX2 code measured slower than scalar POPCNT, so two more are written
+//! by hand with the nibble lookup of Muła, Kurz and Lemire ("Faster Population Counts Using AVX2
+//! Instructions"): `vpshufb` counts the bits of each byte, `vpsadbw` sums a feature's low eight
+//! bytes and `vpmaddubsw`/`vpmaddwd` its high four; once with AVX2 ([`Kernel::Avx2Nibble`]) and
+//! once with AVX-512 BW's 64-byte `vpshufb` ([`Kernel::Avx512Nibble`]). A query whose mask has no
+//! bit in the high word (every sketch of at most the first six joints in the app's input order:
+//! neck, pelvis and both arms) skips the high words entirely, a third less memory to read.
+//!
+//! The affine residual loop ([`AffineKernel`]) is chosen apart: it needs only AVX2 or AVX-512 F
+//! for its width, whatever popcount instructions the CPU has.
+//!
+//! On aarch64 (Apple silicon, ARM laptops) every variant but the portable one is compiled out;
+//! there `count_ones` on a `u64` already compiles to NEON's `cnt` + `addv`, and a hand-written
+//! NEON kernel (`vcntq_u8` on 16 bytes, `vpaddlq` to sum a feature's bytes) is planned in
+//! ARCHITECTURE.md but not written: no aarch64 toolchain can be installed where Kamae is built
+//! and tested today, and an untested kernel is not shipped.
 //!
 //! This is the crate's only `unsafe`: calling a `#[target_feature]` function is sound only when
-//! the CPU has those features, which [`Kernel::detect`] checks with `is_x86_feature_detected!`
-//! before any such kernel can be chosen. `cargo bench -p kamae-core` (group `kernels`) measures
-//! what each variant pays back.
+//! the CPU has those features, which [`Kernel::available`] checks with
+//! `is_x86_feature_detected!` before any such kernel can be chosen; the hand-written kernels'
+//! unaligned loads and stores read and write only within the slices they are given.
+//! `cargo bench -p kamae-core` (group `kernels`, and `bench/faiss_compare.py`) measures what each
+//! variant pays back.
 #![allow(unsafe_code)]
 
 use crate::columns::{JointColumns, MIN_RELATIVE_DETERMINANT};
@@ -31,9 +46,30 @@ pub enum Kernel {
     Portable,
     /// x86-64 with the POPCNT instruction.
     Popcnt,
-    /// x86-64 with AVX2 (vectorised popcount through byte shuffles).
+    /// x86-64 with AVX2: the portable loop as the compiler vectorises it (kept to compare
+    /// with; it measured slower than [`Kernel::Popcnt`]).
     Avx2,
+    /// x86-64 with AVX2, written by hand: per-byte popcounts by nibble lookup (`vpshufb`),
+    /// summed per feature with `vpsadbw` (Muła, Kurz and Lemire, "Faster Population Counts
+    /// Using AVX2 Instructions"), eight features an iteration.
+    Avx2Nibble,
+    /// x86-64 with AVX-512 BW: the nibble lookup with 64-byte `vpshufb`, sixteen features an
+    /// iteration; for AVX-512 CPUs without VPOPCNTDQ (Skylake-SP, Cascade Lake).
+    Avx512Nibble,
     /// x86-64 with AVX-512 VPOPCNTDQ (vector popcount instructions).
+    Avx512,
+}
+
+/// A variant of the affine residual loop ([`crate::fit::affine_pool`]): only the vector
+/// width differs, so it is detected apart from the score kernels (its AVX-512 path needs only
+/// AVX-512 F, which CPUs without VPOPCNTDQ have).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum AffineKernel {
+    /// Plain Rust (SSE2 on x86-64): 4 lanes.
+    Portable,
+    /// x86-64 with AVX2: 8 lanes.
+    Avx2,
+    /// x86-64 with AVX-512 F: 16 lanes.
     Avx512,
 }
 
@@ -100,19 +136,223 @@ fn score_avx512(lo: &[u64], hi: &[u32], q: KernelQuery, out: &mut [u8]) {
     score_body(lo, hi, q, out);
 }
 
+/// The scalar loop for the last features of a hand-written kernel.
+#[inline(always)]
+fn score_tail(lo: &[u64], hi: &[u32], q: KernelQuery, out: &mut [u8]) {
+    score_body(lo, hi, q, out);
+}
+
+/// Hand-written AVX2 nibble-lookup kernel ([`Kernel::Avx2Nibble`]), eight features an
+/// iteration: the low words' per-byte counts summed per feature by `vpsadbw`, the high
+/// words' by `vpmaddubsw` and `vpmaddwd`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn score_avx2_nibble(lo: &[u64], hi: &[u32], q: KernelQuery, out: &mut [u8]) {
+    use std::arch::x86_64::*;
+    const STEP: usize = 8;
+    let n = out.len().min(lo.len()).min(hi.len());
+    let (lo, hi, out) = (&lo[..n], &hi[..n], &mut out[..n]);
+    let lookup = _mm256_setr_epi8(
+        0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3,
+        3, 4,
+    );
+    let nibble = _mm256_set1_epi8(0x0f);
+    // Per-byte popcounts of a vector.
+    let byte_counts = |v: __m256i| {
+        let low = _mm256_and_si256(v, nibble);
+        let high = _mm256_and_si256(_mm256_srli_epi16(v, 4), nibble);
+        _mm256_add_epi8(
+            _mm256_shuffle_epi8(lookup, low),
+            _mm256_shuffle_epi8(lookup, high),
+        )
+    };
+    let negated_lo = _mm256_set1_epi64x(q.negated_lo as i64);
+    let mask_lo = _mm256_set1_epi64x(q.mask_lo as i64);
+    let negated_hi = _mm256_set1_epi32(q.negated_hi as i32);
+    let mask_hi = _mm256_set1_epi32(q.mask_hi as i32);
+    let zero = _mm256_setzero_si256();
+    let ones8 = _mm256_set1_epi8(1);
+    let ones16 = _mm256_set1_epi16(1);
+    // `or(c0, c1 << 32)` holds features 0,4,1,5 | 2,6,3,7 as 32-bit lanes; this puts them in
+    // order.
+    let in_order = _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7);
+    // Byte 0 of each 32-bit lane to the low 4 bytes of each 128-bit half, then both halves'
+    // 4 bytes to the low 8 bytes.
+    let first_bytes = _mm256_setr_epi8(
+        0, 4, 8, 12, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, 0, 4, 8, 12, -1, -1, -1, -1,
+        -1, -1, -1, -1, -1, -1, -1, -1,
+    );
+    let gather = _mm256_setr_epi32(0, 4, 1, 1, 1, 1, 1, 1);
+    let with_hi = q.mask_hi != 0;
+    let mut chunks = out.chunks_exact_mut(STEP);
+    let mut i = 0;
+    for chunk in &mut chunks {
+        let (Some(l), Some(h)) = (lo.get(i..i + STEP), hi.get(i..i + STEP)) else {
+            break;
+        };
+        // SAFETY: `l` holds 8 u64 (64 bytes) and `h` 8 u32 (32 bytes): each unaligned load
+        // reads within its slice.
+        let (l0, l1, hv) = unsafe {
+            (
+                _mm256_loadu_si256(l.as_ptr().cast::<__m256i>()),
+                _mm256_loadu_si256(l.as_ptr().add(4).cast::<__m256i>()),
+                _mm256_loadu_si256(h.as_ptr().cast::<__m256i>()),
+            )
+        };
+        let agree = |v: __m256i| _mm256_and_si256(_mm256_xor_si256(v, negated_lo), mask_lo);
+        let c0 = _mm256_sad_epu8(byte_counts(agree(l0)), zero);
+        let c1 = _mm256_sad_epu8(byte_counts(agree(l1)), zero);
+        let mut counts =
+            _mm256_permutevar8x32_epi32(_mm256_or_si256(c0, _mm256_slli_epi64(c1, 32)), in_order);
+        if with_hi {
+            let agree_hi = _mm256_and_si256(_mm256_xor_si256(hv, negated_hi), mask_hi);
+            let pairs = _mm256_maddubs_epi16(byte_counts(agree_hi), ones8);
+            counts = _mm256_add_epi32(counts, _mm256_madd_epi16(pairs, ones16));
+        }
+        let bytes = _mm256_permutevar8x32_epi32(_mm256_shuffle_epi8(counts, first_bytes), gather);
+        let packed = _mm_cvtsi128_si64(_mm256_castsi256_si128(bytes)) as u64;
+        chunk.copy_from_slice(&packed.to_le_bytes());
+        i += STEP;
+    }
+    score_tail(&lo[i..], &hi[i..], q, chunks.into_remainder());
+}
+
+/// Hand-written AVX-512 BW nibble-lookup kernel ([`Kernel::Avx512Nibble`]), sixteen features
+/// an iteration; the same steps as [`score_avx2_nibble`] at twice the width, and the sixteen
+/// counts narrowed to bytes by `vpmovdb`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,avx512f,avx512bw")]
+fn score_avx512_nibble(lo: &[u64], hi: &[u32], q: KernelQuery, out: &mut [u8]) {
+    use std::arch::x86_64::*;
+    const STEP: usize = 16;
+    let n = out.len().min(lo.len()).min(hi.len());
+    let (lo, hi, out) = (&lo[..n], &hi[..n], &mut out[..n]);
+    let lookup = _mm512_broadcast_i32x4(_mm_setr_epi8(
+        0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4,
+    ));
+    let nibble = _mm512_set1_epi8(0x0f);
+    let byte_counts = |v: __m512i| {
+        let low = _mm512_and_si512(v, nibble);
+        let high = _mm512_and_si512(_mm512_srli_epi16(v, 4), nibble);
+        _mm512_add_epi8(
+            _mm512_shuffle_epi8(lookup, low),
+            _mm512_shuffle_epi8(lookup, high),
+        )
+    };
+    let negated_lo = _mm512_set1_epi64(q.negated_lo as i64);
+    let mask_lo = _mm512_set1_epi64(q.mask_lo as i64);
+    let negated_hi = _mm512_set1_epi32(q.negated_hi as i32);
+    let mask_hi = _mm512_set1_epi32(q.mask_hi as i32);
+    let zero = _mm512_setzero_si512();
+    let ones8 = _mm512_set1_epi8(1);
+    let ones16 = _mm512_set1_epi16(1);
+    // `or(c0, c1 << 32)` holds features 0,8,1,9,...,7,15 as 32-bit lanes.
+    let in_order = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 1, 3, 5, 7, 9, 11, 13, 15);
+    let with_hi = q.mask_hi != 0;
+    let mut chunks = out.chunks_exact_mut(STEP);
+    let mut i = 0;
+    for chunk in &mut chunks {
+        let (Some(l), Some(h)) = (lo.get(i..i + STEP), hi.get(i..i + STEP)) else {
+            break;
+        };
+        // SAFETY: `l` holds 16 u64 (128 bytes) and `h` 16 u32 (64 bytes): each unaligned load
+        // reads within its slice.
+        let (l0, l1, hv) = unsafe {
+            (
+                _mm512_loadu_si512(l.as_ptr().cast::<__m512i>()),
+                _mm512_loadu_si512(l.as_ptr().add(8).cast::<__m512i>()),
+                _mm512_loadu_si512(h.as_ptr().cast::<__m512i>()),
+            )
+        };
+        let agree = |v: __m512i| _mm512_and_si512(_mm512_xor_si512(v, negated_lo), mask_lo);
+        let c0 = _mm512_sad_epu8(byte_counts(agree(l0)), zero);
+        let c1 = _mm512_sad_epu8(byte_counts(agree(l1)), zero);
+        let mut counts =
+            _mm512_permutexvar_epi32(in_order, _mm512_or_si512(c0, _mm512_slli_epi64(c1, 32)));
+        if with_hi {
+            let agree_hi = _mm512_and_si512(_mm512_xor_si512(hv, negated_hi), mask_hi);
+            let pairs = _mm512_maddubs_epi16(byte_counts(agree_hi), ones8);
+            counts = _mm512_add_epi32(counts, _mm512_madd_epi16(pairs, ones16));
+        }
+        let bytes = _mm512_cvtepi32_epi8(counts);
+        let mut packed = [0u8; STEP];
+        // SAFETY: `packed` is 16 bytes, the size of one unaligned 128-bit store.
+        unsafe { _mm_storeu_si128(packed.as_mut_ptr().cast::<__m128i>(), bytes) };
+        chunk.copy_from_slice(&packed);
+        i += STEP;
+    }
+    score_tail(&lo[i..], &hi[i..], q, chunks.into_remainder());
+}
+
+/// Features each kernel scores when [`Kernel::detect`] times them: 16,384 (192 KiB, within a
+/// core's L2 cache, so that the timing is of the kernel, not of the memory).
+const CALIBRATION_FEATURES: usize = 16_384;
+/// Timed runs of each kernel; the fastest run counts.
+const CALIBRATION_RUNS: usize = 7;
+
 impl Kernel {
-    /// The best kernel this CPU supports (detected once, then cached).
+    /// The fastest kernel on this CPU, chosen by measurement once and then cached: every
+    /// kernel the CPU can run scores the same 16,384 pseudo-random features under a full mask
+    /// [`CALIBRATION_RUNS`] times, and the one with the fastest run wins (well under a
+    /// millisecond in all). Which kernel wins never changes a result, only the time: every
+    /// kernel computes the same scores (tested).
     pub fn detect() -> Kernel {
         static BEST: OnceLock<Kernel> = OnceLock::new();
-        *BEST.get_or_init(|| {
-            Kernel::detected()
-                .last()
-                .copied()
-                .unwrap_or(Kernel::Portable)
-        })
+        *BEST.get_or_init(Kernel::fastest_measured)
     }
 
-    /// Every kernel this CPU can run, slowest first.
+    /// Times every available kernel (see [`Kernel::detect`]) and returns the fastest, with
+    /// each kernel's best time in nanoseconds, in [`Kernel::available`]'s order.
+    pub fn measure() -> (Kernel, Vec<(Kernel, u64)>) {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let lo: Vec<u64> = (0..CALIBRATION_FEATURES).map(|_| next()).collect();
+        let hi: Vec<u32> = (0..CALIBRATION_FEATURES)
+            .map(|_| next() as u32 & crate::feature::HI_MASK)
+            .collect();
+        let query = KernelQuery {
+            negated_lo: next(),
+            negated_hi: next() as u32,
+            mask_lo: u64::MAX,
+            mask_hi: crate::feature::HI_MASK,
+        };
+        let mut out = vec![0u8; CALIBRATION_FEATURES];
+        let times: Vec<(Kernel, u64)> = Kernel::detected()
+            .iter()
+            .map(|&kernel| {
+                // One untimed run warms the caches and the kernel's code.
+                kernel.score_unchecked_dispatch(&lo, &hi, query, &mut out);
+                let best = (0..CALIBRATION_RUNS)
+                    .map(|_| {
+                        let started = std::time::Instant::now();
+                        kernel.score_unchecked_dispatch(&lo, &hi, query, &mut out);
+                        std::hint::black_box(&mut out);
+                        started.elapsed().as_nanos() as u64
+                    })
+                    .min()
+                    .unwrap_or(u64::MAX);
+                (kernel, best)
+            })
+            .collect();
+        // On a tie the later (wider) kernel wins.
+        let fastest = times
+            .iter()
+            .rev()
+            .min_by_key(|(_, ns)| *ns)
+            .map_or(Kernel::Portable, |&(k, _)| k);
+        (fastest, times)
+    }
+
+    fn fastest_measured() -> Kernel {
+        Kernel::measure().0
+    }
+
+    /// Every kernel this CPU can run, the portable one first, then by the features they need.
     pub fn available() -> Vec<Kernel> {
         Kernel::detected().to_vec()
     }
@@ -122,7 +362,7 @@ impl Kernel {
         Kernel::detected().contains(&self)
     }
 
-    /// The kernels this CPU can run, slowest first, detected once.
+    /// The kernels this CPU can run, detected once.
     fn detected() -> &'static [Kernel] {
         static DETECTED: OnceLock<Vec<Kernel>> = OnceLock::new();
         DETECTED.get_or_init(|| {
@@ -133,12 +373,16 @@ impl Kernel {
                     kernels.push(Kernel::Popcnt);
                     if std::arch::is_x86_feature_detected!("avx2") {
                         kernels.push(Kernel::Avx2);
+                        kernels.push(Kernel::Avx2Nibble);
                         if std::arch::is_x86_feature_detected!("avx512f")
                             && std::arch::is_x86_feature_detected!("avx512bw")
-                            && std::arch::is_x86_feature_detected!("avx512vl")
-                            && std::arch::is_x86_feature_detected!("avx512vpopcntdq")
                         {
-                            kernels.push(Kernel::Avx512);
+                            kernels.push(Kernel::Avx512Nibble);
+                            if std::arch::is_x86_feature_detected!("avx512vl")
+                                && std::arch::is_x86_feature_detected!("avx512vpopcntdq")
+                            {
+                                kernels.push(Kernel::Avx512);
+                            }
                         }
                     }
                 }
@@ -153,6 +397,8 @@ impl Kernel {
             Kernel::Portable => "portable",
             Kernel::Popcnt => "popcnt",
             Kernel::Avx2 => "avx2",
+            Kernel::Avx2Nibble => "avx2-nibble",
+            Kernel::Avx512Nibble => "avx512bw-nibble",
             Kernel::Avx512 => "avx512-vpopcntdq",
         }
     }
@@ -193,6 +439,17 @@ impl Kernel {
             Kernel::Avx2 => {
                 // SAFETY: as for Popcnt; Avx2 is listed only once AVX2 and POPCNT were detected.
                 unsafe { score_avx2(lo, hi, query, out) }
+            }
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2Nibble => {
+                // SAFETY: as for Popcnt; Avx2Nibble is listed only once AVX2 was detected.
+                unsafe { score_avx2_nibble(lo, hi, query, out) }
+            }
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512Nibble => {
+                // SAFETY: as for Popcnt; Avx512Nibble is listed only once AVX-512 F and BW and
+                // AVX2 were detected.
+                unsafe { score_avx512_nibble(lo, hi, query, out) }
             }
             #[cfg(target_arch = "x86_64")]
             Kernel::Avx512 => {
@@ -381,26 +638,73 @@ fn affine_avx512(sketch: &AffineSketch<'_>, first: usize, out: &mut [f32]) {
     affine_body(sketch, first, out);
 }
 
-impl Kernel {
+impl AffineKernel {
+    /// The widest affine kernel this CPU can run (detected once): the loop is the same at
+    /// every width, and the `affine` benchmark group measures each width faster than the
+    /// narrower ones.
+    pub fn detect() -> AffineKernel {
+        AffineKernel::detected()
+            .last()
+            .copied()
+            .unwrap_or(AffineKernel::Portable)
+    }
+
+    /// Every affine kernel this CPU can run, narrowest first.
+    pub fn available() -> Vec<AffineKernel> {
+        AffineKernel::detected().to_vec()
+    }
+
+    /// Whether this CPU can run this kernel.
+    pub fn is_available(self) -> bool {
+        AffineKernel::detected().contains(&self)
+    }
+
+    fn detected() -> &'static [AffineKernel] {
+        static DETECTED: OnceLock<Vec<AffineKernel>> = OnceLock::new();
+        DETECTED.get_or_init(|| {
+            let mut kernels = vec![AffineKernel::Portable];
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    kernels.push(AffineKernel::Avx2);
+                    if std::arch::is_x86_feature_detected!("avx512f") {
+                        kernels.push(AffineKernel::Avx512);
+                    }
+                }
+            }
+            kernels
+        })
+    }
+
+    /// A short name for benchmarks.
+    pub fn name(self) -> &'static str {
+        match self {
+            AffineKernel::Portable => "portable",
+            AffineKernel::Avx2 => "avx2",
+            AffineKernel::Avx512 => "avx512f",
+        }
+    }
+
     /// The affine residuals of poses `first..first + out.len()` (`first` a multiple of
     /// [`JointColumns::LANES`]) with the vector width of this kernel: 4 lanes on
-    /// the portable (SSE2) build, 8 with AVX2, 16 with AVX-512.
+    /// the portable (SSE2) build, 8 with AVX2, 16 with AVX-512 F. A kernel this CPU cannot
+    /// run falls back to the portable loop.
     pub(crate) fn affine_residuals(self, sketch: &AffineSketch<'_>, first: usize, out: &mut [f32]) {
         let kernel = if self.is_available() {
             self
         } else {
-            Kernel::Portable
+            AffineKernel::Portable
         };
         match kernel {
-            Kernel::Portable | Kernel::Popcnt => affine_portable(sketch, first, out),
+            AffineKernel::Portable => affine_portable(sketch, first, out),
             #[cfg(target_arch = "x86_64")]
-            Kernel::Avx2 => {
+            AffineKernel::Avx2 => {
                 // SAFETY: `kernel` is available, so `is_x86_feature_detected!` confirmed AVX2
-                // (`Kernel::detected` lists Avx2 only then).
+                // (`AffineKernel::detected` lists Avx2 only then).
                 unsafe { affine_avx2(sketch, first, out) }
             }
             #[cfg(target_arch = "x86_64")]
-            Kernel::Avx512 => {
+            AffineKernel::Avx512 => {
                 // SAFETY: as for Avx2; Avx512 is listed only after AVX2 and AVX-512 F were
                 // detected.
                 unsafe { affine_avx512(sketch, first, out) }
@@ -437,9 +741,10 @@ mod tests {
                 lo: next(),
                 hi: next() as u32 & crate::feature::HI_MASK,
             };
+            // Every fifth query leaves out the high word (the kernels' short path).
             let mask = Feature {
                 lo: next(),
-                hi: next() as u32,
+                hi: if next() % 5 == 0 { 0 } else { next() as u32 },
             };
             let q = KernelQuery::new(code, mask);
             for kernel in Kernel::available() {
@@ -448,7 +753,33 @@ mod tests {
                 for (f, &s) in features.iter().zip(&out) {
                     assert_eq!(u32::from(s), code.agreement(*f, mask), "{kernel:?}");
                 }
+                // Every length up to a few vector steps, so that each tail is scored; the
+                // bytes past the shortest input stay untouched.
+                for n in 0..40 {
+                    let mut out = vec![0xAAu8; n + 3];
+                    kernel.score(&lo[..n], &hi[..n + 1], q, &mut out);
+                    for (i, &s) in out.iter().enumerate() {
+                        if i < n {
+                            assert_eq!(u32::from(s), code.agreement(features[i], mask));
+                        } else {
+                            assert_eq!(s, 0xAA, "{kernel:?} wrote past {n}");
+                        }
+                    }
+                }
             }
         }
+    }
+
+    #[test]
+    fn the_measured_choice_is_an_available_kernel() {
+        let (fastest, times) = Kernel::measure();
+        assert!(fastest.is_available());
+        assert_eq!(
+            times.iter().map(|(k, _)| *k).collect::<Vec<_>>(),
+            Kernel::available()
+        );
+        assert!(times.iter().all(|&(_, ns)| ns > 0 && ns < u64::MAX));
+        assert!(Kernel::detect().is_available());
+        assert!(AffineKernel::detect().is_available());
     }
 }

@@ -10,7 +10,7 @@ use super::view_fit::{CentredSketch, Placed, placed_of};
 use crate::columns::{AFFINE_MIN_JOINTS, JointColumns};
 use crate::db::Database;
 use crate::joints::{JOINT_COUNT, Joint};
-use crate::kernels::{AffineSketch, Kernel};
+use crate::kernels::{AffineKernel, AffineSketch};
 use crate::query::{Query, Sketch};
 use crate::search::Hit;
 
@@ -35,7 +35,7 @@ pub fn affine_pool(
     n: usize,
     exclude: &[Hit],
 ) -> Vec<Hit> {
-    affine_pool_with_kernel(db, sketch, query, n, exclude, Kernel::detect())
+    affine_pool_with_kernel(db, sketch, query, n, exclude, AffineKernel::detect())
 }
 
 /// The affine kernel's view of a sketch: the columns of its placed joints.
@@ -75,7 +75,7 @@ pub fn affine_residuals(db: &Database, sketch: &Sketch) -> Option<Vec<f32>> {
     affine_residuals_into(
         db,
         &CentredSketch::of(&placed),
-        Kernel::detect(),
+        AffineKernel::detect(),
         &mut residuals,
     );
     Some(residuals)
@@ -92,7 +92,7 @@ fn affine_placed(sketch: &Sketch) -> Option<Placed> {
 fn affine_residuals_into(
     db: &Database,
     centred: &CentredSketch,
-    kernel: Kernel,
+    kernel: AffineKernel,
     residuals: &mut Vec<f32>,
 ) {
     let columns = db.joint_columns();
@@ -121,7 +121,7 @@ pub fn affine_pool_with_kernel(
     query: &Query,
     n: usize,
     exclude: &[Hit],
-    kernel: Kernel,
+    kernel: AffineKernel,
 ) -> Vec<Hit> {
     if n == 0 {
         return Vec::new();
@@ -353,7 +353,7 @@ mod tests {
             let whitened = affine_sketch(columns, &centred);
             assert!(whitened.whitened.is_some(), "{count} joints");
             let mut fast = vec![0.0; columns.padded()];
-            for kernel in crate::Kernel::available() {
+            for kernel in AffineKernel::available() {
                 kernel.affine_residuals(&whitened, 0, &mut fast);
                 for (p, &value) in fast.iter().enumerate().take(columns.poses()) {
                     let reference = affine_residual_f64(&db, p, &centred);
@@ -396,7 +396,7 @@ mod tests {
         let affine = affine_sketch(db.joint_columns(), centred);
         let lanes = crate::columns::JointColumns::LANES;
         let mut first_answer = None;
-        for kernel in crate::Kernel::available() {
+        for kernel in AffineKernel::available() {
             let mut out = vec![0.0; lanes];
             kernel.affine_residuals(&affine, first, &mut out);
             match &first_answer {
