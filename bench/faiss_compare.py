@@ -157,10 +157,20 @@ def main():
             kp2 = get("Kamae poses", threads=2)
             p = get("FAISS re-encode+add+search", "6-joint")
             k6 = get("Kamae poses", "6-joint")
+            kf2 = get("Kamae features", threads=2)
+            faiss_best = min(f128, get("FAISS d=128", threads=2))
+            read = next(r for r in rows if r[0] == n and r[2].startswith("Kamae read of"))
             print(f"n={n:,}: full like-for-like FAISS d=128 {f128:,.1f} us vs Kamae features "
-                  f"{kf:,.1f} us ({f128 / kf:.1f}x); Kamae grouped poses {kp:,.1f} us "
-                  f"(2 threads {kp2:,.1f}); 6-joint FAISS re-encode {p:,.1f} us vs Kamae "
-                  f"{k6:,.1f} us ({p / k6:.0f}x)")
+                  f"{kf:,.1f} us ({f128 / kf:.1f}x); two threads: Kamae {kf2:,.1f} us vs "
+                  f"FAISS's faster of 1 and 2 threads {faiss_best:,.1f} us "
+                  f"({faiss_best / kf2:.1f}x); the scanned words alone read in {read[4]:,.1f} us "
+                  f"({read[2][len('Kamae read of the scanned words '):]}); Kamae grouped poses "
+                  f"{kp:,.1f} us (2 threads {kp2:,.1f}); 6-joint FAISS re-encode {p:,.1f} us vs "
+                  f"Kamae {k6:,.1f} us ({p / k6:.0f}x)")
+            for r in rows:
+                if r[0] == n and r[2].startswith("Kamae features kernel="):
+                    print(f"    {r[2][len('Kamae features '):]}: {r[4]:,.1f} us "
+                          f"({f128 / r[4]:.1f}x FAISS d=128)")
 
 
 if __name__ == "__main__":

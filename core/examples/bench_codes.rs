@@ -13,13 +13,17 @@
 //! Cases: `features` is like for like with FAISS, the same codes as an index of one feature per
 //! pose, so grouping is trivial and the result is the top 100 features (histogram off, as FAISS
 //! has none; `features+hist` with it); `poses` is Kamae's real search, top 100 distinct poses of
-//! 24 views each, with the histogram.
+//! 24 views each, with the histogram. `features kernel=NAME` repeats `features` on one thread with
+//! each score kernel this CPU can run (the others use [`Kernel::detect`]'s choice), and `read of
+//! the scanned words` times summing the 12 bytes a feature that every scan reads: the memory
+//! bandwidth that bounds any kernel.
 
 use glam::Vec2;
 use kamae_core::search::Threads;
 use kamae_core::synthetic::{SplitMix64, random_index};
 use kamae_core::{
-    Feature, FeatureIndex, INPUT_ORDER, JOINT_COUNT, Query, QueryOptions, SearchOptions, Sketch,
+    Feature, FeatureIndex, INPUT_ORDER, JOINT_COUNT, Kernel, Query, QueryOptions, SearchOptions,
+    Sketch,
 };
 use std::error::Error;
 use std::io::Write;
@@ -114,6 +118,33 @@ fn main() -> Result<(), Box<dyn Error>> {
         std::fs::write(out.join(format!("top-{n}.txt")), lines)?;
 
         let reps = (300_000_000 / n.max(1)).clamp(15, 5000);
+        // Like for like on every score kernel this CPU can run (full query, one thread), and
+        // the memory read alone: summing the same scanned words, which no kernel can beat.
+        let full = &queries[0].1;
+        for kernel in Kernel::available() {
+            let (median, min) = time(reps, || {
+                flat.search_with_kernel(full, &options(1, false), kernel)
+                    .hits
+                    .len()
+            });
+            println!(
+                "{{\"n\": {n}, \"query\": \"full\", \"case\": \"features kernel={}\", \
+                 \"threads\": 1, \"median_us\": {median:.2}, \"min_us\": {min:.2}, \
+                 \"reps\": {reps}}}",
+                kernel.name()
+            );
+        }
+        let (lo, hi): (Vec<u64>, Vec<u32>) = features.iter().map(|f| (f.lo, f.hi)).unzip();
+        let (median, min) = time(reps, || {
+            let sum_lo = lo.iter().fold(0u64, |a, &x| a.wrapping_add(x));
+            let sum_hi = hi.iter().fold(0u32, |a, &x| a.wrapping_add(x));
+            sum_lo as usize ^ sum_hi as usize
+        });
+        let gbps = (n * 12) as f64 / (median * 1e3);
+        println!(
+            "{{\"n\": {n}, \"query\": \"full\", \"case\": \"read of the scanned words ({gbps:.1} GB/s)\", \
+             \"threads\": 1, \"median_us\": {median:.2}, \"min_us\": {min:.2}, \"reps\": {reps}}}"
+        );
         for (qname, query) in &queries {
             for (case, index, histogram) in [
                 ("features", &flat, false),
