@@ -43,6 +43,17 @@ pub fn pair_index(i: usize, j: usize) -> Option<usize> {
     Some(a * (2 * JOINT_COUNT - a - 1) / 2 + (b - a - 1))
 }
 
+/// The low 32 bits of `v` moved to the even bit positions (bit `k` to bit `2k`).
+#[inline(always)]
+fn spread_bits(v: u64) -> u64 {
+    let mut x = v & 0xffff_ffff;
+    x = (x | x << 16) & 0x0000_ffff_0000_ffff;
+    x = (x | x << 8) & 0x00ff_00ff_00ff_00ff;
+    x = (x | x << 4) & 0x0f0f_0f0f_0f0f_0f0f;
+    x = (x | x << 2) & 0x3333_3333_3333_3333;
+    (x | x << 1) & 0x5555_5555_5555_5555
+}
+
 /// 90 bits of joint order, or a mask over them.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub struct Feature {
@@ -94,16 +105,31 @@ impl Feature {
     }
 
     /// The feature of ten projected joints (indexed by [`Joint::index`](crate::Joint::index)).
+    #[inline]
     pub fn from_points(points: &[Vec2; JOINT_COUNT]) -> Feature {
-        // Branch-free: this runs for every (pose, view) when a database loads.
-        let mut bits: u128 = 0;
-        for (p, &(i, j)) in PAIRS.iter().enumerate() {
-            let (a, b) = (points[i as usize], points[j as usize]);
-            bits |= (u128::from(a.x > b.x) | u128::from(a.y > b.y) << 1) << (2 * p);
+        // This runs for every (pose, view) when a database loads (7 million times for the
+        // whole staged library), so it is written for speed: each joint is compared with all
+        // ten at once (a loop the compiler turns into vector compares and a mask), giving the
+        // x and the y bits of its row of pairs; rows are concatenated in pair order, and the x
+        // and y bits interleaved into the layout at the end.
+        let xs: [f32; JOINT_COUNT] = points.map(|p| p.x);
+        let ys: [f32; JOINT_COUNT] = points.map(|p| p.y);
+        let (mut x_bits, mut y_bits, mut pair) = (0u64, 0u64, 0u32);
+        for i in 0..JOINT_COUNT {
+            let (mut x_row, mut y_row) = (0u32, 0u32);
+            for j in 0..JOINT_COUNT {
+                x_row |= u32::from(xs[i] > xs[j]) << j;
+                y_row |= u32::from(ys[i] > ys[j]) << j;
+            }
+            // Bits j > i of row i are the pairs (i, j), in order.
+            x_bits |= u64::from(x_row >> (i + 1)) << pair;
+            y_bits |= u64::from(y_row >> (i + 1)) << pair;
+            pair += (JOINT_COUNT - 1 - i) as u32;
         }
+        let interleave = |x: u64, y: u64| spread_bits(x) | spread_bits(y) << 1;
         Feature {
-            lo: bits as u64,
-            hi: (bits >> 64) as u32,
+            lo: interleave(x_bits & 0xffff_ffff, y_bits & 0xffff_ffff),
+            hi: interleave(x_bits >> 32, y_bits >> 32) as u32,
         }
     }
 
@@ -122,6 +148,45 @@ impl Feature {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    /// The layout as the paper states it, pair by pair: the reference for `from_points`.
+    fn from_points_pair_by_pair(points: &[Vec2; JOINT_COUNT]) -> Feature {
+        let mut f = Feature::default();
+        for (p, &(i, j)) in PAIRS.iter().enumerate() {
+            let (a, b) = (points[i as usize], points[j as usize]);
+            f.set_bit(2 * p, a.x > b.x);
+            f.set_bit(2 * p + 1, a.y > b.y);
+        }
+        f
+    }
+
+    #[test]
+    fn from_points_matches_the_pair_by_pair_layout() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        for case in 0..5000 {
+            let points: [Vec2; JOINT_COUNT] = std::array::from_fn(|_| {
+                // Few distinct values, so that ties are common; now and then NaN or infinite.
+                let value = |r: u64| match r % 23 {
+                    0 => f32::NAN,
+                    1 => f32::INFINITY,
+                    2 => f32::NEG_INFINITY,
+                    _ => (r % 7) as f32 - 3.0 + if case % 2 == 0 { 0.0 } else { 0.25 },
+                };
+                Vec2::new(value(next()), value(next()))
+            });
+            assert_eq!(
+                Feature::from_points(&points),
+                from_points_pair_by_pair(&points),
+                "{points:?}"
+            );
+        }
+    }
 
     #[test]
     fn pairs_are_lexicographic_and_indexed_consistently() {
