@@ -74,7 +74,7 @@ impl JointColumns {
         let padded = poses.next_multiple_of(Self::LANES);
         let mut values = vec![0i16; 3 * JOINT_COUNT * padded];
         // Both conversions saturate (`as` from f32), and NaN becomes 0.
-        let millimetres = |v: f32| (v * MILLIMETRES_PER_METRE).round() as i16;
+        let millimetres = |v: f32| round_to_i16(v * MILLIMETRES_PER_METRE);
         for (p, pose) in joints.iter().enumerate() {
             for (j, point) in pose.iter().enumerate() {
                 for (axis, v) in point.to_array().into_iter().enumerate() {
@@ -103,7 +103,7 @@ impl JointColumns {
     fn whitened_set(joints: &[[Vec3; JOINT_COUNT]], padded: usize, set: Vec<usize>) -> WhitenedSet {
         let count = set.len();
         let mut runs = vec![0i16; 3 * count * padded];
-        let unit = |v: f32| (v * Self::WHITENED_SCALE).round() as i16;
+        let unit = |v: f32| round_to_i16(v * Self::WHITENED_SCALE);
         for (p, pose) in joints.iter().enumerate() {
             let Some(rows) = whiten(pose, &set) else {
                 continue;
@@ -145,6 +145,15 @@ impl JointColumns {
         let start = (3 * joint.index() + axis.min(2)) * self.padded;
         &self.values[start..start + self.padded]
     }
+}
+
+/// `v.round() as i16` (half away from zero, saturating, NaN to 0) without the call to `roundf`
+/// that `f32::round` is on the baseline x86-64 target: `v ± 0.5` is exact in `f64` for every
+/// `f32`, and the cast truncates toward zero.
+#[inline]
+fn round_to_i16(v: f32) -> i16 {
+    let v = f64::from(v);
+    (v + 0.5f64.copysign(v)) as i16
 }
 
 /// `L⁻¹ (x_j − x̄)` for each joint `j` of `set` (in the first `set.len()` entries), with
@@ -201,4 +210,42 @@ fn whiten(joints: &[Vec3; JOINT_COUNT], set: &[usize]) -> Option<[Vec3; JOINT_CO
         *row = glam::DVec3::new(y1, y2, y3).as_vec3();
     }
     rows.iter().all(|y| y.is_finite()).then_some(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rounding_to_i16_is_f32_round() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut values = vec![
+            0.5f32,
+            -0.5,
+            1.5,
+            -2.5,
+            0.49999997,
+            -0.49999997,
+            32767.4,
+            32767.6,
+            -32768.6,
+            1e9,
+            -1e9,
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            0.0,
+            -0.0,
+        ];
+        for _ in 0..100_000 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            values.push(f32::from_bits(state as u32) % 40_000.0);
+            values.push((state >> 40) as f32 / 256.0 - 20_000.0);
+        }
+        for v in values {
+            assert_eq!(round_to_i16(v), v.round() as i16, "{v}");
+        }
+    }
 }

@@ -170,7 +170,6 @@ pub fn random_database(poses: usize, seed: u64) -> Database {
         skeleton: 0,
         frame_count: (poses as u32).saturating_mul(1000),
         file: String::new(),
-
         ..Trial::default()
     };
     let meta = DbMeta {

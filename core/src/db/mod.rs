@@ -128,6 +128,66 @@ fn ranges_of(
     builder.finish()
 }
 
+/// Poses per parallel task when the features are derived at load.
+const FEATURE_POSES_PER_TASK: usize = 1024;
+
+/// The feature index of every pose's joints seen from every view of `stored`, keeping the
+/// features its `kept` bits keep. Derived on all cores straight into the index's arrays: this
+/// is most of a load's work (7 million features for the whole staged library at every frame).
+fn feature_index(
+    joints: &[[Vec3; JOINT_COUNT]],
+    stored: &StoredDb,
+) -> Result<FeatureIndex, DbError> {
+    use rayon::prelude::*;
+    let cameras: Vec<Camera> = stored.views.views.iter().map(|v| v.camera()).collect();
+    let views = cameras.len();
+    let mut lo = vec![0u64; joints.len() * views];
+    let mut hi = vec![0u32; joints.len() * views];
+    let chunk = FEATURE_POSES_PER_TASK * views.max(1);
+    lo.par_chunks_mut(chunk)
+        .zip(hi.par_chunks_mut(chunk))
+        .zip(joints.par_chunks(FEATURE_POSES_PER_TASK))
+        .for_each(|((lo, hi), joints)| {
+            let features = joints.iter().flat_map(|j| joint_features(j, &cameras));
+            for ((lo, hi), f) in lo.iter_mut().zip(hi.iter_mut()).zip(features) {
+                *lo = f.lo;
+                *hi = f.hi;
+            }
+        });
+    let mut view: Vec<u16> = (0..joints.len()).flat_map(|_| 0..views as u16).collect();
+    let mut pose_start: Vec<u32> = Vec::with_capacity(joints.len() + 1);
+    if stored.kept.is_empty() {
+        // Every feature kept: pose p's features start at p * views.
+        for p in 0..=joints.len() {
+            let start = u32::try_from(p * views)
+                .map_err(|_| DbError::Invalid(format!("{} features is too many", p * views)))?;
+            pose_start.push(start);
+        }
+    } else {
+        // Keep the kept ones, in order, in place.
+        let mut write = 0;
+        pose_start.push(0);
+        for p in 0..joints.len() {
+            for v in 0..views {
+                let read = p * views + v;
+                if kept_bit(&stored.kept, read) {
+                    lo[write] = lo[read];
+                    hi[write] = hi[read];
+                    view[write] = view[read];
+                    write += 1;
+                }
+            }
+            let end = u32::try_from(write)
+                .map_err(|_| DbError::Invalid(format!("{write} features is too many")))?;
+            pose_start.push(end);
+        }
+        lo.truncate(write);
+        hi.truncate(write);
+        view.truncate(write);
+    }
+    FeatureIndex::from_parts(lo, hi, view, pose_start).map_err(|e| DbError::Invalid(e.to_string()))
+}
+
 /// The features of ten joints seen from each camera, in view order.
 pub fn joint_features(
     joints: &[Vec3; JOINT_COUNT],
@@ -276,24 +336,7 @@ impl Database {
                 })
             })
             .collect();
-        let cameras: Vec<Camera> = stored.views.views.iter().map(|v| v.camera()).collect();
-        let view_count = cameras.len();
-        let per_pose: Vec<Vec<(u16, Feature)>> = {
-            use rayon::prelude::*;
-            joints
-                .par_iter()
-                .enumerate()
-                .map(|(p, j)| {
-                    joint_features(j, &cameras)
-                        .enumerate()
-                        .filter(|(v, _)| kept_bit(&stored.kept, p * view_count + v))
-                        .map(|(v, f)| (v as u16, f))
-                        .collect()
-                })
-                .collect()
-        };
-        let index = FeatureIndex::from_poses(per_pose.iter().map(|p| p.as_slice()))
-            .map_err(|e| DbError::Invalid(e.to_string()))?;
+        let index = feature_index(&joints, &stored)?;
         let columns = JointColumns::of(&joints);
         Ok(Database {
             stored,
@@ -613,6 +656,39 @@ mod tests {
         let back = Database::from_bytes(&small.to_bytes()).unwrap();
         assert_eq!(back, small);
     }
+    /// `feature_index` builds, on all cores and in place, exactly the index of pushing each
+    /// pose's kept features one by one.
+    #[test]
+    fn the_parallel_feature_index_is_the_pose_by_pose_one() {
+        let db = synthetic::random_database(2500, 9);
+        let mut stored = db.stored.clone();
+        for kept in [
+            Vec::new(),
+            (0..2500u64 * 24 / 64 + 1)
+                .map(|i| i.wrapping_mul(0x9e37_79b9_7f4a_7c15))
+                .collect(),
+        ] {
+            stored.kept = kept;
+            let views = stored.views.len();
+            let cameras: Vec<Camera> = stored.views.views.iter().map(|v| v.camera()).collect();
+            let per_pose: Vec<Vec<(u16, Feature)>> = db
+                .joints
+                .iter()
+                .enumerate()
+                .map(|(p, j)| {
+                    joint_features(j, &cameras)
+                        .enumerate()
+                        .filter(|(v, _)| kept_bit(&stored.kept, p * views + v))
+                        .map(|(v, f)| (v as u16, f))
+                        .collect()
+                })
+                .collect();
+            let one_by_one =
+                FeatureIndex::from_poses(per_pose.iter().map(|p| p.as_slice())).unwrap();
+            assert_eq!(feature_index(&db.joints, &stored).unwrap(), one_by_one);
+        }
+    }
+
     /// Eight poses: trial 0 at frames 1, 3, 5, 7, 9 (stride 2) and trial 1 at frames 1, 3, 7.
     fn clip_database() -> Database {
         let db = synthetic::random_database(8, 5);
