@@ -11,6 +11,11 @@
 //! end is its start plus `global · direction · length`, with `direction` given in the rest pose's
 //! world frame. The root's global rotation is `C_root · M_root · C_root⁻¹` and its position is
 //! its rest `position` plus its translation channels.
+//!
+//! A bone's own translation channels (`Tx`, `Ty`, `Tz`; CMU bones have none, BVH joints with
+//! position channels do) move its end by `global · t`, with `t` the vector of those values in
+//! the bone's rotated frame: the end is `start + global · (direction · length + t)`, and the
+//! bones below it move with it. A length channel (`l`) adds to `length` first.
 
 use crate::joints::{JOINT_COUNT, Joint, Side};
 use glam::{Mat3, Vec3};
@@ -406,6 +411,7 @@ impl Skeleton {
             let mut angles = [0.0f32; 3];
             let mut count = 0;
             let mut length = bone.length;
+            let mut offset = Vec3::ZERO;
             for &dof in &bone.dofs {
                 let v = next();
                 match dof {
@@ -415,6 +421,9 @@ impl Skeleton {
                         count += 1;
                     }
                     Dof::Length => length += v,
+                    Dof::Tx => offset.x += v,
+                    Dof::Ty => offset.y += v,
+                    Dof::Tz => offset.z += v,
                     _ => {}
                 }
             }
@@ -425,7 +434,7 @@ impl Skeleton {
                 _ => (root_global, root),
             };
             let g: Mat3 = parent_global * c * m * c.transpose();
-            let end = start + g * (bone.direction * length);
+            let end = start + g * (bone.direction * length + offset);
             global.push(g);
             bone_start.push(start);
             bone_end.push(end);
@@ -559,6 +568,20 @@ mod tests {
         let posed = s.pose(&[0.0, 2.0, 0.0, 0.0, std::f32::consts::FRAC_PI_2, 0.0, 0.0]);
         assert!(posed.root.abs_diff_eq(Vec3::new(0.0, 2.0, 0.0), 1e-6));
         assert!(posed.bone_end[1].abs_diff_eq(Vec3::new(0.0, 2.0, -2.0), 1e-5));
+    }
+
+    #[test]
+    fn a_bone_translation_moves_its_end_in_the_bone_frame_and_the_bones_below() {
+        let mut s = arm();
+        s.bones[0].dofs = vec![Dof::Rz, Dof::Tx, Dof::Ty, Dof::Tz];
+        let half_pi = std::f32::consts::FRAC_PI_2;
+        // The upper arm turned 90 degrees about z (+x goes to +y), translated by (0.5, 0, 0.25)
+        // in its turned frame: its end is at R·(1 + 0.5, 0, 0.25) = (0, 1.5, 0.25).
+        let posed = s.pose(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, half_pi, 0.5, 0.0, 0.25, 0.0]);
+        assert!(posed.bone_end[0].abs_diff_eq(Vec3::new(0.0, 1.5, 0.25), 1e-6));
+        // The forearm starts there and keeps the upper arm's turn.
+        assert!(posed.bone_start[1].abs_diff_eq(posed.bone_end[0], 1e-6));
+        assert!(posed.bone_end[1].abs_diff_eq(Vec3::new(0.0, 2.5, 0.25), 1e-6));
     }
 
     #[test]

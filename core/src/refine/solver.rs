@@ -188,9 +188,14 @@ fn kinematics(
             .and_then(|&s| channels.get(s..s + bone.dofs.len()))
             .unwrap_or(&[]);
         let mut length = bone.length;
+        let mut offset = Vec3::ZERO;
         for (dof, &v) in bone.dofs.iter().zip(values) {
-            if *dof == crate::skeleton::Dof::Length {
-                length += v;
+            match dof {
+                crate::skeleton::Dof::Length => length += v,
+                crate::skeleton::Dof::Tx => offset.x += v,
+                crate::skeleton::Dof::Ty => offset.y += v,
+                crate::skeleton::Dof::Tz => offset.z += v,
+                _ => {}
             }
         }
         let (axes, angles, n) = rotations_of(bone.dofs.iter().copied(), values);
@@ -201,7 +206,7 @@ fn kinematics(
             _ => (root_global, root),
         };
         let g = parent_global * local;
-        kin.end.push(start + g * (bone.direction * length));
+        kin.end.push(start + g * (bone.direction * length + offset));
         kin.start.push(start);
         kin.axes.push(local_axes.map(|a| parent_global * a));
         global.push(g);
