@@ -9,9 +9,12 @@
 //! * [`build`]: the whole build, from folders of mocap files to the database file.
 //! * [`export`]: a pose or the motion around it as BVH, with the reference joints that check
 //!   an importer (`kamae-builder bvh`).
+//! * [`bvh`]: reading BVH files into the same skeletons and channel values, with joint maps for
+//!   the common namings, unit and up-axis detection, and the same kind of errors.
 
 pub mod acclaim;
 pub mod build;
+pub mod bvh;
 pub mod cmu;
 pub mod dedup;
 pub mod eval;
