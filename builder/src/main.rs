@@ -22,7 +22,8 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Build a database from folders of ASF/AMC files (SUBJECT_TRIAL.amc beside SUBJECT.asf).
+    /// Build a database from folders of ASF/AMC files (SUBJECT_TRIAL.amc beside SUBJECT.asf)
+    /// and BVH files, in any mix.
     Build(BuildArgs),
     /// Show a database's counts, views, build parameters, sources, provenance and size.
     Info {
@@ -161,6 +162,44 @@ struct BuildArgs {
     /// Frames a second of the AMC files, which do not store it (CMU captured at 120).
     #[arg(long, default_value_t = 120.0)]
     amc_fps: f32,
+    /// BVH files: the joint map, a JSON file naming the BVH joint of each of the ten sites, the
+    /// hips and the head (default: a built-in map chosen by the joint names; see the README).
+    #[arg(long)]
+    joint_map: Option<PathBuf>,
+    /// BVH files: their length unit, `m`, `cm`, `in` or `cmu` (an inch / 0.45) (default:
+    /// detected from the skeleton's height).
+    #[arg(long, value_parser = parse_bvh_units)]
+    bvh_units: Option<kamae_builder::bvh::Units>,
+    /// BVH files: the up axis, `y` or `z` (default: detected from the rest pose).
+    #[arg(long, value_parser = parse_bvh_up)]
+    bvh_up: Option<kamae_builder::bvh::UpAxis>,
+    /// BVH files: drop the first frame, `yes`, `no` or `auto` (when it is a T-pose: its root
+    /// rotation exactly zero and a channel jumping by more than 20 degrees to the next frame).
+    #[arg(long, default_value = "auto", value_parser = parse_skip_first_frame)]
+    skip_first_frame: kamae_builder::bvh::SkipFirstFrame,
+}
+
+fn parse_bvh_units(text: &str) -> Result<kamae_builder::bvh::Units, String> {
+    kamae_builder::bvh::Units::from_name(text)
+        .ok_or_else(|| format!("`{text}` is not a unit: expected m, cm, in or cmu"))
+}
+
+fn parse_bvh_up(text: &str) -> Result<kamae_builder::bvh::UpAxis, String> {
+    match text {
+        "y" | "Y" => Ok(kamae_builder::bvh::UpAxis::Y),
+        "z" | "Z" => Ok(kamae_builder::bvh::UpAxis::Z),
+        _ => Err(format!("`{text}` is not an up axis: expected y or z")),
+    }
+}
+
+fn parse_skip_first_frame(text: &str) -> Result<kamae_builder::bvh::SkipFirstFrame, String> {
+    use kamae_builder::bvh::SkipFirstFrame;
+    match text {
+        "yes" => Ok(SkipFirstFrame::Yes),
+        "no" => Ok(SkipFirstFrame::No),
+        "auto" => Ok(SkipFirstFrame::Auto),
+        _ => Err(format!("`{text}`: expected yes, no or auto")),
+    }
 }
 
 fn parse_view(text: &str) -> Result<View, String> {
@@ -198,6 +237,17 @@ fn run_build(args: BuildArgs) -> Result<()> {
         },
         progress: std::io::stderr().is_terminal(),
         amc_fps: args.amc_fps,
+        bvh: kamae_builder::bvh::ImportOptions {
+            units: args.bvh_units,
+            up: args.bvh_up,
+            skip_first_frame: args.skip_first_frame,
+            joint_map: args
+                .joint_map
+                .as_deref()
+                .map(kamae_builder::bvh::JointMap::read)
+                .transpose()
+                .context("cannot read the joint map")?,
+        },
     };
     let output = args.output;
     let run = || build::build_to_file(&options, &output);

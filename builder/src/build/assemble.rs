@@ -1,10 +1,14 @@
 //! Step 4 of a build, **assemble**: the trials that were read, in order, become the database's
-//! skeletons, trials and poses; the others become skipped files with the reason.
+//! skeletons, trials and poses; the others become skipped files with the reason. Each BVH file
+//! brings its own skeleton (named by the file's stem), its frame time and, from the `NAME.json`
+//! beside it, its description (else the index's), licence and attribution; the JSON's `source`
+//! becomes a build note.
 
-use super::find::{Skipped, TrialFile};
-use super::read::{Reads, SampledMotion, SkeletonRead, TrialRead};
+use super::find::{BvhFile, FoundTrials, Skipped, Source, TrialFile};
+use super::read::{BvhRead, BvhTexts, Reads, SampledMotion, SkeletonRead, TrialRead};
 use super::{BuildOptions, BuildReport};
 use crate::acclaim::Asf;
+use crate::bvh::Converted;
 use crate::cmu::TrialIndex;
 use anyhow::{Context, Result, bail};
 use kamae_core::db::{NewPose, SourceFormat, Trial};
@@ -28,8 +32,9 @@ pub(super) struct Assembled {
 /// descriptions from `index`, and adds the others to the report's skipped files (after those
 /// the search found, in trial order). Records the counts in `report`.
 pub(super) fn assemble(
-    trial_files: &[TrialFile],
+    found: &FoundTrials,
     reads: Reads<'_>,
+    bvh_reads: Vec<BvhRead>,
     index: Option<&TrialIndex>,
     options: &BuildOptions,
     report: &mut BuildReport,
@@ -38,6 +43,9 @@ pub(super) fn assemble(
         skeletons: skeleton_reads,
         trials: trial_reads,
     } = reads;
+    let mut trial_reads: Vec<Option<Option<TrialRead>>> =
+        trial_reads.into_iter().map(Some).collect();
+    let mut bvh_reads: Vec<Option<BvhRead>> = bvh_reads.into_iter().map(Some).collect();
     let mut assembler = Assembler {
         index,
         amc_frame_time_s: 1.0 / options.amc_fps,
@@ -49,10 +57,40 @@ pub(super) fn assemble(
         trials: Vec::new(),
         poses: Vec::new(),
     };
-    for (t, read) in trial_files.iter().zip(trial_reads) {
-        match usable_motion(t, read, &skeleton_reads) {
-            Ok((motion, asf)) => assembler.add(t, motion, asf)?,
-            Err(skipped) => report.skipped.push(skipped),
+    for source in &found.order {
+        match *source {
+            Source::Amc(i) => {
+                let (Some(t), Some(read)) = (
+                    found.trials.get(i),
+                    trial_reads.get_mut(i).and_then(Option::take),
+                ) else {
+                    continue;
+                };
+                match usable_motion(t, read, &skeleton_reads) {
+                    Ok((motion, asf)) => assembler.add(t, motion, asf)?,
+                    Err(skipped) => report.skipped.push(skipped),
+                }
+            }
+            Source::Bvh(i) => {
+                let (Some(f), Some(read)) = (
+                    found.bvh.get(i),
+                    bvh_reads.get_mut(i).and_then(Option::take),
+                ) else {
+                    continue;
+                };
+                match read.read {
+                    Ok((converted, motion, texts)) => {
+                        if converted.skipped_first_frame {
+                            report.lost_first_frame.push(f.rel.clone());
+                        }
+                        assembler.add_bvh(f, converted, motion, texts, &mut report.bvh_sources)?;
+                    }
+                    Err(reason) => report.skipped.push(Skipped {
+                        file: f.path.display().to_string(),
+                        reason,
+                    }),
+                }
+            }
         }
     }
     report.frames += assembler.frames;
@@ -141,6 +179,64 @@ struct Assembler<'a> {
 }
 
 impl<'a> Assembler<'a> {
+    /// Adds one BVH trial with its own skeleton (named by the file's stem) and its poses.
+    fn add_bvh(
+        &mut self,
+        f: &BvhFile,
+        converted: Converted,
+        motion: SampledMotion,
+        texts: BvhTexts,
+        report_source: &mut Vec<(String, String)>,
+    ) -> Result<()> {
+        let skeleton = u16::try_from(self.skeletons.len())
+            .ok()
+            .filter(|&s| s < u16::MAX)
+            .context("more than 65,535 skeletons")?;
+        if !texts.source.is_empty() {
+            report_source.push((f.rel.clone(), texts.source.clone()));
+        }
+        let mut s = converted.skeleton.clone();
+        s.name = Path::new(&f.rel)
+            .file_stem()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        self.skeletons.push(s);
+        let trial_id = u16::try_from(self.trials.len())
+            .ok()
+            .filter(|&s| s < u16::MAX)
+            .context("more than 65,535 trials")?;
+        let description = if texts.description.is_empty() {
+            self.index
+                .and_then(|i| i.description(&f.subject, &f.trial))
+                .map(str::to_owned)
+                .unwrap_or_default()
+        } else {
+            texts.description
+        };
+        self.described += usize::from(!description.is_empty());
+        self.subjects.insert(f.subject.clone());
+        self.trials.push(Trial {
+            subject: f.subject.clone(),
+            trial: f.trial.clone(),
+            description,
+            skeleton,
+            frame_count: u32::try_from(motion.frames).unwrap_or(u32::MAX),
+            file: f.rel.clone(),
+            frame_time_s: converted.frame_time as f32,
+            source: SourceFormat::Bvh,
+            licence: texts.licence,
+            attribution: texts.attribution,
+        });
+        self.frames += motion.frames as u64;
+        self.poses
+            .extend(motion.poses.into_iter().map(|(frame, channels)| NewPose {
+                trial: trial_id,
+                frame,
+                channels,
+            }));
+        Ok(())
+    }
+
     /// Adds one trial, its skeleton if it is the first trial of that skeleton, and its poses.
     /// Fails past 65,535 skeletons or trials (the file stores their numbers in 16 bits).
     fn add(&mut self, t: &'a TrialFile, motion: SampledMotion, asf: &Asf) -> Result<()> {

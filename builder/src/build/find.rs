@@ -1,5 +1,6 @@
-//! Step 1 of a build, **find**: the trials in the input folders, each motion with its skeleton
-//! beside it, in sorted order, and the motion files that cannot be used, with the reason.
+//! Step 1 of a build, **find**: the trials in the input folders (each AMC motion with its
+//! skeleton beside it, and every BVH file), in sorted order, and the motion files that cannot
+//! be used, with the reason.
 
 use super::BuildOptions;
 use crate::cmu;
@@ -174,21 +175,144 @@ pub fn discover(inputs: &[PathBuf]) -> Result<(Vec<TrialFile>, Vec<Skipped>)> {
     Ok((unique, skipped))
 }
 
+/// A BVH file found in the input: a trial with its own skeleton.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct BvhFile {
+    /// Subject id: `SUBJECT` of `SUBJECT_TRIAL.bvh`, else the file's stem ("walk").
+    pub subject: String,
+    /// Trial id: `TRIAL` of `SUBJECT_TRIAL.bvh`, else "01".
+    pub trial: String,
+    /// Which input folder it was found in.
+    pub input: usize,
+    /// The file.
+    pub path: PathBuf,
+    /// Its path relative to the input folder, `/`-separated (stored in the database).
+    pub rel: String,
+    /// Size in bytes.
+    pub bytes: u64,
+}
+
+/// The `.bvh` files of `inputs`, named by the rule of [`BvhFile`], in the order of the folder
+/// walk (sorted by name).
+pub fn discover_bvh(inputs: &[PathBuf]) -> Result<Vec<BvhFile>> {
+    let mut found = Vec::new();
+    for (input, dir) in inputs.iter().enumerate() {
+        if !dir.is_dir() {
+            bail!("input {} is not a folder", dir.display());
+        }
+        let mut files = Vec::new();
+        walk(dir, 0, &mut files)?;
+        for path in files {
+            let is_bvh = path
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("bvh"));
+            if !is_bvh {
+                continue;
+            }
+            let stem = path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let (subject, trial) = match stem
+                .split_once('_')
+                .filter(|(s, t)| cmu::is_id_part(s) && cmu::is_id_part(t))
+            {
+                Some((s, t)) => (s.to_owned(), t.to_owned()),
+                None => (stem.clone(), "01".to_owned()),
+            };
+            let bytes = std::fs::metadata(&path)
+                .with_context(|| format!("cannot inspect {}", path.display()))?
+                .len();
+            found.push(BvhFile {
+                subject,
+                trial,
+                input,
+                rel: relative(&path, dir),
+                path,
+                bytes,
+            });
+        }
+    }
+    Ok(found)
+}
+
+/// One trial of the build, of either format.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Source {
+    /// `trials[i]`: ASF/AMC.
+    Amc(usize),
+    /// `bvh[i]`.
+    Bvh(usize),
+}
+
 /// The trials a build will read and the motion files it will not.
 pub(super) struct FoundTrials {
-    /// The trials, in sorted order.
+    /// The ASF/AMC trials, in sorted order.
     pub trials: Vec<TrialFile>,
-    /// The `.amc` files that are not trials or repeat one, with the reason.
+    /// The BVH trials.
+    pub bvh: Vec<BvhFile>,
+    /// Every trial of both kinds, in sorted order: subjects and trials by number, then input
+    /// folder and path; a trial id met a second time is skipped.
+    pub order: Vec<Source>,
+    /// The motion files that are not trials or repeat one, with the reason.
     pub skipped: Vec<Skipped>,
 }
 
 /// Step 1 of a build: [`discover`]s the trials of `options.inputs`, and fails when there are
 /// none, or (with `strict`) when any motion file cannot be used.
 pub(super) fn find_trials(options: &BuildOptions) -> Result<FoundTrials> {
-    let (trials, skipped) = discover(&options.inputs)?;
-    if trials.is_empty() {
+    let (trials, mut skipped) = discover(&options.inputs)?;
+    let all_bvh = discover_bvh(&options.inputs)?;
+    // Both kinds in one order; a BVH trial whose id an earlier trial has is skipped.
+    let mut keyed: Vec<(Source, &str, &str, usize, &str)> = trials
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            (
+                Source::Amc(i),
+                t.subject.as_str(),
+                t.trial.as_str(),
+                t.input,
+                t.rel.as_str(),
+            )
+        })
+        .chain(all_bvh.iter().enumerate().map(|(i, b)| {
+            (
+                Source::Bvh(i),
+                b.subject.as_str(),
+                b.trial.as_str(),
+                b.input,
+                b.rel.as_str(),
+            )
+        }))
+        .collect();
+    keyed.sort_by(|a, b| {
+        (id_key(a.1), id_key(a.2), a.3, a.4).cmp(&(id_key(b.1), id_key(b.2), b.3, b.4))
+    });
+    let mut order: Vec<Source> = Vec::with_capacity(keyed.len());
+    let mut last: Option<(&str, &str, String)> = None;
+    for (source, subject, trial, _, _) in &keyed {
+        let file = match *source {
+            Source::Amc(i) => trials[i].amc.display().to_string(),
+            Source::Bvh(i) => all_bvh[i].path.display().to_string(),
+        };
+        if let Some((s, t, first)) = &last
+            && s == subject
+            && t == trial
+        {
+            skipped.push(Skipped {
+                file,
+                reason: format!("trial {subject}_{trial} was already found as {first}"),
+            });
+            continue;
+        }
+        last = Some((subject, trial, file));
+        order.push(*source);
+    }
+    let bvh = all_bvh;
+    if order.is_empty() {
         bail!(
-            "no trials found in {} (expected SUBJECT_TRIAL.amc files next to SUBJECT.asf){}",
+            "no trials found in {} (expected SUBJECT_TRIAL.amc files next to SUBJECT.asf, or .bvh files){}",
             options
                 .inputs
                 .iter()
@@ -220,7 +344,12 @@ pub(super) fn find_trials(options: &BuildOptions) -> Result<FoundTrials> {
                 .join("\n  ")
         );
     }
-    Ok(FoundTrials { trials, skipped })
+    Ok(FoundTrials {
+        trials,
+        bvh,
+        order,
+        skipped,
+    })
 }
 
 #[cfg(test)]

@@ -126,7 +126,7 @@ fn default_provenance(
     let source = if is_cmu {
         cmu::CMU_SOURCE.to_owned()
     } else {
-        "Motion capture read from ASF/AMC files.".to_owned()
+        "Motion capture read from ASF/AMC and BVH files.".to_owned()
     };
     let manifest_sentence = match &report.manifest {
         Some(m) if m.problem_count() == 0 => format!(
@@ -193,6 +193,10 @@ fn notes_after(assembled: &Assembled, report: &BuildReport, inputs: &[PathBuf]) 
             value: format!("{d} of {} trials", assembled.trials.len()),
         });
     }
+    notes.extend(report.bvh_sources.iter().map(|(file, source)| Note {
+        key: format!("source of {file}"),
+        value: source.clone(),
+    }));
     notes.extend(report.skipped.iter().map(|s| Note {
         key: "skipped".into(),
         value: skipped_note(s, inputs),

@@ -7,13 +7,21 @@
 //! 1. **Find trials** ([`discover`]): every `SUBJECT_TRIAL.amc` under the input folders whose
 //!    subject's skeleton `SUBJECT.asf` sits beside it (the CMU layout `subjects/NN/NN.asf` +
 //!    `NN_MM.amc`, or any other with the same rule). Other `.amc` files are skipped with a
-//!    reason. Hidden files and folders are ignored. Trials are taken in sorted order: subjects
-//!    and trials by number (`2` before `10`), then by input folder and path.
+//!    reason. Hidden files and folders are ignored. Every `.bvh` file is a trial too, with its
+//!    own skeleton ([`discover_bvh`]): `SUBJECT_TRIAL.bvh` (letters and digits either side of
+//!    one `_`, as CMU names them) is subject `SUBJECT`, trial `TRIAL`; any other `NAME.bvh` is
+//!    subject `NAME`, trial `01`. Trials of both kinds are taken in one sorted order: subjects
+//!    and trials by number (`2` before `10`), then by input folder and path; a trial id met a
+//!    second time (`10_01.amc` and `10_01.bvh`) is skipped with the reason.
 //! 2. **Read** skeletons and motions on every core (rayon), and **sample** every `stride`-th
 //!    frame of each motion: the 1st, the (1 + stride)-th, ... A broken file is reported and its
-//!    trials skipped (with `strict`, it is an error).
-//! 3. **Check the manifest**, when one is given: every file against its row (size, frames and
-//!    SHA-256).
+//!    trials skipped (with `strict`, it is an error). BVH files are imported by
+//!    [`crate::bvh::import`] with [`BuildOptions::bvh`] (joint map, units, up axis, leading
+//!    T-pose); a dropped T-pose frame is listed in the report, and sampling starts at the first
+//!    frame kept. The `NAME.json` beside `NAME.bvh`, when there is one, gives the trial's texts
+//!    (`description`, `licence`, `attribution`, `source`; all optional).
+//! 3. **Check the manifest**, when one is given: every ASF/AMC file against its row (size,
+//!    frames and SHA-256). BVH files are not checked.
 //! 4. **Assemble** the skeletons, trials and poses of the trials read, in order.
 //! 5. **Metadata**: the texts and build notes stored in the database.
 //! 6. **Database**: build the [`Database`] (forward kinematics, facing, features,
@@ -42,7 +50,7 @@ use reference::ReferenceFiles;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-pub use find::{Skipped, TrialFile, discover};
+pub use find::{BvhFile, Skipped, TrialFile, discover, discover_bvh};
 pub use manifest::ManifestReport;
 pub use options::{BuildOptions, MetaTexts, parse_view_set};
 pub use report::{BuildReport, Timings, every_nth_frame};
@@ -62,9 +70,9 @@ pub fn build_database(options: &BuildOptions) -> Result<(Database, BuildReport)>
     };
     let references = ReferenceFiles::read(options)?;
 
-    let found = find::find_trials(options)?;
-    report.trials_found = found.trials.len();
-    report.skipped = found.skipped;
+    let mut found = find::find_trials(options)?;
+    report.trials_found = found.order.len();
+    report.skipped = std::mem::take(&mut found.skipped);
     report.timings.discover = started.elapsed();
 
     let read_started = Instant::now();
@@ -74,13 +82,15 @@ pub fn build_database(options: &BuildOptions) -> Result<(Database, BuildReport)>
         references.wants_digests(),
         &progress,
     );
+    let bvh_reads = read::read_all_bvh(&found.bvh, options.stride, &options.bvh, &progress);
     report.manifest = references
         .manifest
         .as_ref()
         .map(|m| manifest::check_manifest(m, &found.trials, &reads));
     let assembled = assemble::assemble(
-        &found.trials,
+        &found,
         reads,
+        bvh_reads,
         references.index.as_ref(),
         options,
         &mut report,

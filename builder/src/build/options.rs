@@ -43,6 +43,8 @@ pub struct BuildOptions {
     pub progress: bool,
     /// Frames a second of the AMC files, which do not say (CMU's are 120).
     pub amc_fps: f32,
+    /// How BVH files are imported: joint map, units, up axis, leading T-pose.
+    pub bvh: crate::bvh::ImportOptions,
 }
 
 impl BuildOptions {
@@ -59,6 +61,7 @@ impl BuildOptions {
             texts: MetaTexts::default(),
             progress: false,
             amc_fps: 120.0,
+            bvh: crate::bvh::ImportOptions::default(),
         }
     }
 }

@@ -2,9 +2,10 @@
 //! motion sampled at the stride. A broken file is kept as the reason it is broken; the
 //! [assemble](super::assemble) step turns that into a skipped trial.
 
-use super::find::TrialFile;
+use super::find::{BvhFile, TrialFile};
 use super::progress::Progress;
 use crate::acclaim::{self, AcclaimError, Asf};
+use crate::bvh::{self, BvhError, Converted, ImportOptions};
 use rayon::prelude::*;
 use sha2::{Digest, Sha256};
 use std::collections::HashMap;
@@ -160,4 +161,93 @@ fn read_trial(path: &Path, asf: &Asf, stride: usize, hash: bool) -> TrialRead {
             TrialRead { motion, facts }
         }
     }
+}
+
+/// A BVH file's texts from the `NAME.json` beside it (every field optional).
+#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct BvhTexts {
+    /// The trial's description.
+    #[serde(default)]
+    pub description: String,
+    /// Its licence or usage terms.
+    #[serde(default)]
+    pub licence: String,
+    /// Its attribution line.
+    #[serde(default)]
+    pub attribution: String,
+    /// Where it came from.
+    #[serde(default)]
+    pub source: String,
+}
+
+/// A converted and sampled BVH file, or why not.
+pub(super) struct BvhRead {
+    /// The converted file and its sampled frames, or why it cannot be used (without the file
+    /// name).
+    pub read: Result<(Converted, SampledMotion, BvhTexts), String>,
+}
+
+/// A BVH error without its file name (the report names the file): "line 43: ...".
+fn describe_bvh_error(e: &BvhError) -> String {
+    match e.line {
+        Some(line) => format!("line {line}: {}", e.kind),
+        None => e.kind.to_string(),
+    }
+}
+
+/// Step 2 for BVH files: reads, converts and samples every file (on every core), with its
+/// `NAME.json` when there is one. In the files' order whatever the thread count.
+pub(super) fn read_all_bvh(
+    files: &[BvhFile],
+    stride: u32,
+    options: &ImportOptions,
+    progress: &Progress,
+) -> Vec<BvhRead> {
+    let total: u64 = files.iter().map(|f| f.bytes).sum();
+    let bar = progress.bar(total, "reading BVH files", true);
+    let stride = stride as usize;
+    let reads = files
+        .par_iter()
+        .map(|f| {
+            let read = read_bvh(&f.path, stride, options);
+            bar.inc(f.bytes);
+            BvhRead { read }
+        })
+        .collect();
+    bar.finish_and_clear();
+    reads
+}
+
+fn read_bvh(
+    path: &Path,
+    stride: usize,
+    options: &ImportOptions,
+) -> Result<(Converted, SampledMotion, BvhTexts), String> {
+    let text = bvh::read_text(path).map_err(|e| describe_bvh_error(&e))?;
+    let converted = bvh::import(&text, path, options).map_err(|e| describe_bvh_error(&e))?;
+    let sampled = SampledMotion {
+        frames: converted.frames_in_file,
+        poses: converted
+            .motion
+            .frames()
+            .step_by(stride.max(1))
+            .map(|(n, values)| (n, values.to_vec()))
+            .collect(),
+    };
+    let json = path.with_extension("json");
+    let texts = if json.is_file() {
+        let text = std::fs::read_to_string(&json)
+            .map_err(|e| format!("cannot read {}: {e}", json.display()))?;
+        serde_json::from_str(&text).map_err(|e| {
+            format!(
+                "{}:{}: not the texts of a BVH trial (description, licence, attribution, source): {e}",
+                json.display(),
+                e.line()
+            )
+        })?
+    } else {
+        BvhTexts::default()
+    };
+    Ok((converted, sampled, texts))
 }

@@ -54,6 +54,10 @@ pub struct BuildReport {
     pub described: Option<usize>,
     /// Whether CMU's attribution and terms were stored.
     pub cmu_texts: bool,
+    /// The BVH files whose first frame (a T-pose) was dropped, relative to their input folder.
+    pub lost_first_frame: Vec<String>,
+    /// The `source` texts of the BVH files' `NAME.json`, by file (relative to its input).
+    pub bvh_sources: Vec<(String, String)>,
     /// Warnings that are not about one file (no licence text, ...).
     pub warnings: Vec<String>,
     /// Time per step.
@@ -128,6 +132,16 @@ impl fmt::Display for BuildReport {
                 String::new()
             }
         )?;
+        if !self.lost_first_frame.is_empty() {
+            writeln!(
+                f,
+                "T-pose:   the first frame (a T-pose) dropped from {} BVH files:",
+                self.lost_first_frame.len()
+            )?;
+            for file in &self.lost_first_frame {
+                writeln!(f, "  {file}")?;
+            }
+        }
         if !self.skipped.is_empty() {
             writeln!(f, "skipped:")?;
             for s in &self.skipped {
