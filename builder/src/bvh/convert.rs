@@ -190,11 +190,18 @@ fn rest_positions(bvh: &Bvh) -> Vec<[f64; 3]> {
 /// along it; an error holding the height (file units) when no unit makes it 0.5 to 3 m.
 pub fn detect_units(bvh: &Bvh, map: &JointMap, up: Option<UpAxis>) -> (UpAxis, Result<Units, f64>) {
     let rest = rest_positions(bvh);
-    let at = |name: &str| {
-        bvh.joint_index(name)
-            .and_then(|i| rest.get(i))
-            .copied()
-            .unwrap_or([0.0; 3])
+    let at = |name: &str| match bvh.site(name) {
+        Some((j, site)) => {
+            let p = rest.get(j).copied().unwrap_or([0.0; 3]);
+            let e = bvh
+                .joints
+                .get(j)
+                .and_then(|x| x.end_site)
+                .filter(|_| site)
+                .unwrap_or([0.0; 3]);
+            std::array::from_fn(|k| p[k] + e[k])
+        }
+        None => [0.0; 3],
     };
     let (pelvis, neck) = (
         at(&map.sites[Joint::Pelvis.index()]),
@@ -448,10 +455,9 @@ pub fn convert(
         }
     }
     let joint = |name: &str| bvh.joint_index(name);
-    let site_of = |name: &str| match joint(name) {
-        Some(0) => Ok(JointSite::Root),
-        Some(j) => b
-            .joint_bone
+    let site_of = |name: &str| match bvh.site(name) {
+        Some((0, false)) => Ok(JointSite::Root),
+        Some((j, site)) => if site { &b.site_bone } else { &b.joint_bone }
             .get(j)
             .copied()
             .flatten()
@@ -655,7 +661,13 @@ impl Building {
         head: Option<u16>,
         head_joint: Option<usize>,
     ) {
-        let at = |j: Joint| bvh.joint_index(&map.sites[j.index()]);
+        let at = |j: Joint| bvh.site(&map.sites[j.index()]).map(|(j, _)| j);
+        let site_bones = self.site_bone.clone();
+        let site_bone = |j: Joint| {
+            bvh.site(&map.sites[j.index()])
+                .filter(|(_, site)| *site)
+                .and_then(|(j, _)| site_bones.get(j).copied().flatten())
+        };
         let (Some(pelvis), Some(neck)) = (at(Joint::Pelvis), at(Joint::Neck)) else {
             return;
         };
@@ -701,8 +713,11 @@ impl Building {
             for (k, bone) in upper.into_iter().enumerate() {
                 self.draw(bone, if k == last { 0.05 } else { 0.04 }, side);
             }
+            // A site at an End Site: its bone ends the limb's segment.
+            let (mid_site, end_site) = (site_bone(middle), site_bone(end));
+            self.draw(mid_site, 0.05, side);
             let (back, lower) = self.path(bvh, m, e);
-            for bone in back.into_iter().chain(lower) {
+            for bone in back.into_iter().chain(lower).chain([end_site]) {
                 self.draw(bone, 0.04, side);
             }
             if leg {

@@ -35,8 +35,9 @@
 //!   "left_hip": "L_Hip", "right_hip": "R_Hip"
 //! }
 //! ```
-//! Unknown keys are errors; every joint named must be in the file; one joint cannot carry two
-//! of the ten sites, nor both hips.
+//! `"NAME End Site"` names the End Site of joint `NAME` (a site at the end of a leaf). Unknown
+//! keys are errors; every joint named must be in the file; one joint cannot carry two of the ten
+//! sites, nor both hips.
 
 use super::{Bvh, BvhError, ErrorKind};
 use kamae_core::joints::{JOINT_COUNT, Joint};
@@ -199,7 +200,7 @@ impl JointMap {
     /// The names the map needs that `bvh` lacks.
     pub fn missing_in(&self, bvh: &Bvh) -> Vec<String> {
         self.entries()
-            .filter(|(_, name)| bvh.joint_index(name).is_none())
+            .filter(|(_, name)| bvh.site(name).is_none())
             .map(|(_, name)| name.to_owned())
             .collect()
     }
@@ -264,10 +265,7 @@ impl JointMap {
 pub fn choose_map(bvh: &Bvh, given: Option<&JointMap>) -> Result<JointMap, ErrorKind> {
     if let Some(map) = given {
         map.check()?;
-        if let Some((site, joint)) = map
-            .entries()
-            .find(|(_, name)| bvh.joint_index(name).is_none())
-        {
+        if let Some((site, joint)) = map.entries().find(|(_, name)| bvh.site(name).is_none()) {
             return Err(ErrorKind::UnknownMappedJoint {
                 map: map.name.clone(),
                 site,

@@ -158,6 +158,17 @@ impl Bvh {
         self.joints.iter().position(|j| j.name == name)
     }
 
+    /// What a joint map's entry `name` names: the joint of that name (`(index, false)`), or,
+    /// for `"NAME End Site"`, the End Site of joint `NAME` (`(index of NAME, true)`).
+    pub fn site(&self, name: &str) -> Option<(usize, bool)> {
+        if let Some(j) = self.joint_index(name) {
+            return Some((j, false));
+        }
+        let owner = name.strip_suffix(" End Site")?;
+        let j = self.joint_index(owner)?;
+        self.joints.get(j)?.end_site.map(|_| (j, true))
+    }
+
     /// The joints' children, by joint index, in file order.
     pub fn children(&self) -> Vec<Vec<usize>> {
         let mut children = vec![Vec::new(); self.joints.len()];
