@@ -514,3 +514,86 @@ fn candidate_sites() {
         println!("hips {l}/{r}: facing differs by median {m:.1} deg, p95 {p95:.1} deg");
     }
 }
+
+/// Reads `export` back with `map` (the built-in maps when `None`) and returns the largest
+/// distance of a joint from where the export's forward kinematics put it, and the frames read.
+fn read_back(export: &kamae_core::bvh::BvhExport, map: Option<JointMap>) -> (f32, usize) {
+    let options = ImportOptions {
+        skip_first_frame: SkipFirstFrame::No,
+        joint_map: map,
+        ..ImportOptions::default()
+    };
+    let c = bvh::import(&export.text, Path::new("export.bvh"), &options).unwrap();
+    assert_eq!(c.units, Units::Centimetres);
+    assert_eq!(c.motion.len(), export.joints.len());
+    assert!((c.frame_time as f32 - export.frame_time_s).abs() < 1e-6);
+    let s = &c.skeleton;
+    let mut worst = 0.0f32;
+    for (f, expected) in export.joints.iter().enumerate() {
+        let joints = s.major_joints(&s.pose(c.motion.frame(f).unwrap()));
+        for k in 0..JOINT_COUNT {
+            worst = worst.max(joints[k].distance(expected[k]));
+        }
+    }
+    (worst, export.joints.len())
+}
+
+/// A joint map from an export's own list of sites (`NAME End Site` for a site at an End Site).
+fn map_of(export: &kamae_core::bvh::BvhExport, hips: [&str; 2]) -> JointMap {
+    let name = |k: usize| {
+        let site = &export.sites[k];
+        match site.end {
+            kamae_core::bvh::JointEnd::Head => site.joint.clone(),
+            kamae_core::bvh::JointEnd::Tail => format!("{} End Site", site.joint),
+        }
+    };
+    JointMap {
+        name: "export".into(),
+        sites: std::array::from_fn(name),
+        hips: hips.map(String::from),
+        head: None,
+    }
+}
+
+/// Kamae's own exports read back: every frame's ten joints land where the export's forward
+/// kinematics put them. The build fixtures' trimmed skeletons (no `lowerneck`, `lwrist`, ...)
+/// are read with a map of the export's own sites; the full CMU skeletons of the real data with
+/// the built-in `kamae` map.
+#[test]
+fn kamae_exports_read_back_to_the_same_joints() {
+    let amc = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/build");
+    let mut options = BuildOptions::new(vec![amc]);
+    options.stride = 2;
+    let (db, _) = build_database(&options).unwrap();
+    let mut worst = 0.0f32;
+    let mut frames = 0;
+    for id in [0, db.pose_count() as u32 / 2, db.pose_count() as u32 - 1] {
+        for export in [
+            kamae_core::bvh::export_pose(&db, id, None).unwrap(),
+            kamae_core::bvh::export_clip(&db, id, 0.1).unwrap(),
+        ] {
+            let (w, n) = read_back(&export, Some(map_of(&export, ["lfemur", "rfemur"])));
+            worst = worst.max(w);
+            frames += n;
+        }
+    }
+    assert!(frames > 6);
+    println!(
+        "fixture exports: {frames} frames, worst joint {:.2e} m",
+        worst
+    );
+    assert!(worst < 1e-4, "worst {worst} m");
+    let Some((cmu, _)) = real_data() else {
+        return;
+    };
+    let mut options = BuildOptions::new(vec![cmu.join("subjects/10")]);
+    options.stride = 40;
+    let (db, _) = build_database(&options).unwrap();
+    let mut worst = 0.0f32;
+    for id in (0..db.pose_count() as u32).step_by(7) {
+        let export = kamae_core::bvh::export_clip(&db, id, 0.5).unwrap();
+        worst = worst.max(read_back(&export, None).0);
+    }
+    println!("CMU subject 10 exports: worst joint {:.2e} m", worst);
+    assert!(worst < 1e-4, "CMU subject 10: worst {worst} m");
+}
