@@ -266,3 +266,60 @@ pub fn text_from_bytes(bytes: Vec<u8>, path: &Path) -> Result<String, BvhError> 
 pub fn read_bvh_file(path: &Path) -> Result<Bvh, BvhError> {
     parse_bvh(&read_text(path)?, path)
 }
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+mod tests {
+    use super::*;
+
+    /// Every file of `tests/fixtures/malformed-bvh` must fail to import (built-in maps,
+    /// detected units) with the error kind and at the line `EXPECT.tsv` gives, naming the file.
+    #[test]
+    fn malformed_files_fail_with_the_expected_error_at_the_expected_line() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/malformed-bvh");
+        let expect = std::fs::read_to_string(dir.join("EXPECT.tsv")).unwrap();
+        let mut failures = Vec::new();
+        let mut count = 0;
+        for row in expect
+            .lines()
+            .filter(|l| !l.starts_with('#') && !l.is_empty())
+        {
+            let cells: Vec<&str> = row.split('\t').collect();
+            let (file, kind, line) = (cells[0], cells[1], cells[2]);
+            let line: Option<usize> = line.parse().ok();
+            let path = dir.join(file);
+            let result =
+                read_text(&path).and_then(|text| import(&text, &path, &ImportOptions::default()));
+            count += 1;
+            match result {
+                Ok(_) => failures.push(format!("{file}: imported without error")),
+                Err(e) => {
+                    let got = format!("{:?}", e.kind);
+                    let got = got.split(['(', ' ', '{']).next().unwrap();
+                    if got != kind || e.line != line || e.path != path {
+                        failures.push(format!("{file}: expected {kind} at {line:?}, got {e}"));
+                    }
+                }
+            }
+        }
+        assert!(count >= 25, "{count} malformed files");
+        let files = std::fs::read_dir(&dir).unwrap().count() - 1;
+        assert_eq!(files, count, "every file is listed in EXPECT.tsv");
+        assert!(failures.is_empty(), "\n{}", failures.join("\n"));
+    }
+
+    #[test]
+    fn errors_display_file_and_line() {
+        let e = BvhError::new(Path::new("a/b.bvh"), Some(7), ErrorKind::Unbalanced);
+        assert_eq!(
+            e.to_string(),
+            "a/b.bvh:7: `}` with no joint open: the braces are unbalanced"
+        );
+        let e = read_bvh_file(Path::new("no/such/file.bvh")).unwrap_err();
+        assert_eq!(e.line, None);
+        assert!(
+            e.to_string().starts_with("no/such/file.bvh: cannot read"),
+            "{e}"
+        );
+    }
+}
