@@ -15,6 +15,10 @@ use std::path::Path;
 use std::sync::OnceLock;
 
 const MINI_ASF: &str = include_str!("../../builder/tests/fixtures/mini.asf");
+const DAZ_BVH: &str = include_str!("../../builder/tests/fixtures/bvh/daz.bvh");
+const CMU_BVH: &str = include_str!("../../builder/tests/fixtures/bvh/cmu.bvh");
+const MIXAMO_BVH: &str = include_str!("../../builder/tests/fixtures/bvh/mixamo.bvh");
+const KAMAE_BVH: &str = include_str!("../../builder/tests/fixtures/bvh/kamae.bvh");
 const MINI_AMC: &str = include_str!("../../builder/tests/fixtures/mini.amc");
 const SUBJECT_07_ASF: &str = include_str!("../../builder/tests/fixtures/build/subjects/07/07.asf");
 const SUBJECT_07_AMC: &str =
@@ -138,6 +142,22 @@ fn junk() -> impl Strategy<Value = String> {
     ]
 }
 
+/// Tokens of BVH files, for mangling them.
+fn bvh_junk() -> impl Strategy<Value = String> {
+    prop_oneof![
+        junk(),
+        Just("{".to_owned()),
+        Just("}".to_owned()),
+        Just("End Site".to_owned()),
+        Just("JOINT Hips".to_owned()),
+        Just("CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation".to_owned()),
+        Just("OFFSET 0 0".to_owned()),
+        Just("Frames: 4294967296".to_owned()),
+        Just("Frame Time: 0".to_owned()),
+        Just("MOTION".to_owned()),
+    ]
+}
+
 /// Cases per property: 400, or `PROPTEST_CASES` (for long runs; see RELIABILITY.md).
 fn cases() -> u32 {
     std::env::var("PROPTEST_CASES")
@@ -205,6 +225,32 @@ proptest! {
                 prop_assert!(m.frame_numbers().windows(2).all(|w| w[0] < w[1]));
             }
             Err(e) => prop_assert!(e.line.is_some(), "{}", e),
+        }
+    }
+
+    #[test]
+    fn arbitrary_text_never_panics_the_bvh_import(text in any::<String>()) {
+        let _ = kamae_builder::bvh::import(&text, Path::new("x.bvh"), &Default::default());
+    }
+
+    #[test]
+    fn mangled_bvh_files_import_to_valid_skeletons_and_finite_motions_or_fail(
+        edits in proptest::collection::vec((any::<usize>(), any::<u8>(), bvh_junk()), 1..5),
+        which in 0usize..4,
+    ) {
+        let base = [DAZ_BVH, CMU_BVH, MIXAMO_BVH, KAMAE_BVH][which];
+        let text = mangled(base, &edits);
+        match kamae_builder::bvh::import(&text, Path::new("m.bvh"), &Default::default()) {
+            Ok(c) => {
+                let s = &c.skeleton;
+                prop_assert_eq!(s.validate(), Ok(()));
+                prop_assert_eq!(c.motion.channel_count(), s.channel_count());
+                prop_assert!(c.motion.values().iter().all(|v| v.is_finite()));
+                for (_, values) in c.motion.frames() {
+                    let _ = s.major_joints(&s.pose(values));
+                }
+            }
+            Err(e) => prop_assert!(!e.to_string().is_empty()),
         }
     }
 
