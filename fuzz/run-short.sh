@@ -17,7 +17,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds=${KAMAE_FUZZ_SECONDS:-30}
-targets=(asf amc database query_line)
+targets=(asf amc bvh database query_line)
 target_dir_args=(--target-dir "${KAMAE_FUZZ_TARGET_DIR:-fuzz/target/short}")
 
 if ! cargo fuzz --version >/dev/null 2>&1; then
