@@ -387,5 +387,6 @@ fn parse_throughput() {
 
 // The command line and build tests (written by the build helper) live in tests/cli/mod.rs,
 // included here so that the crate keeps one integration test binary.
+mod bvh;
 mod cli;
 mod query_fk;

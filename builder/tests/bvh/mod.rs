@@ -8,10 +8,9 @@
 //! missing it says so loudly on stderr and passes, except under `CI=true`, where it fails.
 //!
 //! Print the tables of EVALUATION.md ("BVH import"):
-//! `cargo test -p kamae-builder --test bvh -- --nocapture cross_check` and, for the candidate
-//! sites, `cargo test -p kamae-builder --test bvh -- --ignored --nocapture candidate`.
-
-#![allow(clippy::unwrap_used, clippy::expect_used)]
+//! `cargo test -p kamae-builder --test builder -- --nocapture bvh::cross_check` and, for the
+//! candidate sites, `cargo test -p kamae-builder --test builder -- --ignored --nocapture
+//! bvh::candidate`.
 
 use glam::{DMat3, DQuat, DVec3};
 use kamae_builder::acclaim::{read_amc, read_asf};
