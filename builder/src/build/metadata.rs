@@ -123,10 +123,20 @@ fn default_provenance(
     assembled: &Assembled,
     report: &BuildReport,
 ) -> String {
-    let source = if is_cmu {
-        cmu::CMU_SOURCE.to_owned()
-    } else {
-        "Motion capture read from ASF/AMC and BVH files.".to_owned()
+    use kamae_core::db::SourceFormat;
+    let has = |format: SourceFormat| assembled.trials.iter().any(|t| t.source == format);
+    let formats = match (has(SourceFormat::Amc), has(SourceFormat::Bvh)) {
+        (true, true) => "ASF/AMC and BVH",
+        (false, true) => "BVH",
+        _ => "ASF/AMC",
+    };
+    let source = match (is_cmu, formats) {
+        (true, "ASF/AMC") => cmu::CMU_SOURCE.to_owned(),
+        (true, _) => format!(
+            "Motion capture from the CMU Graphics Lab Motion Capture Database \
+             (http://mocap.cs.cmu.edu), read from {formats} files."
+        ),
+        (false, _) => format!("Motion capture read from {formats} files."),
     };
     let manifest_sentence = match &report.manifest {
         Some(m) if m.problem_count() == 0 => format!(
