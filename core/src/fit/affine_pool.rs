@@ -38,6 +38,76 @@ pub fn affine_pool(
     affine_pool_with_kernel(db, sketch, query, n, exclude, AffineKernel::detect())
 }
 
+/// Poses looked at in residual order, per result still wanted, when [`affine_fill`] looks for
+/// more distinct poses: enough for a library of every frame, where one moment of a trial is
+/// some 60 neighbouring poses and a still pose repeats across trials.
+const FILL_POSES_PER_RESULT: usize = 256;
+
+/// Candidates to fill a short result list: poses in affine-residual order, skipping `exclude`
+/// (the candidates already fitted) and every pose near-identical (by the diversity rule of
+/// `options`) to one of `kept` (the results so far) or to one taken before it, until `want`
+/// are taken or `want * FILL_POSES_PER_RESULT` poses were looked at. On a library of every
+/// frame the best poses by residual are mostly neighbouring frames of a few trials, which
+/// diversity collapses into one result each; this is what lets a search return the `k`
+/// results it asks for. Empty where the affine pool is (fewer than [`AFFINE_MIN_JOINTS`]
+/// joints, a degenerate sketch).
+pub(super) fn affine_fill(
+    db: &Database,
+    sketch: &Sketch,
+    query: &Query,
+    exclude: &[u32],
+    kept: &[u32],
+    want: usize,
+    options: &super::RerankOptions,
+) -> Vec<Hit> {
+    if want == 0 {
+        return Vec::new();
+    }
+    let Some(placed) = affine_placed(sketch) else {
+        return Vec::new();
+    };
+    let mut residuals = RESIDUALS.with(|r| r.take());
+    affine_residuals_into(
+        db,
+        &CentredSketch::of(&placed),
+        AffineKernel::detect(),
+        &mut residuals,
+    );
+    for &p in exclude {
+        if let Some(r) = residuals.get_mut(p as usize) {
+            *r = f32::INFINITY;
+        }
+    }
+    let mut ranked: Vec<(f32, u32)> = residuals
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| r.is_finite())
+        .map(|(p, &r)| (r, p as u32))
+        .collect();
+    RESIDUALS.with(|r| r.set(residuals));
+    let by_residual = |a: &(f32, u32), b: &(f32, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+    let look = want.saturating_mul(FILL_POSES_PER_RESULT);
+    if ranked.len() > look {
+        ranked.select_nth_unstable_by(look, by_residual);
+        ranked.truncate(look);
+    }
+    ranked.sort_by(by_residual);
+    let mut set = super::pose_distance::Distinct::new(db, options);
+    for &p in kept {
+        set.admit(p);
+    }
+    let mut taken = Vec::with_capacity(want);
+    for &(r, p) in &ranked {
+        if taken.len() >= want {
+            break;
+        }
+        if set.admit(p) {
+            taken.push((r, p));
+        }
+    }
+    best_views(db, query, taken)
+}
+
 /// The affine kernel's view of a sketch: the columns of its placed joints.
 fn affine_sketch<'a>(columns: &'a JointColumns, centred: &CentredSketch) -> AffineSketch<'a> {
     let mut placed_columns: [[&[i16]; 3]; JOINT_COUNT] = [[&[]; 3]; JOINT_COUNT];
@@ -123,6 +193,18 @@ pub fn affine_pool_with_kernel(
     exclude: &[Hit],
     kernel: AffineKernel,
 ) -> Vec<Hit> {
+    pool(db, sketch, query, n, exclude, kernel)
+}
+
+/// The affine pool with a given kernel.
+fn pool(
+    db: &Database,
+    sketch: &Sketch,
+    query: &Query,
+    n: usize,
+    exclude: &[Hit],
+    kernel: AffineKernel,
+) -> Vec<Hit> {
     if n == 0 {
         return Vec::new();
     }
@@ -176,12 +258,19 @@ pub fn affine_pool_with_kernel(
         // The sample misjudged the spread (or many of the best were excluded): take them all.
         ranked = collect(f32::INFINITY);
     }
+    let by_residual = |a: &(f32, u32), b: &(f32, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
     if ranked.len() > n {
-        ranked.select_nth_unstable_by(n, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        ranked.select_nth_unstable_by(n, by_residual);
         ranked.truncate(n);
     }
+    ranked.sort_by(by_residual);
     RESIDUALS.with(|r| r.set(residuals));
-    ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    best_views(db, query, ranked)
+}
+
+/// Hits for poses `ranked` (residual, pose), in that order: each at its best stored view for
+/// `query`.
+fn best_views(db: &Database, query: &Query, ranked: Vec<(f32, u32)>) -> Vec<Hit> {
     let index = db.index();
     // Each pose's stored views scored on both cores.
     use rayon::prelude::*;

@@ -67,13 +67,87 @@ fn facing_turn(a: &[Vec3; JOINT_COUNT], b: &[Vec3; JOINT_COUNT]) -> (f32, impl F
     })
 }
 
+/// A growing set of poses no two of which are near-identical by the diversity rule (the same
+/// moment of a trial, or closer than `min_pose_distance`), grown in some order before any
+/// pose is fitted: how the fill ([`super::affine_pool::affine_fill`]) picks poses that can
+/// become results of their own.
+pub(super) struct Distinct<'a> {
+    db: &'a Database,
+    min_frame_gap: u32,
+    min_pose_distance: f32,
+    kept: Vec<u32>,
+    /// The frames kept of each trial (by the trial's address in the database).
+    frames_of_trial: std::collections::HashMap<usize, Vec<u32>>,
+}
+
+impl<'a> Distinct<'a> {
+    /// An empty set with `options`' diversity rule.
+    pub(super) fn new(db: &'a Database, options: &RerankOptions) -> Distinct<'a> {
+        Distinct {
+            db,
+            min_frame_gap: options.min_frame_gap,
+            min_pose_distance: options.min_pose_distance,
+            kept: Vec::new(),
+            frames_of_trial: std::collections::HashMap::new(),
+        }
+    }
+
+    /// Adds `pose` when it is not near-identical to any pose of the set (by the rule of
+    /// [`diversify`], the set's pose first); returns whether it was added.
+    pub(super) fn admit(&mut self, pose: u32) -> bool {
+        let Some(p) = self.db.pose(pose) else {
+            return false;
+        };
+        // A trial is known by its place in the database (as `diversify` compares them).
+        let trial = std::ptr::from_ref(p.trial) as usize;
+        if let Some(frames) = self.frames_of_trial.get(&trial)
+            && frames
+                .iter()
+                .any(|&f| f.abs_diff(p.frame) < self.min_frame_gap)
+        {
+            return false;
+        }
+        if self.kept.contains(&pose) {
+            return false;
+        }
+        if self.min_pose_distance > 0.0
+            && self.kept.iter().any(|&k| {
+                self.db.pose(k).is_some_and(|other| {
+                    pose_distance_below(other.joints, p.joints, self.min_pose_distance)
+                })
+            })
+        {
+            return false;
+        }
+        self.kept.push(pose);
+        self.frames_of_trial.entry(trial).or_default().push(p.frame);
+        true
+    }
+}
+
 /// The best `options.k` of fitted candidates (best first) such that no two are near-identical.
 pub(super) fn diversify(
     db: &Database,
     fitted: Vec<FittedHit>,
     options: &RerankOptions,
 ) -> Vec<FittedHit> {
-    let mut kept: Vec<FittedHit> = Vec::with_capacity(options.k.min(fitted.len()));
+    diversify_onto(
+        db,
+        Vec::with_capacity(options.k.min(fitted.len())),
+        fitted,
+        options,
+    )
+}
+
+/// [`diversify`] after the results `kept`: appends candidates of `fitted` (best first) that
+/// are near-identical to none of `kept` or of those appended before them, up to `options.k`
+/// results in all.
+pub(super) fn diversify_onto(
+    db: &Database,
+    mut kept: Vec<FittedHit>,
+    fitted: Vec<FittedHit>,
+    options: &RerankOptions,
+) -> Vec<FittedHit> {
     for candidate in fitted {
         if kept.len() >= options.k {
             break;

@@ -1,8 +1,8 @@
 //! Re-ranking: the bit search's candidates and the affine pool's screened and fitted, ordered
 //! by fit error and kept diverse; and the product's whole retrieval, [`search_and_rerank`].
 
-use super::affine_pool::affine_pool;
-use super::pose_distance::diversify;
+use super::affine_pool::{affine_fill, affine_pool};
+use super::pose_distance::{diversify, diversify_onto};
 use super::view_fit::{CentredSketch, fit_placed, placed_of, screen_axes};
 use super::{FittedHit, RerankOptions};
 use crate::db::Database;
@@ -158,7 +158,33 @@ fn search_and_rerank_in_pool(
         // Stable: on equal errors the sketch as drawn comes first.
         fitted.sort_by(|a, b| a.fit.error.total_cmp(&b.fit.error));
     }
-    (result, diversify(db, fitted, options))
+    let candidates: Vec<u32> = fitted.iter().map(|f| f.hit.pose).collect();
+    let mut ranked = diversify(db, fitted, options);
+    if ranked.len() < options.k && options.affine > 0 {
+        ranked = fill(db, sketch, &query, &candidates, ranked, options);
+    }
+    (result, ranked)
+}
+
+/// Fills a result list that diversity left short of `options.k` (the candidates were mostly
+/// near-identical: neighbouring frames, poses held still) with further distinct poses from the
+/// affine ranking ([`affine_fill`]), fitted and appended after the results already ranked,
+/// best first among themselves. The results already ranked never move, so a search whose
+/// candidates give `k` distinct results is exactly what it was without the fill.
+fn fill(
+    db: &Database,
+    sketch: &Sketch,
+    query: &Query,
+    candidates: &[u32],
+    ranked: Vec<FittedHit>,
+    options: &RerankOptions,
+) -> Vec<FittedHit> {
+    let kept: Vec<u32> = ranked.iter().map(|f| f.hit.pose).collect();
+    // Twice the shortfall: a few of the new poses lose to each other once fitted.
+    let want = 2 * (options.k - ranked.len());
+    let more = affine_fill(db, sketch, query, candidates, &kept, want, options);
+    let fitted = fit_candidates(db, sketch, &[], &more, options, false);
+    diversify_onto(db, ranked, fitted, options)
 }
 
 #[cfg(test)]
@@ -197,6 +223,65 @@ mod tests {
         for pair in ranked.windows(2) {
             assert!(pair[0].fit.error <= pair[1].fit.error);
         }
+    }
+
+    /// `groups` random poses, each held still for 40 frames of one trial: a library of every
+    /// frame in miniature, where each moment is 40 identical poses.
+    fn held_poses(groups: usize) -> Database {
+        let base = random_database(groups, 4);
+        let stored = base.stored();
+        let poses: Vec<crate::db::NewPose> = (0..groups * 40)
+            .map(|i| crate::db::NewPose {
+                trial: 0,
+                frame: i as u32 + 1,
+                channels: base.channels((i / 40) as u32).unwrap_or_default(),
+            })
+            .collect();
+        Database::new(
+            stored.meta.clone(),
+            stored.views.clone(),
+            stored.skeletons.clone(),
+            stored.trials.clone(),
+            &poses,
+            None,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn as_many_results_as_asked_for_from_a_library_of_held_poses() {
+        let db = held_poses(30);
+        let truth = View::new(40.0, 10.0);
+        let sketch = traced_in_pixels(&db, 5 * 40 + 7, &truth);
+        let options = RerankOptions::default();
+        let (result, ranked) = search_and_rerank(
+            &db,
+            &sketch,
+            &crate::QueryOptions::default(),
+            &options,
+            false,
+        );
+        assert_eq!(ranked.len(), options.k, "{} results", ranked.len());
+        // The bit search's 50 candidates alone cover only a few moments.
+        let bit_only = rerank(&db, &sketch, &result.hits, &options);
+        assert!(bit_only.len() < options.k / 2, "{} results", bit_only.len());
+        // The drawn pose still comes first, and no two results are the same moment.
+        assert_eq!(ranked[0].hit.pose / 40, 5);
+        let mut moments: Vec<u32> = ranked.iter().map(|h| h.hit.pose / 40).collect();
+        moments.sort_unstable();
+        moments.dedup();
+        assert_eq!(moments.len(), ranked.len());
+        // A library of fewer distinct poses than asked for gives all of them.
+        let db = held_poses(12);
+        let sketch = traced_in_pixels(&db, 3 * 40, &truth);
+        let (_, ranked) = search_and_rerank(
+            &db,
+            &sketch,
+            &crate::QueryOptions::default(),
+            &options,
+            false,
+        );
+        assert_eq!(ranked.len(), 12);
     }
 
     #[test]
