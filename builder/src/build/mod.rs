@@ -44,6 +44,7 @@ mod report;
 
 use anyhow::{Context, Result, bail};
 use kamae_core::Database;
+use kamae_core::display::thousands;
 use metadata::MetaTemplate;
 use progress::Progress;
 use reference::ReferenceFiles;
@@ -54,6 +55,49 @@ pub use find::{BvhFile, Skipped, TrialFile, discover, discover_bvh};
 pub use manifest::ManifestReport;
 pub use options::{BuildOptions, MetaTexts, parse_view_set};
 pub use report::{BuildReport, Timings, every_nth_frame};
+
+/// Fails, before the database is made (its forward kinematics and features are most of a
+/// build), when the sampled poses would have more features than a database may hold
+/// ([`kamae_core::db::MAX_FEATURES`]), naming the count and the smallest stride that fits.
+fn check_feature_count(assembled: &assemble::Assembled, options: &BuildOptions) -> Result<()> {
+    let views = options.views.len() as u64;
+    let features = assembled.poses.len() as u64 * views;
+    let max = kamae_core::db::MAX_FEATURES;
+    if features <= max {
+        return Ok(());
+    }
+    // Poses at stride s: frames 1, 1 + s, ... of every trial (an upper bound for BVH files
+    // that lose a T-pose frame).
+    let poses_at = |stride: u64| -> u64 {
+        assembled
+            .trials
+            .iter()
+            .map(|t| u64::from(t.frame_count).div_ceil(stride))
+            .sum()
+    };
+    // Past the longest trial every trial gives one pose: no larger stride can fit better.
+    let longest = assembled
+        .trials
+        .iter()
+        .map(|t| u64::from(t.frame_count))
+        .max()
+        .unwrap_or(0);
+    let fits =
+        (u64::from(options.stride) + 1..=longest.max(1)).find(|&s| poses_at(s) * views <= max);
+    let advice = match fits {
+        Some(s) => format!(
+            "; --stride {s} is the densest sampling that fits ({} poses)",
+            thousands(poses_at(s))
+        ),
+        None => String::new(),
+    };
+    bail!(
+        "{} poses x {views} views = {} features is more than a database may hold ({}){advice}",
+        thousands(assembled.poses.len() as u64),
+        thousands(features),
+        thousands(max)
+    )
+}
 
 /// Builds the database described by `options`, and the summary of what was done.
 pub fn build_database(options: &BuildOptions) -> Result<(Database, BuildReport)> {
@@ -97,6 +141,7 @@ pub fn build_database(options: &BuildOptions) -> Result<(Database, BuildReport)>
     )?;
     report.timings.read = read_started.elapsed();
     assemble::check_usable(&report, options.strict)?;
+    check_feature_count(&assembled, options)?;
 
     let meta = MetaTemplate::new(options, &references, &assembled, &mut report);
     let db = database::build_and_dedup(options, &meta, assembled, &progress, &mut report)?;
@@ -136,4 +181,52 @@ pub fn build_to_file(options: &BuildOptions, output: &Path) -> Result<(BuildRepo
     spinner.finish_and_clear();
     report.timings.total += started.elapsed();
     Ok((report, removed))
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+mod tests {
+    use super::*;
+    use kamae_core::ViewSet;
+    use kamae_core::db::{NewPose, Trial};
+
+    /// Ten trials of 4,000 frames sampled at every frame.
+    fn assembled() -> assemble::Assembled {
+        assemble::Assembled {
+            skeletons: Vec::new(),
+            trials: vec![
+                Trial {
+                    frame_count: 4000,
+                    ..Trial::default()
+                };
+                10
+            ],
+            poses: vec![
+                NewPose {
+                    trial: 0,
+                    frame: 1,
+                    channels: Vec::new(),
+                };
+                40_000
+            ],
+            subject_count: 1,
+        }
+    }
+
+    #[test]
+    fn too_many_features_fail_before_the_database_with_the_stride_that_fits() {
+        let mut options = BuildOptions::new(vec![PathBuf::from("in")]);
+        options.stride = 1;
+        // 40,000 poses x 1,080 views = 43,200,000 features: over 2^25 = 33,554,432.
+        options.views = ViewSet::grid(360, &[0.0, 30.0, -30.0]);
+        let error = check_feature_count(&assembled(), &options).unwrap_err().to_string();
+        assert_eq!(
+            error,
+            "40,000 poses x 1080 views = 43,200,000 features is more than a database may hold \
+             (33,554,432); --stride 2 is the densest sampling that fits (20,000 poses)"
+        );
+        // The paper's 24 views fit at every frame.
+        options.views = ViewSet::paper();
+        assert!(check_feature_count(&assembled(), &options).is_ok());
+    }
 }
