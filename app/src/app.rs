@@ -221,6 +221,8 @@ impl KamaeApp {
             }
             Action::SavePng(path) => self.save_png(&path),
             Action::SaveJson(path) => self.save_json(&path),
+            Action::SaveBvh(path) => self.save_bvh(&path, false),
+            Action::SaveBvhClip(path) => self.save_bvh(&path, true),
         }
     }
 
@@ -240,6 +242,10 @@ impl KamaeApp {
             (DialogPurpose::SavePng, Some(pose)) => Some(export::export_file_name(db, pose, "png")),
             (DialogPurpose::SaveJson, Some(pose)) => {
                 Some(export::export_file_name(db, pose, "json"))
+            }
+            (DialogPurpose::SaveBvh, Some(pose)) => Some(export::export_file_name(db, pose, "bvh")),
+            (DialogPurpose::SaveBvhClip, Some(pose)) => {
+                Some(export::clip_file_name(db, pose, self.settings.clip_seconds))
             }
             _ => None,
         };
@@ -292,6 +298,30 @@ impl KamaeApp {
         match json.and_then(|bytes| export::write_file(path, &bytes)) {
             Ok(()) => self.notice(Notice::info(format!("Saved {}.", path.display()))),
             Err(e) => self.notice(Notice::error(format!("Could not save the joints: {e}"))),
+        }
+    }
+
+    /// Saves the pose as shown as a one-frame BVH file, or with `clip` the motion around the
+    /// selected pose ([`crate::persist::Settings::clip_seconds`] either side), as captured.
+    fn save_bvh(&mut self, path: &Path, clip: bool) {
+        let db = self.library.database();
+        let export = match self.viewer.shown.as_ref() {
+            None => Err("no pose is selected".to_owned()),
+            Some(v) if clip => kamae_core::bvh::export_clip(db, v.pose, self.settings.clip_seconds)
+                .map_err(|e| format!("{}: {e}", path.display())),
+            Some(v) => export::pose_bvh(db, v).map_err(|e| format!("{}: {e}", path.display())),
+        };
+        let written = export.and_then(|bvh| {
+            export::write_file(path, bvh.text.as_bytes()).map(|()| bvh.joints.len())
+        });
+        match written {
+            Ok(frames) if clip => self.notice(Notice::info(format!(
+                "Saved {} ({frames} {}, as captured).",
+                path.display(),
+                if frames == 1 { "frame" } else { "frames" }
+            ))),
+            Ok(_) => self.notice(Notice::info(format!("Saved {}.", path.display()))),
+            Err(e) => self.notice(Notice::error(format!("Could not save the BVH file: {e}"))),
         }
     }
 

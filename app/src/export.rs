@@ -1,5 +1,8 @@
-//! Exports: a pose's joints as JSON, and files written atomically.
+//! Exports: a pose's joints as JSON, the pose as shown or the motion around it as BVH
+//! ([`kamae_core::bvh`]), and files written atomically.
 
+use crate::viewer::Viewer;
+use kamae_core::bvh::{BvhError, BvhExport};
 use kamae_core::refine::RefinedPose;
 use kamae_core::{Database, Joint};
 use serde_json::{Map, Value, json};
@@ -37,6 +40,21 @@ pub fn pose_json(db: &Database, pose: u32, refined: Option<&RefinedPose>) -> Opt
         })),
         "joints": Value::Object(joints),
     }))
+}
+
+/// The 3D view's pose as a one-frame BVH file, placed as it is shown (pelvis at the origin,
+/// facing +z): the refined pose when it is shown refined, else the captured pose.
+pub fn pose_bvh(db: &Database, viewer: &Viewer) -> Result<BvhExport, BvhError> {
+    let channels = viewer.refined().map(|r| r.channels.as_slice());
+    kamae_core::bvh::export_pose(db, viewer.pose, channels)
+}
+
+/// A file name for a BVH clip of `seconds` either side of a pose:
+/// `kamae-<subject>_<trial>-f<frame>-clip<seconds>s.bvh`.
+pub fn clip_file_name(db: &Database, pose: u32, seconds: f32) -> String {
+    let name = export_file_name(db, pose, "bvh");
+    let stem = name.strip_suffix(".bvh").unwrap_or(&name);
+    format!("{stem}-clip{seconds}s.bvh")
 }
 
 /// Writes `bytes` to `path` atomically (a temporary file, then a rename).
@@ -107,5 +125,9 @@ mod tests {
         assert_eq!(x(&v), round(joints[Joint::LeftWrist.index()].x));
         assert_eq!(v["refined"]["max_change_deg"], json!(14.0));
         assert!(export_file_name(&db, 0, "png").ends_with(".png"));
+        assert_eq!(
+            clip_file_name(&db, 0, 2.0),
+            export_file_name(&db, 0, "bvh").replace(".bvh", "-clip2s.bvh")
+        );
     }
 }

@@ -18,7 +18,7 @@
 //! * [`template`]: the template figure that shows and chooses the next joint.
 //! * [`thumbs`]: result thumbnails rendered on a worker thread and cached.
 //! * [`viewer`]: the 3D view of a selected result, and its exports.
-//! * [`export`]: pose JSON and atomic file writes.
+//! * [`export`]: pose JSON, BVH of the pose as shown, and atomic file writes.
 //! * [`file_dialog`]: a pure-egui file dialog (no portal needed).
 //! * [`reference`](mod@reference): reference images decoded with limits and downscaled.
 //! * [`persist`]: the sketch and settings kept between runs.

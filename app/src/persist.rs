@@ -98,6 +98,8 @@ pub struct Settings {
     pub show_sketch_in_3d: bool,
     /// Long side of exported PNGs, pixels.
     pub export_side_px: u32,
+    /// Seconds either side of the selected pose that a BVH clip holds.
+    pub clip_seconds: f32,
     /// The folder the file dialog opened last.
     pub last_folder: Option<PathBuf>,
 }
@@ -113,9 +115,15 @@ impl Default for Settings {
             show_match_on_sketch: true,
             show_sketch_in_3d: false,
             export_side_px: 1024,
+            clip_seconds: 2.0,
             last_folder: None,
         }
     }
+}
+
+impl Settings {
+    /// Most seconds either side a clip spans ([`Settings::clip_seconds`]).
+    pub const MAX_CLIP_SECONDS: f32 = 10.0;
 }
 
 /// The state file's content.
@@ -171,6 +179,7 @@ impl PersistedState {
             ),
             canvas_pan: s.canvas_pan.map(|v| finite_or(v, 0.0).clamp(-1e5, 1e5)),
             export_side_px: s.export_side_px.clamp(16, kamae_core::render::MAX_SIDE_PX),
+            clip_seconds: finite_or(s.clip_seconds, 2.0).clamp(0.0, Settings::MAX_CLIP_SECONDS),
             ..s.clone()
         }
     }
@@ -365,7 +374,7 @@ mod tests {
         // Out-of-range values are clamped, unknown fields ignored, missing ones defaulted.
         std::fs::write(
             &path,
-            br#"{"version": 1, "extra": true, "settings": {"reference_opacity": 7.0, "search": {"result_count": 0}}}"#,
+            br#"{"version": 1, "extra": true, "settings": {"reference_opacity": 7.0, "clip_seconds": -3.0, "search": {"result_count": 0}}}"#,
         )
         .unwrap();
         let LoadedState::Loaded(state) = load_state(&path) else {
@@ -373,6 +382,7 @@ mod tests {
         };
         assert_eq!(state.settings().reference_opacity, 1.0);
         assert_eq!(state.settings().search.result_count, 1);
+        assert_eq!(state.settings().clip_seconds, 0.0);
         assert_eq!(state.sketch(), [None; JOINT_COUNT]);
         std::fs::remove_dir_all(&dir).unwrap();
     }

@@ -413,6 +413,9 @@ fn every_control_has_an_accessible_label_and_a_large_target() {
         "Save joints as JSON…",
         "1024",
         "4096",
+        "Save pose as BVH…",
+        "2 s",
+        "Save clip as BVH…",
     ] {
         harness.get_by_label(label);
     }
@@ -1939,6 +1942,158 @@ fn the_selected_result_follows_the_drawing_after_the_search_stops_ranking_it() {
         Some(refinement),
         "refined against the newest sketch"
     );
+}
+
+/// The BVH files in `dir`.
+fn bvh_files(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
+    let mut files: Vec<_> = std::fs::read_dir(dir)
+        .expect("listing")
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|e| e == "bvh"))
+        .collect();
+    files.sort();
+    files
+}
+
+/// A BVH file's frame count, after checking that it has a hierarchy, a root and a motion of
+/// as many lines as it says, each with as many numbers as the hierarchy has channels.
+fn bvh_frames(text: &str) -> usize {
+    assert!(text.starts_with("HIERARCHY\nROOT "), "{}", &text[..40]);
+    let (hierarchy, motion) = text.split_once("\nMOTION\n").expect("a MOTION section");
+    let channels: usize = hierarchy
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("CHANNELS "))
+        .map(|l| {
+            l.split_whitespace()
+                .next()
+                .and_then(|n| n.parse::<usize>().ok())
+        })
+        .map(|n| n.expect("a channel count"))
+        .sum();
+    let mut lines = motion.lines();
+    let frames: usize = lines
+        .next()
+        .and_then(|l| l.strip_prefix("Frames: "))
+        .and_then(|n| n.trim().parse().ok())
+        .expect("Frames:");
+    let frame_time: f64 = lines
+        .next()
+        .and_then(|l| l.strip_prefix("Frame Time: "))
+        .and_then(|n| n.trim().parse().ok())
+        .expect("Frame Time:");
+    assert!(frame_time > 0.0);
+    let rows: Vec<&str> = lines.filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(rows.len(), frames);
+    for row in rows {
+        let values: Vec<f64> = row
+            .split_whitespace()
+            .map(|v| v.parse().expect("a number"))
+            .collect();
+        assert_eq!(values.len(), channels);
+        assert!(values.iter().all(|v| v.is_finite()));
+    }
+    frames
+}
+
+/// Opens the Export menu and saves through `item` and the file dialog's "Save".
+fn export_through_dialog(harness: &mut Harness<'_, KamaeApp>, item: &str) {
+    harness.get_by_label("Export").click();
+    harness.run_ok();
+    harness.get_by_label(item).click();
+    harness.run_ok();
+    harness.get_by_label("Save").click();
+    settle(harness);
+}
+
+#[test]
+fn bvh_exports_write_the_pose_as_shown_and_the_clip_as_captured() {
+    let dir = temp_dir("export-bvh");
+    let mut harness = harness();
+    harness.state_mut().settings.last_folder = Some(dir.clone());
+    harness.run_ok();
+    place_figure(&mut harness);
+    settle(&mut harness);
+    harness.get_by_label_contains("Result 1: score").click();
+    settle(&mut harness);
+    let viewer = harness.state().viewer.shown.clone().expect("open");
+    let pose = viewer.pose;
+    let refined = viewer.refined().expect("shown refined").clone();
+    let db = default_db();
+
+    // The pose as shown: refined, one frame, the file the core writes for the refined channels.
+    export_through_dialog(&mut harness, "Save pose as BVH…");
+    let files = bvh_files(&dir);
+    assert_eq!(files.len(), 1, "{files:?}");
+    assert_eq!(
+        files[0].file_name().and_then(|n| n.to_str()),
+        Some(kamae_app::export::export_file_name(&db, pose, "bvh").as_str())
+    );
+    let text = std::fs::read_to_string(&files[0]).expect("read");
+    assert_eq!(bvh_frames(&text), 1);
+    let bent = kamae_core::bvh::export_pose(&db, pose, Some(&refined.channels)).expect("bvh");
+    let captured = kamae_core::bvh::export_pose(&db, pose, None).expect("bvh");
+    assert!(text == bent.text, "the file is the refined pose's export");
+    // Its joints land where the 3D view draws them.
+    assert!(largest_joint_distance(&bent.joints[0], &viewer.joints) < 1e-4);
+    let motion = |t: &str| t.split_once("MOTION").map(|(_, m)| m.to_owned());
+    assert_ne!(
+        motion(&text),
+        motion(&captured.text),
+        "the bent pose is exported"
+    );
+    std::fs::remove_file(&files[0]).expect("remove");
+
+    // The menu says a clip is as captured, and offers its length.
+    harness.get_by_label("Export").click();
+    harness.run_ok();
+    harness.get_by_label(kamae_app::panels::viewer_panel::CLIP_AS_CAPTURED_NOTE);
+    harness.get_by_label("1 s").click();
+    harness.run_ok();
+    assert_eq!(harness.state().settings.clip_seconds, 1.0);
+    harness.key_press(Key::Escape);
+    harness.run_ok();
+    export_through_dialog(&mut harness, "Save clip as BVH…");
+    let files = bvh_files(&dir);
+    assert_eq!(files.len(), 1, "{files:?}");
+    let name = files[0].file_name().and_then(|n| n.to_str()).unwrap_or("");
+    assert!(name.ends_with("-clip1s.bvh"), "{name}");
+    let text = std::fs::read_to_string(&files[0]).expect("read");
+    let clip = db.clip_around(pose, 1.0).expect("a clip");
+    assert!(clip.ids.len() > 1);
+    assert_eq!(bvh_frames(&text), clip.ids.len());
+    let clip_export = kamae_core::bvh::export_clip(&db, pose, 1.0).expect("bvh");
+    assert!(text == clip_export.text, "the file is the clip's export");
+    let notices = harness.state().status.notices.all();
+    assert!(
+        notices.iter().any(|n| n.text.contains("as captured")
+            && n.text.contains(&format!("{} frames", clip.ids.len()))),
+        "{notices:?}"
+    );
+
+    // A file that cannot be written is an error that names it.
+    let blocked = dir.join("a-file");
+    std::fs::write(&blocked, b"x").expect("write");
+    let bad = blocked.join("pose.bvh");
+    let ctx = harness.ctx.clone();
+    harness
+        .state_mut()
+        .apply(&ctx, Action::SaveBvh(bad.clone()));
+    let last = harness
+        .state()
+        .status
+        .notices
+        .all()
+        .last()
+        .cloned()
+        .expect("a notice");
+    assert_eq!(last.severity, Severity::Error, "{last:?}");
+    assert!(
+        last.text.contains(&bad.display().to_string()),
+        "{}",
+        last.text
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 // What a frame paints (an ignored measurement for BENCHMARKS.md), in this binary so that the

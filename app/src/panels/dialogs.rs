@@ -18,6 +18,10 @@ pub enum DialogPurpose {
     SavePng,
     /// Save the shown pose's joints as JSON.
     SaveJson,
+    /// Save the shown pose as a one-frame BVH file.
+    SaveBvh,
+    /// Save the motion around the selected pose as a BVH file.
+    SaveBvhClip,
 }
 
 impl DialogPurpose {
@@ -35,6 +39,12 @@ impl DialogPurpose {
                 "Save the pose's joints as JSON",
                 DialogMode::Save,
                 &["json"],
+            ),
+            DialogPurpose::SaveBvh => ("Save the pose as BVH", DialogMode::Save, &["bvh"]),
+            DialogPurpose::SaveBvhClip => (
+                "Save the clip as BVH (as captured)",
+                DialogMode::Save,
+                &["bvh"],
             ),
         }
     }
@@ -88,6 +98,8 @@ impl Dialogs {
                     },
                     DialogPurpose::SavePng => Action::SavePng(path),
                     DialogPurpose::SaveJson => Action::SaveJson(path),
+                    DialogPurpose::SaveBvh => Action::SaveBvh(path),
+                    DialogPurpose::SaveBvhClip => Action::SaveBvhClip(path),
                 })
             }
         };

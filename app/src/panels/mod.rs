@@ -61,6 +61,10 @@ pub enum Action {
     SavePng(PathBuf),
     /// Save the shown pose's joints as a JSON file.
     SaveJson(PathBuf),
+    /// Save the shown pose as a one-frame BVH file (refined when shown refined).
+    SaveBvh(PathBuf),
+    /// Save the motion around the selected pose, as captured, as a BVH file.
+    SaveBvhClip(PathBuf),
 }
 
 /// Escape closes the topmost of an open menu, a modal and the 3D view. Menus (egui popups)

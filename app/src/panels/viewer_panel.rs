@@ -1,7 +1,8 @@
 //! The 3D view panel beside the canvas: the selected result's source and how far it was bent
 //! into the drawing, the 3D view ([`crate::viewer`]) with the sketch over it if asked, and its
-//! controls: reset, the overlays, and the exports (PNG, clipboard, joints as JSON), which use
-//! the pose as shown (refined, with "Follow drawing").
+//! controls: reset, the overlays, and the exports (PNG, clipboard, joints as JSON, BVH), which
+//! use the pose as shown (refined, with "Follow drawing"); the Export menu also offers the
+//! motion around the pose as a BVH clip, as captured.
 
 use super::result_card::{AS_CAPTURED, refinement_note};
 use super::{Action, toggle_button};
@@ -19,6 +20,13 @@ pub const EXPORT_SIDES_PX: [u32; 4] = [512, 1024, 2048, 4096];
 
 /// Shortest long side of an exported image, pixels.
 pub const MIN_EXPORT_SIDE_PX: u32 = 16;
+
+/// The seconds either side of the pose offered for the scrubber and BVH clips.
+pub const CLIP_SECONDS_OFFERED: [f32; 3] = [1.0, 2.0, 4.0];
+
+/// What the Export menu says of a clip.
+pub const CLIP_AS_CAPTURED_NOTE: &str =
+    "A clip is exported as captured: the motion of the source trial, not bent to the drawing.";
 
 /// The 3D view panel's state.
 #[derive(Clone, Debug)]
@@ -189,7 +197,9 @@ impl ViewerPanel {
                         .on_hover_text("Draw the sketch over this pose");
                     toggle_button(ui, &mut settings.show_match_on_sketch, "Match on sketch")
                         .on_hover_text("Lay this pose over the sketch");
-                    if let Some(export) = export_menu_ui(ui, &mut settings.export_side_px) {
+                    if let Some(export) =
+                        export_menu_ui(ui, &mut settings.export_side_px, &mut settings.clip_seconds)
+                    {
                         action = Some(export);
                     }
                 });
@@ -208,8 +218,13 @@ impl ViewerPanel {
     }
 }
 
-/// The export menu: the image size, and the three exports.
-fn export_menu_ui(ui: &mut egui::Ui, export_side_px: &mut u32) -> Option<Action> {
+/// The export menu: the image size and the three image and joint exports, then the BVH
+/// exports: the pose as shown, and the clip (its seconds either side), as captured.
+fn export_menu_ui(
+    ui: &mut egui::Ui,
+    export_side_px: &mut u32,
+    clip_seconds: &mut f32,
+) -> Option<Action> {
     let mut action = None;
     let keep_open = egui::containers::menu::MenuConfig::new()
         .close_behavior(egui::PopupCloseBehavior::CloseOnClickOutside);
@@ -245,6 +260,34 @@ fn export_menu_ui(ui: &mut egui::Ui, export_side_px: &mut u32) -> Option<Action>
                     ui.close();
                 }
             }
+            ui.separator();
+            ui.label(RichText::new("BVH, for Blender, Maya and game engines").weak());
+            if ui
+                .button("Save pose as BVH…")
+                .on_hover_text("One frame: the pose as shown, bent to the drawing when it is")
+                .clicked()
+            {
+                action = Some(Action::OpenDialog(super::dialogs::DialogPurpose::SaveBvh));
+                ui.close();
+            }
+            ui.label(RichText::new("Clip: seconds either side").weak());
+            ui.horizontal(|ui| {
+                for seconds in CLIP_SECONDS_OFFERED {
+                    let chosen = *clip_seconds == seconds;
+                    let button = egui::Button::selectable(chosen, format!("{seconds} s"))
+                        .min_size(tokens::MIN_TARGET);
+                    if ui.add(button).clicked() {
+                        *clip_seconds = seconds;
+                    }
+                }
+            });
+            if ui.button("Save clip as BVH…").clicked() {
+                action = Some(Action::OpenDialog(
+                    super::dialogs::DialogPurpose::SaveBvhClip,
+                ));
+                ui.close();
+            }
+            ui.add(egui::Label::new(RichText::new(CLIP_AS_CAPTURED_NOTE).weak()).wrap());
         });
     action
 }
