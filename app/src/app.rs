@@ -238,13 +238,18 @@ impl KamaeApp {
 
     fn open_dialog(&mut self, purpose: DialogPurpose) {
         let db = self.library.database();
-        let file_name = match (purpose, self.viewer.pose()) {
-            (DialogPurpose::SavePng, Some(pose)) => Some(export::export_file_name(db, pose, "png")),
-            (DialogPurpose::SaveJson, Some(pose)) => {
-                Some(export::export_file_name(db, pose, "json"))
+        // The exports of one pose are named by the pose drawn; a clip by the pose it is around.
+        let file_name = match (purpose, self.viewer.pose_drawn(), self.viewer.pose()) {
+            (DialogPurpose::SavePng, Some(drawn), _) => {
+                Some(export::export_file_name(db, drawn, "png"))
             }
-            (DialogPurpose::SaveBvh, Some(pose)) => Some(export::export_file_name(db, pose, "bvh")),
-            (DialogPurpose::SaveBvhClip, Some(pose)) => {
+            (DialogPurpose::SaveJson, Some(drawn), _) => {
+                Some(export::export_file_name(db, drawn, "json"))
+            }
+            (DialogPurpose::SaveBvh, Some(drawn), _) => {
+                Some(export::export_file_name(db, drawn, "bvh"))
+            }
+            (DialogPurpose::SaveBvhClip, _, Some(pose)) => {
                 Some(export::clip_file_name(db, pose, self.settings.clip_seconds))
             }
             _ => None,
@@ -288,11 +293,16 @@ impl KamaeApp {
 
     fn save_json(&mut self, path: &Path) {
         // The pose as shown: refined, with "Follow drawing".
+        let db = self.library.database();
+        let offset_s = self.viewer.scrubber.offset_s();
         let json = self
             .viewer
             .shown
             .as_ref()
-            .and_then(|v| export::pose_json(self.library.database(), v.pose, v.refined()))
+            .and_then(|v| match v.frame_shown {
+                Some(frame) => export::frame_json(db, v.pose, frame, offset_s, &v.joints),
+                None => export::pose_json(db, v.pose, v.refined()),
+            })
             .ok_or_else(|| "no pose is selected".to_owned())
             .and_then(|v| serde_json::to_vec_pretty(&v).map_err(|e| e.to_string()));
         match json.and_then(|bytes| export::write_file(path, &bytes)) {

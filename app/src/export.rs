@@ -4,7 +4,7 @@
 use crate::viewer::Viewer;
 use kamae_core::bvh::{BvhError, BvhExport};
 use kamae_core::refine::RefinedPose;
-use kamae_core::{Database, Joint};
+use kamae_core::{Database, JOINT_COUNT, Joint};
 use serde_json::{Map, Value, json};
 use std::path::Path;
 
@@ -42,11 +42,48 @@ pub fn pose_json(db: &Database, pose: u32, refined: Option<&RefinedPose>) -> Opt
     }))
 }
 
+/// The joints of `frame`, a frame of pose `around`'s trial, as the scrubber shows it: as
+/// [`pose_json`] writes a pose, with `joints` (the frame's captured joints, pelvis at the
+/// origin and turned by `around`'s facing turn, so that the frame faces as it does in the
+/// motion around `around`) and `"clip"` naming the pose and the time from it.
+pub fn frame_json(
+    db: &Database,
+    around: u32,
+    frame: u32,
+    offset_s: f32,
+    joints: &[glam::Vec3; JOINT_COUNT],
+) -> Option<Value> {
+    let mut value = pose_json(db, frame, None)?;
+    let mut named = Map::new();
+    for joint in Joint::ALL {
+        let v = joints[joint.index()];
+        let round = |x: f32| (f64::from(x) * 1e4).round() / 1e4;
+        named.insert(
+            joint.name().to_owned(),
+            json!([round(v.x), round(v.y), round(v.z)]),
+        );
+    }
+    value["joints"] = Value::Object(named);
+    value["axes"] = json!(format!(
+        "y up, pelvis at the origin, turned as pose {around} is to face +z"
+    ));
+    value["clip"] = json!({
+        "around_pose": around,
+        "offset_s": (f64::from(offset_s) * 1e4).round() / 1e4,
+        "as_captured": true,
+    });
+    Some(value)
+}
+
 /// The 3D view's pose as a one-frame BVH file, placed as it is shown (pelvis at the origin,
-/// facing +z): the refined pose when it is shown refined, else the captured pose.
+/// facing +z): the refined pose when it is shown refined, the frame the scrubber shows as
+/// captured (turned as the pose is, as the 3D view draws it), else the captured pose.
 pub fn pose_bvh(db: &Database, viewer: &Viewer) -> Result<BvhExport, BvhError> {
-    let channels = viewer.refined().map(|r| r.channels.as_slice());
-    kamae_core::bvh::export_pose(db, viewer.pose, channels)
+    let channels = match viewer.frame_shown {
+        Some(frame) => Some(db.channels(frame).ok_or(BvhError::NoSkeleton(frame))?),
+        None => viewer.refined().map(|r| r.channels.clone()),
+    };
+    kamae_core::bvh::export_pose(db, viewer.pose, channels.as_deref())
 }
 
 /// A file name for a BVH clip of `seconds` either side of a pose:
@@ -129,5 +166,13 @@ mod tests {
             clip_file_name(&db, 0, 2.0),
             export_file_name(&db, 0, "bvh").replace(".bvh", "-clip2s.bvh")
         );
+        // A frame as the scrubber shows it: its own source, the joints drawn.
+        let v = frame_json(&db, 2, 1, -0.35, &joints).unwrap();
+        assert_eq!(v["pose"], json!(1));
+        assert_eq!(v["frame"], json!(db.pose(1).unwrap().frame));
+        assert_eq!(x(&v), round(joints[Joint::LeftWrist.index()].x));
+        assert_eq!(v["clip"]["around_pose"], json!(2));
+        assert_eq!(v["clip"]["offset_s"], json!(-0.35));
+        assert!(v["refined"].is_null());
     }
 }

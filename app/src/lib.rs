@@ -8,7 +8,7 @@
 //! * [`app`]: [`KamaeApp`], the state of the whole app in a few parts, and the frame: it draws
 //!   the panels and applies the actions they return.
 //! * [`panels`]: each panel and modal in a file: toolbar, template, canvas, results, 3D view,
-//!   status bar, About box, file dialogs.
+//!   scrubber, status bar, About box, file dialogs.
 //! * [`library`]: the database in use and a load replacing it.
 //! * [`search`]: the search worker, which answer is shown, and the revisions they carry.
 //! * [`notices`]: messages to the artist, shown in the status bar.

@@ -98,7 +98,7 @@ pub struct Settings {
     pub show_sketch_in_3d: bool,
     /// Long side of exported PNGs, pixels.
     pub export_side_px: u32,
-    /// Seconds either side of the selected pose that a BVH clip holds.
+    /// Seconds either side of the selected pose that the scrubber spans and a BVH clip holds.
     pub clip_seconds: f32,
     /// The folder the file dialog opened last.
     pub last_folder: Option<PathBuf>,

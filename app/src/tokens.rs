@@ -421,6 +421,10 @@ pub const SKETCH_OVERLAY_JOINT_RADIUS_PX: f32 = 5.0;
 /// Width of the outline of the sketch's joints laid over the 3D view, logical pixels.
 pub const SKETCH_OVERLAY_JOINT_OUTLINE_PX: f32 = 1.5;
 
+/// The scrubber's Play/Pause button: one width for both words, so that the slider beside it
+/// stays put when it turns from one into the other.
+pub const SCRUB_BUTTON_SIZE: Vec2 = Vec2::new(84.0, MIN_TARGET_PX);
+
 /// Distance of the 3D view's caption (its angles) from the view's bottom-left corner, logical
 /// pixels.
 pub const VIEWER_CAPTION_INSET_PX: f32 = 10.0;

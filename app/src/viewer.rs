@@ -4,6 +4,11 @@
 //! the figure jump. Exports use the same framing at any size. With "Follow drawing" the pose is
 //! the refined one (its refined channels and joints, in the captured frame, so the fitted view
 //! still applies), and follows each new refinement of it.
+//!
+//! The scrubber ([`crate::panels::scrubber`]) can show another frame of the pose's trial instead
+//! ([`Viewer::show_frame`]): as captured, in place (pelvis at the origin) and turned by the
+//! pose's own facing turn, so the figure turns as the motion turns; the framing stays the
+//! pose's, so playing never makes the view jump.
 
 use crate::canvas::round_segment;
 use crate::tokens;
@@ -40,6 +45,9 @@ pub struct Viewer {
     /// Whether the pose matched the sketch with its sides swapped (mirrored matching): the
     /// sketch is laid over it that way round.
     pub mirrored: bool,
+    /// The frame of the pose's trial drawn instead of the pose ([`Viewer::show_frame`]), as
+    /// captured; `None` draws the pose.
+    pub frame_shown: Option<u32>,
     centre: Vec3,
     radius: f32,
 }
@@ -85,13 +93,18 @@ impl Viewer {
             figure: shape.figure,
             joints: shape.joints,
             refinement: refinement.cloned(),
+            frame_shown: None,
             centre: shape.centre,
             radius: shape.radius,
         })
     }
 
-    /// The refined pose shown, when the pose is shown refined.
+    /// The refined pose shown, when the pose is shown refined (never while another frame of
+    /// its trial is shown: that is drawn as captured).
     pub fn refined(&self) -> Option<&RefinedPose> {
+        if self.frame_shown.is_some() {
+            return None;
+        }
         self.refinement
             .as_ref()
             .filter(|r| r.not_refined.is_none())
@@ -99,19 +112,54 @@ impl Viewer {
     }
 
     /// Shows the pose as `refinement` (a newer answer's) makes it, or as captured for `None`;
-    /// the camera stays where it is.
+    /// the camera stays where it is. While another frame is shown the refinement is kept for
+    /// when the pose is shown again.
     pub fn set_refinement(&mut self, db: &Database, refinement: Option<&Refinement>) {
         if self.refinement.as_ref() == refinement {
             return;
         }
-        let Some(shape) = Shape::new(db, self.pose, refinement) else {
+        if self.frame_shown.is_none() {
+            let Some(shape) = Shape::new(db, self.pose, refinement) else {
+                return;
+            };
+            self.set_shape(shape);
+        }
+        self.refinement = refinement.cloned();
+    }
+
+    /// Draws pose `frame` of the pose's trial instead of the pose, as captured, in place and
+    /// turned by the pose's facing turn (`render::Figure::of_channels`), in the pose's
+    /// framing; `None` (or the pose itself) draws the pose again, as its refinement makes it.
+    /// A frame without channels for the pose's skeleton leaves the view as it is.
+    pub fn show_frame(&mut self, db: &Database, frame: Option<u32>) {
+        let frame = frame.filter(|&f| f != self.pose);
+        if frame == self.frame_shown {
             return;
-        };
+        }
+        match frame {
+            Some(f) => {
+                let Some(shape) = Shape::of_frame(db, self.pose, f) else {
+                    return;
+                };
+                // The framing stays the pose's: playing never rescales the view.
+                self.figure = shape.figure;
+                self.joints = shape.joints;
+            }
+            None => {
+                let Some(shape) = Shape::new(db, self.pose, self.refinement.as_ref()) else {
+                    return;
+                };
+                self.set_shape(shape);
+            }
+        }
+        self.frame_shown = frame;
+    }
+
+    fn set_shape(&mut self, shape: Shape) {
         self.figure = shape.figure;
         self.joints = shape.joints;
         self.centre = shape.centre;
         self.radius = shape.radius;
-        self.refinement = refinement.cloned();
     }
 }
 
@@ -133,6 +181,20 @@ impl Shape {
             ),
             None => (Figure::of_pose(db, pose)?, *db.pose(pose)?.joints),
         };
+        Some(Shape::framed(figure, joints))
+    }
+
+    /// Pose `frame`'s captured channels on pose `pose`'s skeleton, placed as `pose` is (pelvis
+    /// at 0, `pose`'s facing turn removed).
+    fn of_frame(db: &Database, pose: u32, frame: u32) -> Option<Shape> {
+        let channels = db.channels(frame)?;
+        let figure = Figure::of_channels(db, pose, &channels)?;
+        let joints = figure.joints;
+        Some(Shape::framed(figure, joints))
+    }
+
+    /// The shape of `figure` and `joints`, with the sphere around them.
+    fn framed(figure: Figure, joints: [Vec3; JOINT_COUNT]) -> Shape {
         let points: Vec<(Vec3, f32)> = figure
             .limbs
             .iter()
@@ -154,12 +216,12 @@ impl Shape {
             .map(|&(p, r)| p.distance(centre) + r)
             .fold(0.0f32, f32::max)
             .max(Viewer::MIN_RADIUS_M);
-        Some(Shape {
+        Shape {
             figure,
             joints,
             centre,
             radius,
-        })
+        }
     }
 }
 

@@ -399,6 +399,8 @@ fn every_control_has_an_accessible_label_and_a_large_target() {
         "Sketch on 3D",
         "Match on sketch",
         "Export",
+        "Play",
+        "Clip frame",
     ] {
         harness.get_by_label(label);
     }
@@ -2094,6 +2096,128 @@ fn bvh_exports_write_the_pose_as_shown_and_the_clip_as_captured() {
         last.text
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Taps the scrubber's slider at `fraction` of its width.
+fn scrub_to(harness: &mut Harness<'_, KamaeApp>, fraction: f32) {
+    let rect = harness.get_by_label("Clip frame").rect();
+    let x = rect.left() + rect.width() * fraction;
+    tap(harness, egui::pos2(x, rect.center().y));
+    harness.run_ok();
+}
+
+#[test]
+fn the_scrubber_shows_the_frames_around_the_match_and_plays_them() {
+    let mut harness = harness();
+    harness.run_ok();
+    place_figure(&mut harness);
+    settle(&mut harness);
+    open_first_result(&mut harness);
+    let db = default_db();
+    let viewer = harness.state().viewer.shown.clone().expect("open");
+    let pose = viewer.pose;
+    let clip = harness
+        .state()
+        .viewer
+        .scrubber
+        .clip()
+        .cloned()
+        .expect("a clip");
+    assert_eq!(
+        clip,
+        db.clip_around(pose, 2.0).expect("a clip"),
+        "2 s either side"
+    );
+    assert_eq!(clip.ids[clip.centre], pose);
+    assert!(harness.query_by_label_contains("0.00 s").is_some());
+    let enabled = |h: &Harness<'_, KamaeApp>, label: &str| {
+        !h.get_by_label(label).accesskit_node().is_disabled()
+    };
+    assert!(!enabled(&harness, "Back to match"), "at the match");
+
+    // Scrubbing to the start shows that frame, as captured, placed as the pose is.
+    scrub_to(&mut harness, 0.0);
+    let app = harness.state();
+    assert_eq!(app.viewer.scrubber.frame(), 0);
+    let shown = app.viewer.shown.as_ref().expect("open");
+    assert_eq!(shown.pose, pose, "the selected result stays");
+    assert_eq!(shown.frame_shown, Some(clip.ids[0]));
+    let channels = db.channels(clip.ids[0]).expect("channels");
+    let expected = kamae_core::render::Figure::of_channels(&db, pose, &channels).expect("figure");
+    assert_eq!(shown.joints, expected.joints);
+    assert!(largest_joint_distance(&shown.joints, &viewer.joints) > 0.01);
+    assert!(shown.refined().is_none());
+    let offset = -(clip.centre as f32) * clip.frame_time_s;
+    let label = kamae_app::panels::scrubber::signed_seconds(offset);
+    assert!(label.starts_with('−'), "{label}");
+    let source_frame = db.pose(clip.ids[0]).expect("pose").frame;
+    harness.get_by_label_contains(&format!("{label} · frame {source_frame} · as captured"));
+    assert!(enabled(&harness, "Back to match"));
+    // The exports of the pose are of the frame drawn, placed as drawn.
+    let app = harness.state();
+    let shown = app.viewer.shown.as_ref().expect("open");
+    let bvh = kamae_app::export::pose_bvh(&db, shown).expect("bvh");
+    assert_eq!(bvh.joints.len(), 1);
+    assert!(largest_joint_distance(&bvh.joints[0], &shown.joints) < 1e-4);
+    assert_eq!(app.viewer.pose_drawn(), Some(clip.ids[0]));
+    // Back to the match shows the pose again, refined as before.
+    harness.get_by_label("Back to match").click();
+    harness.run_ok();
+    let shown = harness.state().viewer.shown.clone().expect("open");
+    assert_eq!(shown.frame_shown, None);
+    assert_eq!(shown.joints, viewer.joints);
+
+    // Play moves the figure on at the clip's frame time; Pause stops it and the repaints.
+    let repaint_delay = |h: &Harness<'_, KamaeApp>| {
+        h.output().viewport_output[&egui::ViewportId::ROOT].repaint_delay
+    };
+    assert!(repaint_delay(&harness) > Duration::from_secs(1), "idle");
+    harness.get_by_label("Play").click();
+    harness.run_ok();
+    let started = harness.state().viewer.scrubber.frame();
+    let mut shown_frames = Vec::new();
+    let steps = 4;
+    for _ in 0..steps {
+        assert!(
+            repaint_delay(&harness) <= Duration::from_secs_f32(clip.frame_time_s),
+            "the next frame is asked for"
+        );
+        harness.step();
+        shown_frames.push(
+            harness
+                .state()
+                .viewer
+                .shown
+                .as_ref()
+                .and_then(|v| v.frame_shown),
+        );
+    }
+    let played = harness.state().viewer.scrubber.frame() - started;
+    // kittest steps 0.25 s of input time a frame: five frames of 0.05 s each.
+    let expected = (steps as f32 * 0.25 / clip.frame_time_s).round() as usize;
+    assert!(
+        played.abs_diff(expected) <= 1,
+        "{played} frames in {steps} steps"
+    );
+    assert_eq!(
+        shown_frames.last().copied().flatten(),
+        Some(clip.ids[started + played])
+    );
+    assert!(
+        shown_frames.windows(2).all(|w| w[0] != w[1]),
+        "{shown_frames:?}"
+    );
+    harness.get_by_label("Pause").click();
+    harness.run_ok();
+    let paused = harness.state().viewer.scrubber.frame();
+    assert!(!harness.state().viewer.scrubber.is_playing());
+    assert!(
+        repaint_delay(&harness) > Duration::from_secs(1),
+        "no repaints once paused"
+    );
+    harness.step();
+    harness.step();
+    assert_eq!(harness.state().viewer.scrubber.frame(), paused);
 }
 
 // What a frame paints (an ignored measurement for BENCHMARKS.md), in this binary so that the

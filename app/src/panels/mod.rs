@@ -9,7 +9,8 @@
 //!   Results" switch, and keeping the sketch in view when the canvas changes size.
 //! * [`results`]: the search settings, the result grid and the score plot; [`result_card`]
 //!   draws one result.
-//! * [`viewer_panel`]: the 3D view of a result, with its controls and exports.
+//! * [`viewer_panel`]: the 3D view of a result, with its controls and exports; [`scrubber`]
+//!   plays the motion around it.
 //! * [`status_bar`]: timings, the database's size and the newest notice.
 //! * [`about`]: the About box.
 //! * [`dialogs`]: the file dialog, for what it is open for.
@@ -20,6 +21,7 @@ pub mod dialogs;
 pub mod layout;
 pub mod result_card;
 pub mod results;
+pub mod scrubber;
 pub mod status_bar;
 pub mod template_panel;
 pub mod toolbar;

@@ -1,10 +1,13 @@
 //! The 3D view panel beside the canvas: the selected result's source and how far it was bent
 //! into the drawing, the 3D view ([`crate::viewer`]) with the sketch over it if asked, and its
 //! controls: reset, the overlays, and the exports (PNG, clipboard, joints as JSON, BVH), which
-//! use the pose as shown (refined, with "Follow drawing"); the Export menu also offers the
-//! motion around the pose as a BVH clip, as captured.
+//! use the pose as shown (refined, with "Follow drawing"; the frame the scrubber shows, as
+//! captured, when it is away from the match). Under the 3D view the scrubber
+//! ([`super::scrubber`]) plays the motion around the pose; the Export menu also offers that
+//! motion as a BVH clip, as captured.
 
 use super::result_card::{AS_CAPTURED, refinement_note};
+use super::scrubber::Scrubber;
 use super::{Action, toggle_button};
 use crate::persist::Settings;
 use crate::sketch::SketchModel;
@@ -33,6 +36,8 @@ pub const CLIP_AS_CAPTURED_NOTE: &str =
 pub struct ViewerPanel {
     /// The result shown, if any.
     pub shown: Option<Viewer>,
+    /// The scrubber over the motion around the pose shown.
+    pub scrubber: Scrubber,
     /// The 3D view's size when last drawn, logical pixels (exports keep its aspect).
     size: Vec2,
 }
@@ -41,6 +46,7 @@ impl Default for ViewerPanel {
     fn default() -> Self {
         ViewerPanel {
             shown: None,
+            scrubber: Scrubber::default(),
             size: tokens::VIEWER_INITIAL_SIZE,
         }
     }
@@ -63,6 +69,7 @@ impl ViewerPanel {
             return;
         }
         self.shown = Viewer::new(db, hit.pose, hit.view, fitted, refinement);
+        self.scrubber = Scrubber::default();
         if let Some(viewer) = self.shown.as_mut() {
             viewer.mirrored = mirrored;
         }
@@ -100,6 +107,12 @@ impl ViewerPanel {
         self.shown.as_ref().map(|v| v.pose)
     }
 
+    /// The pose drawn: the frame the scrubber shows when it is away from the pose, else the
+    /// pose (what the exports of one pose are named by).
+    pub fn pose_drawn(&self) -> Option<u32> {
+        self.shown.as_ref().map(|v| v.frame_shown.unwrap_or(v.pose))
+    }
+
     /// The sketch the way the shown result matched it: as drawn, or with its sides swapped.
     pub fn sketch_as_matched(&self, sketch: &Sketch) -> Sketch {
         if self.shown.as_ref().is_some_and(|v| v.mirrored) {
@@ -127,6 +140,9 @@ impl ViewerPanel {
     /// with "Follow drawing" off.
     pub fn note(&self, settings: &Settings) -> Option<String> {
         let viewer = self.shown.as_ref()?;
+        if viewer.frame_shown.is_some() {
+            return Some(AS_CAPTURED.to_owned());
+        }
         match &viewer.refinement {
             Some(refinement) => Some(refinement_note(refinement)),
             None => (settings.search.follow_drawing && settings.search.rerank)
@@ -204,10 +220,20 @@ impl ViewerPanel {
                     }
                 });
             });
+        // Added after the controls, so it sits above them: right under the 3D view.
+        self.scrubber.sync(db, Some(pose), settings.clip_seconds);
+        egui::Panel::bottom("viewer-scrubber")
+            .resizable(false)
+            .show_separator_line(false)
+            .frame(egui::Frame::NONE.inner_margin(tokens::CONTROL_STRIP_MARGIN))
+            .show(ui, |ui| {
+                self.scrubber.ui(ui, db);
+            });
         let sketch_placed = sketch.placed_count();
         let sketch = self.sketch_as_matched(sketch.joints());
         let show_sketch = settings.show_sketch_in_3d && sketch_placed >= 2;
         if let Some(viewer) = self.shown.as_mut() {
+            viewer.show_frame(db, self.scrubber.frame_away());
             self.size = ui.available_size();
             viewer_ui(ui, viewer, show_sketch.then_some(&sketch));
             if reset {
