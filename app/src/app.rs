@@ -223,6 +223,7 @@ impl KamaeApp {
             Action::SaveJson(path) => self.save_json(&path),
             Action::SaveBvh(path) => self.save_bvh(&path, false),
             Action::SaveBvhClip(path) => self.save_bvh(&path, true),
+            Action::UseClipFrame(pose) => self.use_frame(pose),
         }
     }
 
@@ -265,6 +266,16 @@ impl KamaeApp {
         let refinement = self.search.refinement(hit.pose);
         self.viewer
             .show(self.library.database(), hit, fitted, mirrored, refinement);
+    }
+
+    /// Makes `pose`, a frame of the shown pose's trial, the selected result: from the results'
+    /// fit and refinement of it when the search ranks it, else pinned
+    /// ([`SearchState::pin`]), so the next answer fits its camera and refines it.
+    fn use_frame(&mut self, pose: u32) {
+        let fitted = self.search.fitted_view(pose);
+        let refinement = self.search.refinement(pose);
+        self.viewer
+            .use_frame(self.library.database(), pose, fitted, refinement);
     }
 
     fn copy_image(&mut self, ctx: &egui::Context) {

@@ -513,9 +513,19 @@ impl SearchState {
 
     /// Keeps `pinned` (the 3D view's pose) fitted and refined against every new sketch, even
     /// when the search stops ranking it; `None` when no result is open. Takes effect with the
-    /// next request (a new pin alone needs no new search: the pose was a result when chosen).
+    /// next request. A new pin of a pose that the results shown neither rank nor answer for
+    /// (a frame of the scrubber taken into use) asks for one now: it has no fit yet. A pose
+    /// chosen among the results needs none.
     pub fn pin(&mut self, pinned: Option<Pinned>) {
+        let new_pose = pinned.map(|p| p.pose) != self.pinned.map(|p| p.pose);
         self.pinned = pinned;
+        if let Some(p) = pinned
+            && new_pose
+            && self.position(p.pose).is_none()
+            && self.pinned_answer(p.pose).is_none()
+        {
+            self.revision += 1;
+        }
     }
 
     /// The answer for the pinned pose, when the results shown do not rank it.

@@ -48,6 +48,9 @@ pub struct Viewer {
     /// The frame of the pose's trial drawn instead of the pose ([`Viewer::show_frame`]), as
     /// captured; `None` draws the pose.
     pub frame_shown: Option<u32>,
+    /// Whether the camera goes to the next fitted view that comes ([`Viewer::take_fit`]): set
+    /// for a frame taken into use, which had no fit of its own yet.
+    pub awaiting_fit: bool,
     centre: Vec3,
     radius: f32,
 }
@@ -94,6 +97,7 @@ impl Viewer {
             joints: shape.joints,
             refinement: refinement.cloned(),
             frame_shown: None,
+            awaiting_fit: false,
             centre: shape.centre,
             radius: shape.radius,
         })
@@ -153,6 +157,17 @@ impl Viewer {
             }
         }
         self.frame_shown = frame;
+    }
+
+    /// Takes `fitted`, the newest fit of the pose's camera to the sketch, as the matched view;
+    /// the camera goes there too while [`Viewer::awaiting_fit`], else stays where the artist
+    /// turned it.
+    pub fn take_fit(&mut self, fitted: View) {
+        self.start = fitted;
+        if self.awaiting_fit {
+            self.awaiting_fit = false;
+            self.view = fitted;
+        }
     }
 
     fn set_shape(&mut self, shape: Shape) {

@@ -2134,6 +2134,7 @@ fn the_scrubber_shows_the_frames_around_the_match_and_plays_them() {
         !h.get_by_label(label).accesskit_node().is_disabled()
     };
     assert!(!enabled(&harness, "Back to match"), "at the match");
+    assert!(!enabled(&harness, "Use this frame"));
 
     // Scrubbing to the start shows that frame, as captured, placed as the pose is.
     scrub_to(&mut harness, 0.0);
@@ -2153,6 +2154,7 @@ fn the_scrubber_shows_the_frames_around_the_match_and_plays_them() {
     let source_frame = db.pose(clip.ids[0]).expect("pose").frame;
     harness.get_by_label_contains(&format!("{label} · frame {source_frame} · as captured"));
     assert!(enabled(&harness, "Back to match"));
+    assert!(enabled(&harness, "Use this frame"));
     // The exports of the pose are of the frame drawn, placed as drawn.
     let app = harness.state();
     let shown = app.viewer.shown.as_ref().expect("open");
@@ -2218,6 +2220,75 @@ fn the_scrubber_shows_the_frames_around_the_match_and_plays_them() {
     harness.step();
     harness.step();
     assert_eq!(harness.state().viewer.scrubber.frame(), paused);
+}
+
+#[test]
+fn use_this_frame_selects_the_frame_fitted_and_refined() {
+    let mut harness = harness();
+    harness.state_mut().settings.search.result_count = 3;
+    harness.run_ok();
+    place_figure(&mut harness);
+    settle(&mut harness);
+    open_first_result(&mut harness);
+    let match_pose = harness.state().viewer.pose().expect("open");
+    let undo_before = harness.state().sketch.model.can_undo();
+    let searches = harness.state().search.count();
+    scrub_to(&mut harness, 0.0);
+    let frame = harness
+        .state()
+        .viewer
+        .shown
+        .as_ref()
+        .and_then(|v| v.frame_shown)
+        .expect("a frame");
+    assert!(
+        harness.state().search.position(frame).is_none(),
+        "not a result"
+    );
+    harness.get_by_label("Use this frame").click();
+    settle(&mut harness);
+
+    let app = harness.state();
+    assert!(app.search.count() > searches, "the frame was asked for");
+    let viewer = app.viewer.shown.as_ref().expect("open");
+    assert_eq!(viewer.pose, frame, "the frame is the selected result");
+    assert_ne!(viewer.pose, match_pose);
+    assert_eq!(viewer.frame_shown, None);
+    let pinned = app
+        .search
+        .pinned_answer(frame)
+        .expect("fitted though not ranked");
+    assert_eq!(viewer.start, pinned.view, "its camera fitted to the sketch");
+    assert_eq!(viewer.view, pinned.view, "and the 3D view went there");
+    let refinement = pinned.refinement.as_ref().expect("Follow drawing is on");
+    assert_eq!(refinement.not_refined, None);
+    assert_eq!(viewer.refinement.as_ref(), Some(refinement));
+    assert_eq!(viewer.joints, refinement.pose.joints, "shown refined");
+    assert!(largest_joint_distance(&viewer.joints, &stored_joints(app, frame)) > 0.005);
+    let expected = kamae_core::refine::refine_stored(
+        app.library.database(),
+        frame,
+        pinned.view,
+        viewer.mirrored,
+        app.sketch.model.joints(),
+        &kamae_core::refine::RefineOptions::default(),
+    );
+    assert_eq!(expected.as_ref(), Some(refinement));
+    // The scrubber is around the new selection now, and the sketch's undo is untouched, as
+    // when a result is chosen.
+    assert_eq!(app.viewer.scrubber.shown_pose(), Some(frame));
+    assert_eq!(app.sketch.model.can_undo(), undo_before);
+
+    // Without Follow drawing it is fitted and shown as captured.
+    harness.get_by_label("Follow drawing").click();
+    settle(&mut harness);
+    let app = harness.state();
+    let viewer = app.viewer.shown.as_ref().expect("open");
+    assert_eq!(viewer.pose, frame);
+    let pinned = app.search.pinned_answer(frame).expect("still fitted");
+    assert!(pinned.refinement.is_none());
+    assert!(viewer.refinement.is_none());
+    assert_eq!(viewer.joints, stored_joints(app, frame));
 }
 
 // What a frame paints (an ignored measurement for BENCHMARKS.md), in this binary so that the

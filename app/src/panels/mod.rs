@@ -67,6 +67,9 @@ pub enum Action {
     SaveBvh(PathBuf),
     /// Save the motion around the selected pose, as captured, as a BVH file.
     SaveBvhClip(PathBuf),
+    /// Make this pose (a frame of the selected pose's trial, from the scrubber) the selected
+    /// result: its camera fitted to the sketch anew, refined with "Follow drawing".
+    UseClipFrame(u32),
 }
 
 /// Escape closes the topmost of an open menu, a modal and the 3D view. Menus (egui popups)

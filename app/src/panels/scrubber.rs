@@ -1,8 +1,10 @@
 //! The scrubber under the 3D view: the motion around the selected pose, from its source trial
 //! ([`kamae_core::Database::clip_around`]) at the database's sampling. A slider over the clip's
 //! frames, Play and Pause (at the clip's frame time, looping), the time from the match and the
-//! frame number, and "Back to match". The 3D view draws the frame as captured ([`crate::viewer::Viewer::show_frame`]).
+//! frame number, and "Use this frame", which makes the frame shown the selected result. The 3D
+//! view draws the frame as captured ([`crate::viewer::Viewer::show_frame`]).
 
+use super::Action;
 use crate::tokens;
 use egui::RichText;
 use kamae_core::Database;
@@ -129,21 +131,20 @@ impl Scrubber {
     }
 
     /// The scrubber, when the pose has a clip: the time from the match and the frame number,
-    /// Play or Pause and the slider over the frames, then "Back to match" (enabled away from
-    /// the match). Asks for a repaint when the next frame is due, only
+    /// Play or Pause and the slider over the frames, then "Use this frame" and "Back to match"
+    /// (enabled away from the match). Asks for a repaint when the next frame is due, only
     /// while playing. A pose whose trial has no other stored frame gets a line saying so.
-    pub fn ui(&mut self, ui: &mut egui::Ui, db: &Database) {
-        let Some(last) = self.clip.as_ref().and_then(|c| c.ids.len().checked_sub(1)) else {
-            return;
-        };
+    pub fn ui(&mut self, ui: &mut egui::Ui, db: &Database) -> Option<Action> {
+        let last = self.clip.as_ref()?.ids.len().checked_sub(1)?;
         if last == 0 {
             ui.label(RichText::new(NO_CLIP).weak());
-            return;
+            return None;
         }
         let now_s = ui.input(|i| i.time);
         if let Some(next) = self.advance(now_s) {
             ui.ctx().request_repaint_after(next);
         }
+        let mut action = None;
         let away = self.frame_away();
         // A caption of its own line, never wrapped: the time from the match and the frame.
         let frame = self
@@ -188,8 +189,16 @@ impl Scrubber {
                 self.playing = None;
             }
         });
-        // The button stays, disabled at the match, so the 3D view keeps its size.
+        // The buttons stay, disabled at the match, so the 3D view keeps its size.
         ui.horizontal_wrapped(|ui| {
+            let use_frame = ui
+                .add_enabled(away.is_some(), egui::Button::new("Use this frame"))
+                .on_hover_text("Select this frame: fit its camera to the sketch and bend it");
+            if use_frame.clicked()
+                && let Some(pose) = away
+            {
+                action = Some(Action::UseClipFrame(pose));
+            }
             let back = ui.add_enabled(away.is_some(), egui::Button::new("Back to match"));
             if back.clicked()
                 && let Some(clip) = &self.clip
@@ -198,6 +207,7 @@ impl Scrubber {
                 self.playing = None;
             }
         });
+        action
     }
 }
 

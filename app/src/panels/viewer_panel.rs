@@ -75,6 +75,33 @@ impl ViewerPanel {
         }
     }
 
+    /// Makes `pose` (a frame of the shown pose's trial) the pose shown, as a result the search
+    /// does not rank: seen from the shown pose's matched view, matched the same way round, as
+    /// captured, until the next answer fits its camera to the sketch (the camera goes there)
+    /// and, with "Follow drawing", bends it ([`crate::search::SearchState::pin`]). `fitted`
+    /// and `refinement` are the results' fit and refinement of it, when the search ranks it.
+    pub fn use_frame(
+        &mut self,
+        db: &Database,
+        pose: u32,
+        fitted: Option<View>,
+        refinement: Option<&Refinement>,
+    ) {
+        let Some(old) = self.shown.as_ref() else {
+            return;
+        };
+        let (view, start, mirrored) = (old.matched_view, old.start, old.mirrored);
+        let Some(mut viewer) =
+            Viewer::new(db, pose, view, Some(fitted.unwrap_or(start)), refinement)
+        else {
+            return;
+        };
+        viewer.mirrored = mirrored;
+        viewer.awaiting_fit = fitted.is_none();
+        self.shown = Some(viewer);
+        self.scrubber = Scrubber::default();
+    }
+
     /// Shows the pose shown as `refinement` (a newer answer's refinement of it) makes it, or
     /// as captured for `None`, matched from `matched` (the newer answer's fitted view of it),
     /// which its overlay on the sketch is drawn from; the camera the artist turned stays.
@@ -86,7 +113,7 @@ impl ViewerPanel {
     ) {
         if let Some(viewer) = self.shown.as_mut() {
             if let Some(view) = matched {
-                viewer.start = view;
+                viewer.take_fit(view);
             }
             viewer.set_refinement(db, refinement);
         }
@@ -227,7 +254,9 @@ impl ViewerPanel {
             .show_separator_line(false)
             .frame(egui::Frame::NONE.inner_margin(tokens::CONTROL_STRIP_MARGIN))
             .show(ui, |ui| {
-                self.scrubber.ui(ui, db);
+                if let Some(scrubbed) = self.scrubber.ui(ui, db) {
+                    action = Some(scrubbed);
+                }
             });
         let sketch_placed = sketch.placed_count();
         let sketch = self.sketch_as_matched(sketch.joints());
