@@ -135,10 +135,16 @@ fn main() -> Result<(), Box<dyn Error>> {
             );
         }
         let (lo, hi): (Vec<u64>, Vec<u32>) = features.iter().map(|f| (f.lo, f.hi)).unzip();
+        // Both arrays in lockstep, as the scan reads them (two streams), folded into eight
+        // independent sums so that the adds never wait for each other.
         let (median, min) = time(reps, || {
-            let sum_lo = lo.iter().fold(0u64, |a, &x| a.wrapping_add(x));
-            let sum_hi = hi.iter().fold(0u32, |a, &x| a.wrapping_add(x));
-            sum_lo as usize ^ sum_hi as usize
+            let mut sums = [0u64; 8];
+            for (l, h) in lo.chunks_exact(8).zip(hi.chunks_exact(8)) {
+                for k in 0..8 {
+                    sums[k] = sums[k].wrapping_add(l[k]).wrapping_add(u64::from(h[k]));
+                }
+            }
+            sums.iter().fold(0u64, |a, &s| a ^ s) as usize
         });
         let gbps = (n * 12) as f64 / (median * 1e3);
         println!(
