@@ -293,7 +293,7 @@ const CALIBRATION_RUNS: usize = 7;
 impl Kernel {
     /// The fastest kernel on this CPU, chosen by measurement once and then cached: every
     /// kernel the CPU can run scores the same 16,384 pseudo-random features under a full mask
-    /// [`CALIBRATION_RUNS`] times, and the one with the fastest run wins (well under a
+    /// seven times, and the one with the fastest run wins (well under a
     /// millisecond in all). Which kernel wins never changes a result, only the time: every
     /// kernel computes the same scores (tested).
     pub fn detect() -> Kernel {

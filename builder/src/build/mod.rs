@@ -219,7 +219,9 @@ mod tests {
         options.stride = 1;
         // 40,000 poses x 1,080 views = 43,200,000 features: over 2^25 = 33,554,432.
         options.views = ViewSet::grid(360, &[0.0, 30.0, -30.0]);
-        let error = check_feature_count(&assembled(), &options).unwrap_err().to_string();
+        let error = check_feature_count(&assembled(), &options)
+            .unwrap_err()
+            .to_string();
         assert_eq!(
             error,
             "40,000 poses x 1080 views = 43,200,000 features is more than a database may hold \
