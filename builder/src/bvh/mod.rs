@@ -6,7 +6,7 @@
 //! * [`JointMap`] names which BVH joints carry the ten joint sites, the hips and the head:
 //!   built-in maps for DAZ-style, CMU-conversion, Mixamo and Kamae's own names, chosen by the
 //!   names a file has, or a JSON file ([`map`]).
-//! * [`convert`] turns a [`Bvh`] and its map into a [`kamae_core::skeleton::Skeleton`] and a
+//! * [`convert()`] turns a [`Bvh`] and its map into a [`kamae_core::skeleton::Skeleton`] and a
 //!   [`Motion`] in metres and radians whose forward kinematics ([`Skeleton::pose`]) reproduce
 //!   the BVH's exactly, after the units and up axis are found ([`Units`], [`UpAxis`]) and a
 //!   leading T-pose frame is dropped ([`SkipFirstFrame`]).
