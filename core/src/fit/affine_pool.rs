@@ -43,36 +43,26 @@ pub fn affine_pool(
 /// some 60 neighbouring poses and a still pose repeats across trials.
 const FILL_POSES_PER_RESULT: usize = 256;
 
-/// Candidates to fill a short result list: poses in affine-residual order, skipping `exclude`
-/// (the candidates already fitted) and every pose near-identical (by the diversity rule of
-/// `options`) to one of `kept` (the results so far) or to one taken before it, until `want`
-/// are taken or `want * FILL_POSES_PER_RESULT` poses were looked at. On a library of every
-/// frame the best poses by residual are mostly neighbouring frames of a few trials, which
-/// diversity collapses into one result each; this is what lets a search return the `k`
-/// results it asks for. Empty where the affine pool is (fewer than [`AFFINE_MIN_JOINTS`]
-/// joints, a degenerate sketch).
+/// Candidates to fill a short result list: poses in the order of `residuals` (the drawn
+/// reading's, from [`affine_pool_keeping`]), skipping `exclude` (the candidates already
+/// fitted) and every pose near-identical (by
+/// the diversity rule of `options`) to one of `kept` (the results so far) or to one taken
+/// before it, until `want` are taken or `want * FILL_POSES_PER_RESULT` poses were looked at. On
+/// a library of every frame the best poses by residual are mostly neighbouring frames of a few
+/// trials, which diversity collapses into one result each; this is what lets a search return
+/// the `k` results it asks for. Gives the residuals' buffer back to this thread for the next
+/// query.
 pub(super) fn affine_fill(
     db: &Database,
-    sketch: &Sketch,
     query: &Query,
+    residuals: Residuals,
     exclude: &[u32],
     kept: &[u32],
     want: usize,
     options: &super::RerankOptions,
 ) -> Vec<Hit> {
-    if want == 0 {
-        return Vec::new();
-    }
-    let Some(placed) = affine_placed(sketch) else {
-        return Vec::new();
-    };
-    let mut residuals = RESIDUALS.with(|r| r.take());
-    affine_residuals_into(
-        db,
-        &CentredSketch::of(&placed),
-        AffineKernel::detect(),
-        &mut residuals,
-    );
+    let mut residuals = residuals;
+    let residuals = &mut residuals.0;
     for &p in exclude {
         if let Some(r) = residuals.get_mut(p as usize) {
             *r = f32::INFINITY;
@@ -84,7 +74,7 @@ pub(super) fn affine_fill(
         .filter(|(_, r)| r.is_finite())
         .map(|(p, &r)| (r, p as u32))
         .collect();
-    RESIDUALS.with(|r| r.set(residuals));
+
     let by_residual = |a: &(f32, u32), b: &(f32, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
     let look = want.saturating_mul(FILL_POSES_PER_RESULT);
     if ranked.len() > look {
@@ -205,21 +195,61 @@ fn pool(
     exclude: &[Hit],
     kernel: AffineKernel,
 ) -> Vec<Hit> {
+    // The residuals go back to this thread's buffer as they drop.
+    pool_keeping(db, sketch, query, n, exclude, kernel).0
+}
+
+/// Every pose's affine residual for one sketch: what [`affine_pool_keeping`] hands on to
+/// [`affine_fill`], so that a fill does not compute them again.
+/// Dropped, it gives its buffer back to this thread for the next query.
+pub(super) struct Residuals(Vec<f32>);
+
+impl Drop for Residuals {
+    fn drop(&mut self) {
+        let buffer = std::mem::take(&mut self.0);
+        RESIDUALS.with(|r| r.set(buffer));
+    }
+}
+
+/// [`affine_pool`], and its residuals for a later [`affine_fill`] (`None` where there are
+/// none: `n` is 0, too few joints, a degenerate sketch).
+pub(super) fn affine_pool_keeping(
+    db: &Database,
+    sketch: &Sketch,
+    query: &Query,
+    n: usize,
+    exclude: &[Hit],
+) -> (Vec<Hit>, Option<Residuals>) {
+    pool_keeping(db, sketch, query, n, exclude, AffineKernel::detect())
+}
+
+fn pool_keeping(
+    db: &Database,
+    sketch: &Sketch,
+    query: &Query,
+    n: usize,
+    exclude: &[Hit],
+    kernel: AffineKernel,
+) -> (Vec<Hit>, Option<Residuals>) {
     if n == 0 {
-        return Vec::new();
+        return (Vec::new(), None);
     }
     let Some(placed) = affine_placed(sketch) else {
-        return Vec::new();
+        return (Vec::new(), None);
     };
     // The buffer is kept per thread: at 200 KB a fresh one per query would be fresh pages
     // from the kernel every time.
     let mut residuals = RESIDUALS.with(|r| r.take());
     affine_residuals_into(db, &CentredSketch::of(&placed), kernel, &mut residuals);
-    for hit in exclude {
-        if let Some(r) = residuals.get_mut(hit.pose as usize) {
-            *r = f32::INFINITY;
-        }
-    }
+    // Excluded poses are set aside for the selection, and their residuals kept to be put back.
+    let set_aside: Vec<(usize, f32)> = exclude
+        .iter()
+        .filter_map(|hit| {
+            let p = hit.pose as usize;
+            let r = residuals.get_mut(p)?;
+            Some((p, std::mem::replace(r, f32::INFINITY)))
+        })
+        .collect();
     // A bar that about 2n poses pass, from every 16th residual, so that only those few are
     // collected and ordered (a selection over all of them costs as much as the scan).
     let bar = {
@@ -264,8 +294,11 @@ fn pool(
         ranked.truncate(n);
     }
     ranked.sort_by(by_residual);
-    RESIDUALS.with(|r| r.set(residuals));
-    best_views(db, query, ranked)
+    // Every pose's own residual again, for a fill (which excludes what it is told to).
+    for (p, r) in set_aside {
+        residuals[p] = r;
+    }
+    (best_views(db, query, ranked), Some(Residuals(residuals)))
 }
 
 /// Hits for poses `ranked` (residual, pose), in that order: each at its best stored view for

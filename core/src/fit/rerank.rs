@@ -1,7 +1,7 @@
 //! Re-ranking: the bit search's candidates and the affine pool's screened and fitted, ordered
 //! by fit error and kept diverse; and the product's whole retrieval, [`search_and_rerank`].
 
-use super::affine_pool::{affine_fill, affine_pool};
+use super::affine_pool::{Residuals, affine_fill, affine_pool_keeping};
 use super::pose_distance::{diversify, diversify_onto};
 use super::view_fit::{CentredSketch, fit_placed, placed_of, screen_axes};
 use super::{FittedHit, RerankOptions};
@@ -92,6 +92,7 @@ fn fit_candidates(
 /// `hits` screened and fitted, and the affine pool's poses fitted, best first.
 // (Running the affine pool beside the bit candidates' fits, with `rayon::join`, measured no
 // faster: both halves are already parallel.)
+/// Also returns the reading's affine residuals, for a fill ([`fill`]).
 fn fit_reading(
     db: &Database,
     sketch: &Sketch,
@@ -99,9 +100,12 @@ fn fit_reading(
     hits: &[Hit],
     options: &RerankOptions,
     mirrored: bool,
-) -> Vec<FittedHit> {
-    let extra = affine_pool(db, sketch, query, options.affine, hits);
-    fit_candidates(db, sketch, hits, &extra, options, mirrored)
+) -> (Vec<FittedHit>, Option<Residuals>) {
+    let (extra, residuals) = affine_pool_keeping(db, sketch, query, options.affine, hits);
+    (
+        fit_candidates(db, sketch, hits, &extra, options, mirrored),
+        residuals,
+    )
 }
 
 /// The product's retrieval: the bit search for the screening pool (with the score histogram
@@ -138,7 +142,7 @@ fn search_and_rerank_in_pool(
     // One query serves both the bit search and the affine pool's best-view scores.
     let query = Query::from_sketch(sketch, query_options);
     let result = db.search(&query, &search);
-    let mut fitted = fit_reading(db, sketch, &query, &result.hits, options, false);
+    let (mut fitted, residuals) = fit_reading(db, sketch, &query, &result.hits, options, false);
     if options.mirrored {
         let swapped = sides_swapped(sketch);
         let query = Query::from_sketch(&swapped, query_options);
@@ -147,34 +151,30 @@ fn search_and_rerank_in_pool(
             ..search
         };
         let other = db.search(&query, &search);
-        fitted.extend(fit_reading(
-            db,
-            &swapped,
-            &query,
-            &other.hits,
-            options,
-            true,
-        ));
+        fitted.extend(fit_reading(db, &swapped, &query, &other.hits, options, true).0);
         // Stable: on equal errors the sketch as drawn comes first.
         fitted.sort_by(|a, b| a.fit.error.total_cmp(&b.fit.error));
     }
     let candidates: Vec<u32> = fitted.iter().map(|f| f.hit.pose).collect();
     let mut ranked = diversify(db, fitted, options);
-    if ranked.len() < options.k && options.affine > 0 {
-        ranked = fill(db, sketch, &query, &candidates, ranked, options);
+    if ranked.len() < options.k
+        && let Some(residuals) = residuals
+    {
+        ranked = fill(db, sketch, &query, residuals, &candidates, ranked, options);
     }
     (result, ranked)
 }
 
 /// Fills a result list that diversity left short of `options.k` (the candidates were mostly
 /// near-identical: neighbouring frames, poses held still) with further distinct poses from the
-/// affine ranking ([`affine_fill`]), fitted and appended after the results already ranked,
+/// drawn reading's affine residuals ([`affine_fill`], no second pass over the poses), fitted and appended after the results already ranked,
 /// best first among themselves. The results already ranked never move, so a search whose
 /// candidates give `k` distinct results is exactly what it was without the fill.
 fn fill(
     db: &Database,
     sketch: &Sketch,
     query: &Query,
+    residuals: Residuals,
     candidates: &[u32],
     ranked: Vec<FittedHit>,
     options: &RerankOptions,
@@ -182,7 +182,7 @@ fn fill(
     let kept: Vec<u32> = ranked.iter().map(|f| f.hit.pose).collect();
     // Twice the shortfall: a few of the new poses lose to each other once fitted.
     let want = 2 * (options.k - ranked.len());
-    let more = affine_fill(db, sketch, query, candidates, &kept, want, options);
+    let more = affine_fill(db, query, residuals, candidates, &kept, want, options);
     let fitted = fit_candidates(db, sketch, &[], &more, options, false);
     diversify_onto(db, ranked, fitted, options)
 }
