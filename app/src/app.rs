@@ -44,8 +44,12 @@ pub struct AppConfig {
     /// Where to append a line per frame for measuring ([`crate::frame_log`]); `None` logs
     /// nothing.
     pub frame_log_path: Option<PathBuf>,
-    /// Messages to show at the start (e.g. a `--db` file that could not be opened).
+    /// Messages to show at the start.
     pub notices: Vec<Notice>,
+    /// A library to read in the background as the window opens (`kamae --db FILE`): sketching
+    /// works meanwhile, and the search waits for it; `database` stands in until then, and stays
+    /// if the file cannot be used.
+    pub open_at_start: Option<PathBuf>,
     /// Show measured times in the UI (tests turn this off for stable snapshots).
     pub show_timings: bool,
     /// Whether a frame waits for the search's answer (tests) or never does (the product).
@@ -60,6 +64,7 @@ impl AppConfig {
         AppConfig {
             database,
             database_source: database_source.into(),
+            open_at_start: None,
             state_path: None,
             status_path: None,
             frame_log_path: None,
@@ -156,8 +161,21 @@ impl KamaeApp {
                 "Tap the canvas to place the neck, then the pelvis, arms and legs.",
             ));
         }
+        let mut library = Library::new(config.database, config.database_source);
+        if let Some(path) = config.open_at_start {
+            match library.open_at_start(path.clone()) {
+                Ok(()) => notices.replace_all(Notice::info(format!(
+                    "Opening {}… Sketch away: the search starts once it is read.",
+                    path.display()
+                ))),
+                Err(e) => notices.push(Notice::error(format!(
+                    "Could not start reading {} ({e}); using the built-in database.",
+                    path.display()
+                ))),
+            }
+        }
         KamaeApp {
-            library: Library::new(config.database, config.database_source),
+            library,
             sketch: SketchState {
                 model,
                 canvas: CanvasPanel::new(transform),
@@ -358,6 +376,11 @@ impl KamaeApp {
     /// Asks the search worker for the newest sketch if the sketch, the settings or the database
     /// changed, and asks for a frame when an answer was taken in or the "Searching…" hint is due.
     fn refresh_search(&mut self, ctx: &egui::Context) {
+        if self.library.search_waits() {
+            // The library opened at start-up is still being read (`poll_loads` asks for the
+            // frames that notice when it is done).
+            return;
+        }
         self.search.pin(self.viewer.pinned());
         let refresh = self.search.refresh(
             ctx,

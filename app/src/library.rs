@@ -33,6 +33,8 @@ pub struct Library {
     source: String,
     generation: u64,
     loading: Option<FileLoad<Database>>,
+    /// Whether the search waits for the load under way (a library opened at start-up).
+    search_waits: bool,
 }
 
 impl Library {
@@ -43,6 +45,7 @@ impl Library {
             source,
             generation: 0,
             loading: None,
+            search_waits: false,
         }
     }
 
@@ -71,7 +74,23 @@ impl Library {
         self.loading = Some(FileLoad::spawn("kamae-db-loader", path, |path| {
             Database::load(path).map_err(|e| e.to_string())
         })?);
+        self.search_waits = false;
         Ok(())
+    }
+
+    /// Starts reading `path` at start-up (`kamae --db FILE`), so that the window opens at once
+    /// however large the library: until it is read the search waits ([`Library::search_waits`])
+    /// rather than search the database in use, which only stands in (and stays if the file
+    /// cannot be used).
+    pub fn open_at_start(&mut self, path: PathBuf) -> std::io::Result<()> {
+        self.open(path)?;
+        self.search_waits = true;
+        Ok(())
+    }
+
+    /// True while the library opened at start-up is being read: the search must wait for it.
+    pub fn search_waits(&self) -> bool {
+        self.search_waits && self.loading.is_some()
     }
 
     /// Replaces the database in use once a load is done; says what happened, if anything.
@@ -81,6 +100,7 @@ impl Library {
             Poll::Ready(Ok(database)) => {
                 let path = load.path.clone();
                 self.loading = None;
+                self.search_waits = false;
                 let poses = database.pose_count();
                 self.database = Arc::new(database);
                 self.source = path.display().to_string();
@@ -90,6 +110,7 @@ impl Library {
             }
             Poll::Ready(Err(error)) => {
                 self.loading = None;
+                self.search_waits = false;
                 ctx.request_repaint();
                 Some(LibraryEvent::Failed { error })
             }
@@ -99,6 +120,7 @@ impl Library {
             }
             Poll::Lost => {
                 self.loading = None;
+                self.search_waits = false;
                 None
             }
         }

@@ -14,7 +14,7 @@
 //! `KAMAE_FRAME_LOG` names a file to append a line per frame to (for measuring, see
 //! [`kamae_app::frame_log`]).
 
-use kamae_app::{AppConfig, KamaeApp, Notice, frame_log, persist, status};
+use kamae_app::{AppConfig, KamaeApp, frame_log, persist, status};
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -122,28 +122,18 @@ fn main() -> anyhow::Result<()> {
             std::process::exit(2);
         }
     };
-    let mut notices = Vec::new();
     let built_in = || -> anyhow::Result<(kamae_core::Database, String)> {
         let db = kamae_app::default_database()
             .map_err(|e| anyhow::anyhow!("the built-in database is damaged: {e}"))?;
         Ok((db, "built-in".to_owned()))
     };
+    // A `--db` library is read in the background once the window is open (a large one takes
+    // seconds); the built-in database stands in, and stays if the file cannot be used.
     let (db, source) = if let Some(n) = args.synthetic {
         (
             kamae_core::synthetic::random_database(n, 1),
             format!("synthetic, {n} poses"),
         )
-    } else if let Some(path) = &args.db {
-        match kamae_core::Database::load(path) {
-            Ok(db) => (db, path.display().to_string()),
-            Err(e) => {
-                eprintln!("kamae: could not open the database: {e}");
-                notices.push(Notice::error(format!(
-                    "Could not open the database ({e}); using the built-in one."
-                )));
-                built_in()?
-            }
-        }
     } else {
         built_in()?
     };
@@ -152,7 +142,7 @@ fn main() -> anyhow::Result<()> {
     config.state_path = persist::default_state_path();
     config.status_path = var(status::STATUS_FILE_ENV).map(PathBuf::from);
     config.frame_log_path = var(frame_log::FRAME_LOG_ENV).map(PathBuf::from);
-    config.notices = notices;
+    config.open_at_start = args.db.clone();
     let app = KamaeApp::new(config);
 
     let options = eframe::NativeOptions {

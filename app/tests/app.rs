@@ -587,6 +587,77 @@ fn a_bad_database_file_keeps_the_current_one() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `kamae --db FILE`: the window opens with the built-in database standing in, the library is
+/// read in the background while sketching works, and the search waits for it instead of
+/// searching the stand-in; a file that cannot be read leaves the built-in one, searched.
+#[test]
+fn a_library_opened_at_start_loads_in_the_background_and_the_search_waits() {
+    let dir = temp_dir("open-at-start");
+    let library = dir.join("library.kamae");
+    kamae_core::synthetic::random_database(60_000, 4)
+        .save(&library)
+        .expect("save");
+    let mut at_start = config();
+    at_start.open_at_start = Some(library.clone());
+    let mut harness = harness_of(app_with(at_start));
+    harness.step();
+    let app = harness.state();
+    // (Reading 60,000 poses takes far longer than one frame.)
+    assert!(app.library.search_waits());
+    let notice = app.status.notices.all().last().expect("a notice");
+    assert!(notice.text.contains("Opening"), "{notice:?}");
+    // Sketching works at once; nothing is searched on the stand-in while the library is read.
+    let nothing_searched_while_waiting = |app: &KamaeApp| {
+        if app.library.search_waits() {
+            assert!(app.search.result().hits.is_empty());
+            assert!(!app.search.is_searching());
+        }
+    };
+    for p in FIGURE {
+        let pos = screen(&harness, p);
+        tap(&mut harness, pos);
+        nothing_searched_while_waiting(harness.state());
+    }
+    assert_eq!(
+        harness
+            .state()
+            .sketch
+            .model
+            .joints()
+            .iter()
+            .flatten()
+            .count(),
+        10
+    );
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while harness.state().library.is_loading() {
+        harness.step();
+        nothing_searched_while_waiting(harness.state());
+        assert!(Instant::now() < deadline, "the library did not load");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    wait_for_search(&mut harness);
+    let app = harness.state();
+    assert_eq!(app.library.database().pose_count(), 60_000);
+    assert!(!app.search.result().hits.is_empty());
+    // A file that is not there: the built-in database stays and is searched.
+    let mut missing = config();
+    missing.open_at_start = Some(dir.join("missing.kamae"));
+    let mut harness = harness_of(app_with(missing));
+    place_figure(&mut harness);
+    settle(&mut harness);
+    wait_for_search(&mut harness);
+    let app = harness.state();
+    assert_eq!(
+        app.library.database().pose_count(),
+        default_db().pose_count()
+    );
+    assert!(!app.search.result().hits.is_empty());
+    let last = app.status.notices.all().last().expect("a notice");
+    assert_eq!(last.severity, Severity::Error, "{last:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn every_file_of_the_broken_database_corpus_is_refused_with_a_message() {
     let corpus = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/corpus/broken-db");
