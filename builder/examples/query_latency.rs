@@ -1,0 +1,155 @@
+//! The product query's latency, one query at a time, on one or more databases, alternated:
+//!
+//! `cargo run --release -p kamae-builder --example query_latency -- DB [DB ...] [--queries N] [--seed S]`
+//!
+//! Criterion reports means and medians but no per-query p99, so this release harness times
+//! each query by itself. The sketches are the evaluation's (`kamae_builder::eval`): poses of the
+//! first database, each from a random view, its bones drawn up to 15% long or short, 5% jitter,
+//! with 6, 8 and 10 joints placed in the app's input order; the same sketches go to every
+//! database, and query `q` runs on each database in turn before query `q + 1`. Two
+//! configurations:
+//! * `query`: `kamae-builder query`'s (k 20, 50 bit candidates, 100 affine, no histogram);
+//! * `app`: the app's (k 60, 120 bit candidates, 100 affine, with the score histogram, which
+//!   is exact: the search counts every feature's score).
+//!
+//! Prints the CPU model, then one Markdown row per database, configuration and joint count:
+//! median, p90, p99 and max in microseconds, and the median and least number of results.
+
+use kamae_builder::eval::{Drawing, random_view, simulate_sketch};
+use kamae_core::fit::{RerankOptions, search_and_rerank};
+use kamae_core::synthetic::SplitMix64;
+use kamae_core::{Database, QueryOptions, Sketch};
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// One configuration of the product query.
+struct Config {
+    name: &'static str,
+    options: RerankOptions,
+    histogram: bool,
+}
+
+fn configs() -> [Config; 2] {
+    let app_k = 60;
+    [
+        Config {
+            name: "query",
+            options: RerankOptions::default(),
+            histogram: false,
+        },
+        Config {
+            name: "app",
+            options: RerankOptions {
+                k: app_k,
+                candidates: RerankOptions::default().candidates.max(2 * app_k),
+                ..RerankOptions::default()
+            },
+            histogram: true,
+        },
+    ]
+}
+
+fn percentile(sorted: &[u64], p: f64) -> u64 {
+    if sorted.is_empty() {
+        return 0;
+    }
+    let rank = ((p * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
+    sorted[rank - 1]
+}
+
+fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, m)| m.trim().to_owned())
+        })
+        .unwrap_or_else(|| "unknown CPU".into())
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut paths: Vec<PathBuf> = Vec::new();
+    let (mut queries, mut seed) = (1000usize, 1u64);
+    let mut args = std::env::args().skip(1);
+    while let Some(arg) = args.next() {
+        match arg.as_str() {
+            "--queries" => queries = args.next().ok_or("--queries N")?.parse()?,
+            "--seed" => seed = args.next().ok_or("--seed S")?.parse()?,
+            _ => paths.push(PathBuf::from(arg)),
+        }
+    }
+    if paths.is_empty() {
+        return Err("usage: query_latency DB [DB ...] [--queries N] [--seed S]".into());
+    }
+    let dbs: Vec<Database> = paths
+        .iter()
+        .map(|p| Database::load(p).map_err(|e| format!("{}: {e}", p.display())))
+        .collect::<Result<_, _>>()?;
+    let first = &dbs[0];
+    println!(
+        "CPU: {}; kernel {:?}, {} queries a cell, seed {seed}",
+        cpu_model(),
+        kamae_core::Kernel::detect(),
+        queries
+    );
+    println!(
+        "\n| database | configuration | joints | median µs | p90 µs | p99 µs | max µs | results median / least |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    for placed in [6usize, 8, 10] {
+        let mut rng = SplitMix64::new(seed ^ placed as u64);
+        let sketches: Vec<Sketch> = (0..queries)
+            .filter_map(|_| {
+                let pose = first.pose(rng.below(first.pose_count() as u64) as u32)?;
+                let drawing = Drawing {
+                    view: random_view(&mut rng),
+                    jitter: 0.05,
+                    placed,
+                    bone_change: kamae_builder::eval::BONE_CHANGE,
+                };
+                Some(simulate_sketch(pose.joints, &drawing, &mut rng))
+            })
+            .collect();
+        for config in configs() {
+            let mut micros = vec![Vec::with_capacity(queries); dbs.len()];
+            let mut results = vec![Vec::with_capacity(queries); dbs.len()];
+            for sketch in &sketches {
+                for (d, db) in dbs.iter().enumerate() {
+                    let started = Instant::now();
+                    let (_, ranked) = search_and_rerank(
+                        db,
+                        sketch,
+                        &QueryOptions::default(),
+                        &config.options,
+                        config.histogram,
+                    );
+                    micros[d].push(started.elapsed().as_micros() as u64);
+                    results[d].push(ranked.len() as u64);
+                }
+            }
+            for (d, path) in paths.iter().enumerate() {
+                let mut us = micros[d].clone();
+                us.sort_unstable();
+                let mut n = results[d].clone();
+                n.sort_unstable();
+                println!(
+                    "| {} | {} | {placed} | {} | {} | {} | {} | {} / {} |",
+                    path.file_name().map_or_else(
+                        || path.display().to_string(),
+                        |f| f.to_string_lossy().into_owned()
+                    ),
+                    config.name,
+                    percentile(&us, 0.5),
+                    percentile(&us, 0.9),
+                    percentile(&us, 0.99),
+                    us.last().copied().unwrap_or(0),
+                    percentile(&n, 0.5),
+                    n.first().copied().unwrap_or(0),
+                );
+            }
+        }
+    }
+    Ok(())
+}
