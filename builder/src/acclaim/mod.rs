@@ -29,19 +29,10 @@ pub use amc::{Motion, parse_amc};
 pub use asf::{AngleUnit, Asf, Limit, Units, parse_asf};
 
 use kamae_core::skeleton::SkeletonError;
-use std::fmt;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// A problem with an Acclaim file: where it is and what was expected.
-#[derive(Debug)]
-pub struct AcclaimError {
-    /// The file, as given to the parser.
-    pub path: PathBuf,
-    /// 1-based line number; `None` when the problem is the whole file (it cannot be read).
-    pub line: Option<usize>,
-    /// What is wrong.
-    pub kind: ErrorKind,
-}
+pub type AcclaimError = crate::located::LocatedError<ErrorKind>;
 
 impl AcclaimError {
     /// An error at `line` (1-based) of `path`.
@@ -53,19 +44,6 @@ impl AcclaimError {
         }
     }
 }
-
-impl fmt::Display for AcclaimError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self.line {
-            Some(line) => write!(f, "{}:{line}: {}", self.path.display(), self.kind),
-            None => write!(f, "{}: {}", self.path.display(), self.kind),
-        }
-    }
-}
-
-// The kind's message already carries any underlying cause (the I/O error text), so `source` is
-// left empty: error chains (anyhow's `{:#}`) would otherwise print it twice.
-impl std::error::Error for AcclaimError {}
 
 /// What is wrong with an Acclaim file. The messages read as "path:line: message".
 #[derive(Debug, thiserror::Error)]
@@ -290,6 +268,7 @@ pub(crate) fn last_line(text: &str) -> usize {
 #[allow(clippy::unwrap_used)]
 pub(crate) mod fixtures {
     use super::*;
+    use std::path::PathBuf;
 
     /// The ten-joint skeleton of `tests/fixtures/mini.asf` (file units are metres).
     pub(crate) const MINI_ASF: &str = include_str!("../../tests/fixtures/mini.asf");
@@ -310,6 +289,7 @@ pub(crate) mod fixtures {
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
+    use std::path::PathBuf;
 
     /// Every file of `tests/fixtures/malformed` starts with `# expect: Kind LINE (why)`: it must
     /// fail with that kind of error at that line, naming the file. AMC files are read against

@@ -29,22 +29,12 @@ pub use map::{JointMap, choose_map};
 pub use parse::{Bvh, BvhJoint, Channel, parse_bvh};
 
 use kamae_core::skeleton::SkeletonError;
-use std::fmt;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 pub use crate::acclaim::Motion;
 
 /// A problem with a BVH file (or its joint map): where it is and what was expected.
-#[derive(Debug)]
-pub struct BvhError {
-    /// The file, as given.
-    pub path: PathBuf,
-    /// 1-based line; `None` when the problem is not at one line (the file cannot be read, a
-    /// mapped joint is missing from it).
-    pub line: Option<usize>,
-    /// What is wrong.
-    pub kind: ErrorKind,
-}
+pub type BvhError = crate::located::LocatedError<ErrorKind>;
 
 impl BvhError {
     /// An error at `line` of `path`.
@@ -56,18 +46,6 @@ impl BvhError {
         }
     }
 }
-
-impl fmt::Display for BvhError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self.line {
-            Some(line) => write!(f, "{}:{line}: {}", self.path.display(), self.kind),
-            None => write!(f, "{}: {}", self.path.display(), self.kind),
-        }
-    }
-}
-
-// The kind's message carries any cause already (as for `AcclaimError`).
-impl std::error::Error for BvhError {}
 
 /// What is wrong with a BVH file or its joint map. The messages read as "path:line: message".
 #[derive(Debug, thiserror::Error)]
