@@ -55,13 +55,12 @@ const FILL_POSES_PER_RESULT: usize = 256;
 pub(super) fn affine_fill(
     db: &Database,
     query: &Query,
-    residuals: Residuals,
+    residuals: &mut Residuals,
     exclude: &[u32],
     kept: &[u32],
     want: usize,
     options: &super::RerankOptions,
 ) -> Vec<Hit> {
-    let mut residuals = residuals;
     let residuals = &mut residuals.0;
     for &p in exclude {
         if let Some(r) = residuals.get_mut(p as usize) {
@@ -74,7 +73,6 @@ pub(super) fn affine_fill(
         .filter(|(_, r)| r.is_finite())
         .map(|(p, &r)| (r, p as u32))
         .collect();
-
     let by_residual = |a: &(f32, u32), b: &(f32, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
     let look = want.saturating_mul(FILL_POSES_PER_RESULT);
     if ranked.len() > look {
@@ -91,6 +89,9 @@ pub(super) fn affine_fill(
         if taken.len() >= want {
             break;
         }
+        // Looked at: taken now, or near-identical to a result for good (the results only
+        // grow), so a later round starts past it.
+        residuals[p as usize] = f32::INFINITY;
         if set.admit(p) {
             taken.push((r, p));
         }

@@ -174,18 +174,44 @@ fn fill(
     db: &Database,
     sketch: &Sketch,
     query: &Query,
-    residuals: Residuals,
+    mut residuals: Residuals,
     candidates: &[u32],
-    ranked: Vec<FittedHit>,
+    mut ranked: Vec<FittedHit>,
     options: &RerankOptions,
 ) -> Vec<FittedHit> {
-    let kept: Vec<u32> = ranked.iter().map(|f| f.hit.pose).collect();
-    // Twice the shortfall: a few of the new poses lose to each other once fitted.
-    let want = 2 * (options.k - ranked.len());
-    let more = affine_fill(db, query, residuals, candidates, &kept, want, options);
-    let fitted = fit_candidates(db, sketch, &[], &more, options, false);
-    diversify_onto(db, ranked, fitted, options)
+    let mut fitted_so_far = candidates.to_vec();
+    // A few rounds: the poses of one round can lose to each other once fitted, or all be
+    // near-identical to results.
+    for _ in 0..FILL_ROUNDS {
+        let short = options.k.saturating_sub(ranked.len());
+        if short == 0 {
+            break;
+        }
+        let kept: Vec<u32> = ranked.iter().map(|f| f.hit.pose).collect();
+        // Twice the shortfall, for the same reason.
+        let more = affine_fill(
+            db,
+            query,
+            &mut residuals,
+            &fitted_so_far,
+            &kept,
+            2 * short,
+            options,
+        );
+        if more.is_empty() {
+            // Every pose looked at was near-identical to a result: the next round looks
+            // further down the ranking.
+            continue;
+        }
+        fitted_so_far.extend(more.iter().map(|h| h.pose));
+        let fitted = fit_candidates(db, sketch, &[], &more, options, false);
+        ranked = diversify_onto(db, ranked, fitted, options);
+    }
+    ranked
 }
+
+/// Rounds of [`fill`] at most, each looking further down the affine ranking.
+const FILL_ROUNDS: usize = 4;
 
 #[cfg(test)]
 mod tests {
