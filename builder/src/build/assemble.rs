@@ -179,6 +179,25 @@ struct Assembler<'a> {
 }
 
 impl<'a> Assembler<'a> {
+    /// The number the next trial gets; fails past 65,535 trials (16 bits in the file).
+    fn next_trial_id(&self) -> Result<u16> {
+        u16::try_from(self.trials.len())
+            .ok()
+            .filter(|&s| s < u16::MAX)
+            .context("more than 65,535 trials")
+    }
+
+    /// Adds the sampled poses of trial `trial_id`.
+    fn push_poses(&mut self, trial_id: u16, motion: SampledMotion) {
+        self.frames += motion.frames as u64;
+        self.poses
+            .extend(motion.poses.into_iter().map(|(frame, channels)| NewPose {
+                trial: trial_id,
+                frame,
+                channels,
+            }));
+    }
+
     /// Adds one BVH trial with its own skeleton (named by the file's stem) and its poses.
     fn add_bvh(
         &mut self,
@@ -201,10 +220,7 @@ impl<'a> Assembler<'a> {
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
         self.skeletons.push(s);
-        let trial_id = u16::try_from(self.trials.len())
-            .ok()
-            .filter(|&s| s < u16::MAX)
-            .context("more than 65,535 trials")?;
+        let trial_id = self.next_trial_id()?;
         let description = if texts.description.is_empty() {
             self.index
                 .and_then(|i| i.description(&f.subject, &f.trial))
@@ -227,13 +243,7 @@ impl<'a> Assembler<'a> {
             licence: texts.licence,
             attribution: texts.attribution,
         });
-        self.frames += motion.frames as u64;
-        self.poses
-            .extend(motion.poses.into_iter().map(|(frame, channels)| NewPose {
-                trial: trial_id,
-                frame,
-                channels,
-            }));
+        self.push_poses(trial_id, motion);
         Ok(())
     }
 
@@ -252,10 +262,7 @@ impl<'a> Assembler<'a> {
                 s
             }
         };
-        let trial_id = u16::try_from(self.trials.len())
-            .ok()
-            .filter(|&s| s < u16::MAX)
-            .context("more than 65,535 trials")?;
+        let trial_id = self.next_trial_id()?;
         let description = self
             .index
             .and_then(|i| i.description(&t.subject, &t.trial))
@@ -274,13 +281,7 @@ impl<'a> Assembler<'a> {
             licence: String::new(),
             attribution: String::new(),
         });
-        self.frames += motion.frames as u64;
-        self.poses
-            .extend(motion.poses.into_iter().map(|(frame, channels)| NewPose {
-                trial: trial_id,
-                frame,
-                channels,
-            }));
+        self.push_poses(trial_id, motion);
         Ok(())
     }
 }
