@@ -67,10 +67,11 @@ fn facing_turn(a: &[Vec3; JOINT_COUNT], b: &[Vec3; JOINT_COUNT]) -> (f32, impl F
     })
 }
 
-/// A growing set of poses no two of which are near-identical by the diversity rule (the same
-/// moment of a trial, or closer than `min_pose_distance`), grown in some order before any
-/// pose is fitted: how the fill ([`super::affine_pool::affine_fill`]) picks poses that can
-/// become results of their own.
+/// A growing set of poses no two of which are near-identical by the diversity rule: the same
+/// pose, the same moment of a trial (frames closer than `min_frame_gap`), or closer than
+/// `min_pose_distance`. [`diversify`] grows it in fit order; the fill
+/// ([`super::affine_pool::affine_fill`]) in residual order, before any pose is fitted, to pick
+/// poses that can become results of their own.
 pub(super) struct Distinct<'a> {
     db: &'a Database,
     min_frame_gap: u32,
@@ -92,13 +93,14 @@ impl<'a> Distinct<'a> {
         }
     }
 
-    /// Adds `pose` when it is not near-identical to any pose of the set (by the rule of
-    /// [`diversify`], the set's pose first); returns whether it was added.
+    /// Adds `pose` when it is not near-identical to any pose of the set (the set's pose first
+    /// in the distance); returns whether it was added. A pose the database does not have is
+    /// never added.
     pub(super) fn admit(&mut self, pose: u32) -> bool {
         let Some(p) = self.db.pose(pose) else {
             return false;
         };
-        // A trial is known by its place in the database (as `diversify` compares them).
+        // A trial is known by its place in the database.
         let trial = std::ptr::from_ref(p.trial) as usize;
         if let Some(frames) = self.frames_of_trial.get(&trial)
             && frames
@@ -148,26 +150,16 @@ pub(super) fn diversify_onto(
     fitted: Vec<FittedHit>,
     options: &RerankOptions,
 ) -> Vec<FittedHit> {
+    let mut set = Distinct::new(db, options);
+    for result in &kept {
+        set.admit(result.hit.pose);
+    }
     for candidate in fitted {
         if kept.len() >= options.k {
             break;
         }
-        let Some(pose) = db.pose(candidate.hit.pose) else {
-            continue;
-        };
-        let near = kept.iter().any(|k| {
-            let Some(other) = db.pose(k.hit.pose) else {
-                return false;
-            };
-            // (The same pose can come from both readings of a mirrored search.)
-            let same_moment = k.hit.pose == candidate.hit.pose
-                || std::ptr::eq(other.trial, pose.trial)
-                    && other.frame.abs_diff(pose.frame) < options.min_frame_gap;
-            same_moment
-                || (options.min_pose_distance > 0.0
-                    && pose_distance_below(other.joints, pose.joints, options.min_pose_distance))
-        });
-        if !near {
+        // (The same pose can come from both readings of a mirrored search.)
+        if set.admit(candidate.hit.pose) {
             kept.push(candidate);
         }
     }
