@@ -44,42 +44,30 @@ pub fn affine_pool(
 const FILL_POSES_PER_RESULT: usize = 256;
 
 /// Candidates to fill a short result list: poses in the order of `residuals` (the drawn
-/// reading's, from [`affine_pool_keeping`]), skipping `exclude` (the candidates already
-/// fitted) and every pose near-identical (by
-/// the diversity rule of `options`) to one of `kept` (the results so far) or to one taken
-/// before it, until `want` are taken or `want * FILL_POSES_PER_RESULT` poses were looked at. On
-/// a library of every frame the best poses by residual are mostly neighbouring frames of a few
-/// trials, which diversity collapses into one result each; this is what lets a search return
-/// the `k` results it asks for. Gives the residuals' buffer back to this thread for the next
-/// query.
+/// reading's, from [`affine_pool_keeping`], with the candidates already fitted set aside by
+/// [`Residuals::set_aside`]), skipping every pose near-identical (by the diversity rule of
+/// `options`) to one of `kept` (the results so far) or to one taken before it, until `want`
+/// are taken or `want * FILL_POSES_PER_RESULT` poses were looked at. Every pose looked at is
+/// set aside too, so that a next call goes further down the ranking. On a library of every
+/// frame the best poses by residual are mostly neighbouring frames of a few trials, which
+/// diversity collapses into one result each; this is what lets a search return the `k`
+/// results it asks for.
 pub(super) fn affine_fill(
     db: &Database,
     query: &Query,
     residuals: &mut Residuals,
-    exclude: &[u32],
     kept: &[u32],
     want: usize,
     options: &super::RerankOptions,
 ) -> Vec<Hit> {
     let residuals = &mut residuals.0;
-    for &p in exclude {
-        if let Some(r) = residuals.get_mut(p as usize) {
-            *r = f32::INFINITY;
-        }
-    }
     let mut ranked: Vec<(f32, u32)> = residuals
         .iter()
         .enumerate()
         .filter(|(_, r)| r.is_finite())
         .map(|(p, &r)| (r, p as u32))
         .collect();
-    let by_residual = |a: &(f32, u32), b: &(f32, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
-    let look = want.saturating_mul(FILL_POSES_PER_RESULT);
-    if ranked.len() > look {
-        ranked.select_nth_unstable_by(look, by_residual);
-        ranked.truncate(look);
-    }
-    ranked.sort_by(by_residual);
+    keep_best(&mut ranked, want.saturating_mul(FILL_POSES_PER_RESULT));
     let mut set = super::pose_distance::Distinct::new(db, options);
     for &p in kept {
         set.admit(p);
@@ -184,26 +172,25 @@ pub fn affine_pool_with_kernel(
     exclude: &[Hit],
     kernel: AffineKernel,
 ) -> Vec<Hit> {
-    pool(db, sketch, query, n, exclude, kernel)
-}
-
-/// The affine pool with a given kernel.
-fn pool(
-    db: &Database,
-    sketch: &Sketch,
-    query: &Query,
-    n: usize,
-    exclude: &[Hit],
-    kernel: AffineKernel,
-) -> Vec<Hit> {
     // The residuals go back to this thread's buffer as they drop.
     pool_keeping(db, sketch, query, n, exclude, kernel).0
 }
 
 /// Every pose's affine residual for one sketch: what [`affine_pool_keeping`] hands on to
-/// [`affine_fill`], so that a fill does not compute them again.
-/// Dropped, it gives its buffer back to this thread for the next query.
+/// [`affine_fill`], so that a fill does not compute them again. Dropped, it gives its buffer
+/// back to this thread for the next query.
 pub(super) struct Residuals(Vec<f32>);
+
+impl Residuals {
+    /// Takes `poses` out of the ranking (their residuals become infinite).
+    pub(super) fn set_aside(&mut self, poses: &[u32]) {
+        for &p in poses {
+            if let Some(r) = self.0.get_mut(p as usize) {
+                *r = f32::INFINITY;
+            }
+        }
+    }
+}
 
 impl Drop for Residuals {
     fn drop(&mut self) {
@@ -289,17 +276,22 @@ fn pool_keeping(
         // The sample misjudged the spread (or many of the best were excluded): take them all.
         ranked = collect(f32::INFINITY);
     }
+    keep_best(&mut ranked, n);
+    // Every pose's own residual again, for a fill (which excludes what it is told to).
+    for (p, r) in set_aside {
+        residuals[p] = r;
+    }
+    (best_views(db, query, ranked), Some(Residuals(residuals)))
+}
+
+/// Keeps the best `n` of `(residual, pose)` pairs, ordered by residual, ties by pose id.
+fn keep_best(ranked: &mut Vec<(f32, u32)>, n: usize) {
     let by_residual = |a: &(f32, u32), b: &(f32, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
     if ranked.len() > n {
         ranked.select_nth_unstable_by(n, by_residual);
         ranked.truncate(n);
     }
     ranked.sort_by(by_residual);
-    // Every pose's own residual again, for a fill (which excludes what it is told to).
-    for (p, r) in set_aside {
-        residuals[p] = r;
-    }
-    (best_views(db, query, ranked), Some(Residuals(residuals)))
 }
 
 /// Hits for poses `ranked` (residual, pose), in that order: each at its best stored view for

@@ -89,10 +89,10 @@ fn fit_candidates(
 }
 
 /// One reading of the sketch (as drawn, or with its sides swapped) fitted: the bit search's
-/// `hits` screened and fitted, and the affine pool's poses fitted, best first.
+/// `hits` screened and fitted, and the affine pool's poses fitted, best first; and the
+/// reading's affine residuals, for a fill ([`fill`]).
 // (Running the affine pool beside the bit candidates' fits, with `rayon::join`, measured no
 // faster: both halves are already parallel.)
-/// Also returns the reading's affine residuals, for a fill ([`fill`]).
 fn fit_reading(
     db: &Database,
     sketch: &Sketch,
@@ -167,8 +167,8 @@ fn search_and_rerank_in_pool(
 
 /// Fills a result list that diversity left short of `options.k` (the candidates were mostly
 /// near-identical: neighbouring frames, poses held still) with further distinct poses from the
-/// drawn reading's affine residuals ([`affine_fill`], no second pass over the poses), fitted and appended after the results already ranked,
-/// best first among themselves. The results already ranked never move, so a search whose
+/// drawn reading's affine residuals ([`affine_fill`], no second pass over the poses), fitted
+/// and appended after the results already ranked, best first among themselves. The results already ranked never move, so a search whose
 /// candidates give `k` distinct results is exactly what it was without the fill.
 fn fill(
     db: &Database,
@@ -179,7 +179,7 @@ fn fill(
     mut ranked: Vec<FittedHit>,
     options: &RerankOptions,
 ) -> Vec<FittedHit> {
-    let mut fitted_so_far = candidates.to_vec();
+    residuals.set_aside(candidates);
     // A few rounds: the poses of one round can lose to each other once fitted, or all be
     // near-identical to results.
     for _ in 0..FILL_ROUNDS {
@@ -189,21 +189,12 @@ fn fill(
         }
         let kept: Vec<u32> = ranked.iter().map(|f| f.hit.pose).collect();
         // Twice the shortfall, for the same reason.
-        let more = affine_fill(
-            db,
-            query,
-            &mut residuals,
-            &fitted_so_far,
-            &kept,
-            2 * short,
-            options,
-        );
+        let more = affine_fill(db, query, &mut residuals, &kept, 2 * short, options);
         if more.is_empty() {
             // Every pose looked at was near-identical to a result: the next round looks
             // further down the ranking.
             continue;
         }
-        fitted_so_far.extend(more.iter().map(|h| h.pose));
         let fitted = fit_candidates(db, sketch, &[], &more, options, false);
         ranked = diversify_onto(db, ranked, fitted, options);
     }
