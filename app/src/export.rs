@@ -15,15 +15,6 @@ use std::path::Path;
 pub fn pose_json(db: &Database, pose: u32, refined: Option<&RefinedPose>) -> Option<Value> {
     let p = db.pose(pose)?;
     let shown = refined.map_or(p.joints, |r| &r.joints);
-    let mut joints = Map::new();
-    for joint in Joint::ALL {
-        let v = shown[joint.index()];
-        let round = |x: f32| (f64::from(x) * 1e4).round() / 1e4;
-        joints.insert(
-            joint.name().to_owned(),
-            json!([round(v.x), round(v.y), round(v.z)]),
-        );
-    }
     Some(json!({
         "pose": pose,
         "subject": p.trial.subject,
@@ -38,8 +29,24 @@ pub fn pose_json(db: &Database, pose: u32, refined: Option<&RefinedPose>) -> Opt
             "mean_change_deg": r.mean_change_deg,
             "fit_error": r.fit_error,
         })),
-        "joints": Value::Object(joints),
+        "joints": joints_json(shown),
     }))
+}
+
+/// Ten joints as a JSON object: joint names as keys, `[x, y, z]` rounded to 0.1 mm.
+fn joints_json(joints: &[glam::Vec3; JOINT_COUNT]) -> Value {
+    let round = |x: f32| (f64::from(x) * 1e4).round() / 1e4;
+    let named: Map<String, Value> = Joint::ALL
+        .iter()
+        .map(|joint| {
+            let v = joints[joint.index()];
+            (
+                joint.name().to_owned(),
+                json!([round(v.x), round(v.y), round(v.z)]),
+            )
+        })
+        .collect();
+    Value::Object(named)
 }
 
 /// The joints of `frame`, a frame of pose `around`'s trial, as the scrubber shows it: as
@@ -54,16 +61,7 @@ pub fn frame_json(
     joints: &[glam::Vec3; JOINT_COUNT],
 ) -> Option<Value> {
     let mut value = pose_json(db, frame, None)?;
-    let mut named = Map::new();
-    for joint in Joint::ALL {
-        let v = joints[joint.index()];
-        let round = |x: f32| (f64::from(x) * 1e4).round() / 1e4;
-        named.insert(
-            joint.name().to_owned(),
-            json!([round(v.x), round(v.y), round(v.z)]),
-        );
-    }
-    value["joints"] = Value::Object(named);
+    value["joints"] = joints_json(joints);
     value["axes"] = json!(format!(
         "y up, pelvis at the origin, turned as pose {around} is to face +z"
     ));
