@@ -83,67 +83,92 @@ fn walk(dir: &Path, depth: usize, files: &mut Vec<PathBuf>) -> Result<()> {
     Ok(())
 }
 
-/// Finds the trials in `inputs`: every `SUBJECT_TRIAL.amc` with `SUBJECT.asf` in the same
-/// folder, in sorted order (see the [module docs](super)), plus the `.amc` files that do not fit
-/// that rule or repeat a trial already found, with the reason.
-pub fn discover(inputs: &[PathBuf]) -> Result<(Vec<TrialFile>, Vec<Skipped>)> {
-    let mut trials = Vec::new();
-    let mut skipped = Vec::new();
+/// A file under one of the input folders.
+struct InputFile<'a> {
+    /// Which input folder.
+    input: usize,
+    /// That folder.
+    dir: &'a Path,
+    /// The file.
+    path: PathBuf,
+}
+
+impl InputFile<'_> {
+    fn has_extension(&self, extension: &str) -> bool {
+        self.path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case(extension))
+    }
+}
+
+/// Every file under the input folders, folder by folder, each walked once in sorted order;
+/// fails on an input that is not a folder.
+fn input_files(inputs: &[PathBuf]) -> Result<Vec<InputFile<'_>>> {
+    let mut found = Vec::new();
     for (input, dir) in inputs.iter().enumerate() {
         if !dir.is_dir() {
             bail!("input {} is not a folder", dir.display());
         }
         let mut files = Vec::new();
         walk(dir, 0, &mut files)?;
-        for amc in files {
-            let is_amc = amc
-                .extension()
-                .is_some_and(|e| e.eq_ignore_ascii_case("amc"));
-            if !is_amc {
-                continue;
-            }
-            let rel = relative(&amc, dir);
-            let stem = amc
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            let Some((subject, trial)) = stem
-                .split_once('_')
-                .filter(|(s, t)| cmu::is_id_part(s) && cmu::is_id_part(t))
-            else {
-                skipped.push(Skipped {
-                    file: amc.display().to_string(),
-                    reason: "not named SUBJECT_TRIAL.amc (letters and digits, e.g. 01_02.amc)"
-                        .into(),
-                });
-                continue;
-            };
-            let folder = amc.parent().unwrap_or(dir);
-            let asf = ["asf", "ASF"]
-                .iter()
-                .map(|ext| folder.join(format!("{subject}.{ext}")))
-                .find(|p| p.is_file());
-            let Some(asf) = asf else {
-                skipped.push(Skipped {
-                    file: amc.display().to_string(),
-                    reason: format!("no skeleton {subject}.asf beside it"),
-                });
-                continue;
-            };
-            let bytes = std::fs::metadata(&amc)
-                .with_context(|| format!("cannot inspect {}", amc.display()))?
-                .len();
-            trials.push(TrialFile {
-                subject: subject.to_owned(),
-                trial: trial.to_owned(),
-                input,
-                asf_rel: relative(&asf, dir),
-                asf,
-                amc,
-                rel,
-                bytes,
+        found.extend(files.into_iter().map(|path| InputFile { input, dir, path }));
+    }
+    Ok(found)
+}
+
+/// Finds the trials in `inputs`: every `SUBJECT_TRIAL.amc` with `SUBJECT.asf` in the same
+/// folder, in sorted order (see the [module docs](super)), plus the `.amc` files that do not fit
+/// that rule or repeat a trial already found, with the reason.
+pub fn discover(inputs: &[PathBuf]) -> Result<(Vec<TrialFile>, Vec<Skipped>)> {
+    amc_trials(&input_files(inputs)?)
+}
+
+/// [`discover`] among files already found.
+fn amc_trials(files: &[InputFile<'_>]) -> Result<(Vec<TrialFile>, Vec<Skipped>)> {
+    let mut trials = Vec::new();
+    let mut skipped = Vec::new();
+    for file in files.iter().filter(|f| f.has_extension("amc")) {
+        let (input, dir, amc) = (file.input, file.dir, file.path.clone());
+        let rel = relative(&amc, dir);
+        let stem = amc
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let Some((subject, trial)) = stem
+            .split_once('_')
+            .filter(|(s, t)| cmu::is_id_part(s) && cmu::is_id_part(t))
+        else {
+            skipped.push(Skipped {
+                file: amc.display().to_string(),
+                reason: "not named SUBJECT_TRIAL.amc (letters and digits, e.g. 01_02.amc)".into(),
             });
-        }
+            continue;
+        };
+        let folder = amc.parent().unwrap_or(dir);
+        let asf = ["asf", "ASF"]
+            .iter()
+            .map(|ext| folder.join(format!("{subject}.{ext}")))
+            .find(|p| p.is_file());
+        let Some(asf) = asf else {
+            skipped.push(Skipped {
+                file: amc.display().to_string(),
+                reason: format!("no skeleton {subject}.asf beside it"),
+            });
+            continue;
+        };
+        let bytes = std::fs::metadata(&amc)
+            .with_context(|| format!("cannot inspect {}", amc.display()))?
+            .len();
+        trials.push(TrialFile {
+            subject: subject.to_owned(),
+            trial: trial.to_owned(),
+            input,
+            asf_rel: relative(&asf, dir),
+            asf,
+            amc,
+            rel,
+            bytes,
+        });
     }
     trials.sort_by(|a, b| {
         (id_key(&a.subject), id_key(&a.trial), a.input, &a.rel).cmp(&(
@@ -195,43 +220,36 @@ pub struct BvhFile {
 /// The `.bvh` files of `inputs`, named by the rule of [`BvhFile`], in the order of the folder
 /// walk (sorted by name).
 pub fn discover_bvh(inputs: &[PathBuf]) -> Result<Vec<BvhFile>> {
+    bvh_files(&input_files(inputs)?)
+}
+
+/// [`discover_bvh`] among files already found.
+fn bvh_files(files: &[InputFile<'_>]) -> Result<Vec<BvhFile>> {
     let mut found = Vec::new();
-    for (input, dir) in inputs.iter().enumerate() {
-        if !dir.is_dir() {
-            bail!("input {} is not a folder", dir.display());
-        }
-        let mut files = Vec::new();
-        walk(dir, 0, &mut files)?;
-        for path in files {
-            let is_bvh = path
-                .extension()
-                .is_some_and(|e| e.eq_ignore_ascii_case("bvh"));
-            if !is_bvh {
-                continue;
-            }
-            let stem = path
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            let (subject, trial) = match stem
-                .split_once('_')
-                .filter(|(s, t)| cmu::is_id_part(s) && cmu::is_id_part(t))
-            {
-                Some((s, t)) => (s.to_owned(), t.to_owned()),
-                None => (stem.clone(), "01".to_owned()),
-            };
-            let bytes = std::fs::metadata(&path)
-                .with_context(|| format!("cannot inspect {}", path.display()))?
-                .len();
-            found.push(BvhFile {
-                subject,
-                trial,
-                input,
-                rel: relative(&path, dir),
-                path,
-                bytes,
-            });
-        }
+    for file in files.iter().filter(|f| f.has_extension("bvh")) {
+        let (input, dir, path) = (file.input, file.dir, file.path.clone());
+        let stem = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let (subject, trial) = match stem
+            .split_once('_')
+            .filter(|(s, t)| cmu::is_id_part(s) && cmu::is_id_part(t))
+        {
+            Some((s, t)) => (s.to_owned(), t.to_owned()),
+            None => (stem.clone(), "01".to_owned()),
+        };
+        let bytes = std::fs::metadata(&path)
+            .with_context(|| format!("cannot inspect {}", path.display()))?
+            .len();
+        found.push(BvhFile {
+            subject,
+            trial,
+            input,
+            rel: relative(&path, dir),
+            path,
+            bytes,
+        });
     }
     Ok(found)
 }
@@ -261,8 +279,10 @@ pub(super) struct FoundTrials {
 /// Step 1 of a build: [`discover`]s the trials of `options.inputs`, and fails when there are
 /// none, or (with `strict`) when any motion file cannot be used.
 pub(super) fn find_trials(options: &BuildOptions) -> Result<FoundTrials> {
-    let (trials, mut skipped) = discover(&options.inputs)?;
-    let all_bvh = discover_bvh(&options.inputs)?;
+    // One walk of the input folders serves both formats.
+    let files = input_files(&options.inputs)?;
+    let (trials, mut skipped) = amc_trials(&files)?;
+    let all_bvh = bvh_files(&files)?;
     // Both kinds in one order; a BVH trial whose id an earlier trial has is skipped.
     let mut keyed: Vec<(Source, &str, &str, usize, &str)> = trials
         .iter()
