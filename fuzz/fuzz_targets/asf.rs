@@ -3,8 +3,7 @@
 #![no_main]
 
 use kamae_builder::acclaim::parse_asf;
-use kamae_core::db::{DbMeta, NewPose, Trial};
-use kamae_core::{Database, ViewSet};
+use kamae_core::db::{NewPose, Trial};
 use libfuzzer_sys::fuzz_target;
 use std::path::Path;
 
@@ -45,19 +44,5 @@ fuzz_target!(|data: &[u8]| {
         frame: 1,
         channels: vec![0.25; n],
     };
-    let views = ViewSet::grid(2, &[0.0]);
-    if let Ok(db) = Database::new(
-        DbMeta::default(),
-        views,
-        vec![s.clone()],
-        vec![trial],
-        &[pose],
-        None,
-    ) {
-        let back = Database::from_bytes(&db.to_bytes());
-        assert!(
-            back.as_ref().is_ok_and(|b| *b == db),
-            "round trip failed: {back:?}"
-        );
-    }
+    kamae_fuzz::assert_database_round_trip(s, trial, &[pose]);
 });

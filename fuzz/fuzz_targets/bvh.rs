@@ -4,8 +4,7 @@
 #![no_main]
 
 use kamae_builder::bvh::{ImportOptions, JointMap, SkipFirstFrame, Units, import, parse_bvh};
-use kamae_core::db::{DbMeta, NewPose, SourceFormat, Trial};
-use kamae_core::{Database, ViewSet};
+use kamae_core::db::{NewPose, SourceFormat, Trial};
 use libfuzzer_sys::fuzz_target;
 use std::path::Path;
 
@@ -76,21 +75,7 @@ fuzz_target!(|data: &[u8]| {
                 channels: values.to_vec(),
             })
             .collect();
-        let views = ViewSet::grid(2, &[0.0]);
-        if let Ok(db) = Database::new(
-            DbMeta::default(),
-            views,
-            vec![s.clone()],
-            vec![trial],
-            &poses,
-            None,
-        ) {
-            let back = Database::from_bytes(&db.to_bytes());
-            assert!(
-                back.as_ref().is_ok_and(|b| *b == db),
-                "round trip failed: {back:?}"
-            );
-        }
+        kamae_fuzz::assert_database_round_trip(s, trial, &poses);
     }
     kamae_fuzz::tally(accepted, rejected);
 });

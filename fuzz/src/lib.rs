@@ -1,5 +1,5 @@
-//! Shared pieces of Kamae's fuzz targets: an allocation-capping global allocator and the
-//! fixtures the targets parse against.
+//! Shared pieces of Kamae's fuzz targets: an allocation-capping global allocator, the fixtures
+//! the targets parse against, and the database round trip that what a parser accepts must pass.
 //!
 //! # Why a capping allocator
 //! Without a sanitizer (`cargo fuzz run -s none`, the only mode on a stable toolchain) libFuzzer's
@@ -201,4 +201,30 @@ pub mod fixtures {
     /// A subject in inches with CRLF line endings.
     pub const SUBJECT_12_ASF: &str =
         include_str!("../../builder/tests/fixtures/build/subjects/12/12.asf");
+}
+
+/// Checks that whatever a parser accepted can be stored: a database of `skeleton`, `trial` and
+/// `poses` (two views) that the library builds must load back from its bytes unchanged. A
+/// database the library refuses to build is no failure here (the inputs may be absurd); one it
+/// builds but cannot read back is.
+pub fn assert_database_round_trip(
+    skeleton: &kamae_core::skeleton::Skeleton,
+    trial: kamae_core::db::Trial,
+    poses: &[kamae_core::db::NewPose],
+) {
+    use kamae_core::{Database, ViewSet, db::DbMeta};
+    if let Ok(db) = Database::new(
+        DbMeta::default(),
+        ViewSet::grid(2, &[0.0]),
+        vec![skeleton.clone()],
+        vec![trial],
+        poses,
+        None,
+    ) {
+        let back = Database::from_bytes(&db.to_bytes());
+        assert!(
+            back.as_ref().is_ok_and(|b| *b == db),
+            "round trip failed: {back:?}"
+        );
+    }
 }
