@@ -175,6 +175,13 @@ fn place_figure(harness: &mut Harness<'_, KamaeApp>) {
     }
 }
 
+/// Places the test figure, waits for its results and opens the first in the 3D view.
+fn sketch_and_open_first_result(harness: &mut Harness<'_, KamaeApp>) {
+    place_figure(harness);
+    settle(harness);
+    open_first_result(harness);
+}
+
 #[test]
 fn placing_all_ten_joints_shows_results() {
     let mut harness = harness();
@@ -388,10 +395,7 @@ fn every_control_has_an_accessible_label_and_a_large_target() {
     assert_labelled_and_large(&harness, "empty");
 
     // With results and the 3D view open.
-    place_figure(&mut harness);
-    settle(&mut harness);
-    harness.get_by_label_contains("Result 1: score").click();
-    settle(&mut harness);
+    sketch_and_open_first_result(&mut harness);
     assert!(harness.state().viewer.shown.as_ref().is_some());
     for label in [
         "Close view",
@@ -461,8 +465,7 @@ fn the_3d_view_orbits_and_resets() {
     place_figure(&mut harness);
     settle(&mut harness);
     let best = harness.state().search.result().hits[0];
-    harness.get_by_label_contains("Result 1: score").click();
-    settle(&mut harness);
+    open_first_result(&mut harness);
     let viewer = harness.state().viewer.shown.as_ref().expect("open").clone();
     assert_eq!(viewer.pose, best.pose);
     // With re-ranking on (the default) the 3D view opens at the fitted view.
@@ -731,10 +734,7 @@ fn snapshot_main_screen_with_sketch_and_results() {
 fn snapshot_main_screen_with_3d_view() {
     let mut harness = snapshot_harness();
     harness.run_ok();
-    place_figure(&mut harness);
-    settle(&mut harness);
-    harness.get_by_label_contains("Result 1: score").click();
-    settle(&mut harness);
+    sketch_and_open_first_result(&mut harness);
     harness.event(Event::PointerGone);
     settle(&mut harness);
     harness.snapshot_options("main_screen_3d_view", &snapshot_options());
@@ -753,10 +753,7 @@ fn exports_write_a_png_and_the_joints_through_the_file_dialog() {
     let mut harness = harness();
     harness.state_mut().settings.last_folder = Some(dir.clone());
     harness.run_ok();
-    place_figure(&mut harness);
-    settle(&mut harness);
-    harness.get_by_label_contains("Result 1: score").click();
-    settle(&mut harness);
+    sketch_and_open_first_result(&mut harness);
     let pose = harness.state().viewer.shown.as_ref().expect("open").pose;
 
     harness.get_by_label("Export").click();
@@ -1524,6 +1521,8 @@ fn place_wide_figure(harness: &mut Harness<'_, KamaeApp>) {
     }
 }
 
+/// Opens the first result in the 3D view (switching to the results first in the narrow
+/// layout), and lets everything settle.
 fn open_first_result(harness: &mut Harness<'_, KamaeApp>) {
     if harness
         .query_by_role_and_label(Role::Button, "Results")
@@ -1741,10 +1740,7 @@ fn delete_and_backspace_remove_the_selected_joint() {
 fn escape_closes_the_about_box_and_then_the_3d_view() {
     let mut harness = harness();
     harness.run_ok();
-    place_figure(&mut harness);
-    settle(&mut harness);
-    harness.get_by_label_contains("Result 1: score").click();
-    settle(&mut harness);
+    sketch_and_open_first_result(&mut harness);
     assert!(harness.state().viewer.shown.is_some());
     harness.get_by_label("About").click();
     harness.run_ok();
@@ -1900,8 +1896,7 @@ fn with_follow_drawing_the_first_results_are_bent_into_the_sketch() {
 
     // The 3D view shows the refined pose, says how far it was bent, and lays it over the
     // sketch through the refinement's fit, closer than the captured pose lies.
-    harness.get_by_label_contains("Result 1: score").click();
-    settle(&mut harness);
+    open_first_result(&mut harness);
     let app = harness.state();
     let viewer = app.viewer.shown.as_ref().expect("open");
     assert_eq!(viewer.pose, first.pose);
@@ -1944,8 +1939,7 @@ fn with_follow_drawing_off_the_results_are_shown_as_captured() {
         !label.contains("bent") && !label.contains("as captured"),
         "{label}"
     );
-    harness.get_by_label_contains("Result 1: score").click();
-    settle(&mut harness);
+    open_first_result(&mut harness);
     let viewer = harness.state().viewer.shown.as_ref().expect("open").clone();
     assert_eq!(viewer.joints, stored);
     assert!(viewer.refinement.is_none());
@@ -2085,10 +2079,7 @@ fn bvh_exports_write_the_pose_as_shown_and_the_clip_as_captured() {
     let mut harness = harness();
     harness.state_mut().settings.last_folder = Some(dir.clone());
     harness.run_ok();
-    place_figure(&mut harness);
-    settle(&mut harness);
-    harness.get_by_label_contains("Result 1: score").click();
-    settle(&mut harness);
+    sketch_and_open_first_result(&mut harness);
     let viewer = harness.state().viewer.shown.clone().expect("open");
     let pose = viewer.pose;
     let refined = viewer.refined().expect("shown refined").clone();
