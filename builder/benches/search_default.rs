@@ -51,13 +51,23 @@ fn bench(c: &mut Criterion) {
         k: 20,
         threads: Threads::Auto,
         histogram: false,
+        exhaustive: false,
+    };
+    // The same scan without the group bounds, to show what they save.
+    let script_exhaustive = SearchOptions {
+        exhaustive: true,
+        ..script
     };
     let partial = partial_six();
     let sets: [(&str, &[Joint]); 2] = [("full-10", &Joint::ALL), ("partial-6", &partial)];
     let mut group = c.benchmark_group("default_db");
     for (name, joints) in sets {
         let sketches = realistic_sketches(&db, 256, joints, 2024);
-        for (options_name, options) in [("app-k100-histogram", app), ("query-k20", script)] {
+        for (options_name, options) in [
+            ("app-k100-histogram", app),
+            ("query-k20", script),
+            ("query-k20-exhaustive", script_exhaustive),
+        ] {
             let mut i = 0;
             group.bench_function(format!("{name}/{options_name}"), |b| {
                 b.iter(|| {

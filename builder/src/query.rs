@@ -414,6 +414,7 @@ pub fn answer(db: &Database, request: &Request) -> Answer {
             k: request.k,
             threads: Threads::Auto,
             histogram: false,
+            exhaustive: false,
         };
         let result = db.search_sketch(&request.sketch, &query_options, &options);
         result

@@ -60,6 +60,7 @@ fn options(threads: usize) -> SearchOptions {
         k: K,
         threads: Threads::Fixed(threads),
         histogram: true,
+        exhaustive: true,
     }
 }
 

@@ -109,6 +109,8 @@ fn main() -> Result<(), Box<dyn Error>> {
             k: K,
             threads: Threads::Fixed(threads),
             histogram,
+            // Like for like with FAISS's flat index: every code scored.
+            exhaustive: true,
         };
         let top = flat.search(&queries[0].1, &options(1, false));
         let mut lines = String::new();

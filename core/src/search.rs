@@ -51,8 +51,14 @@ pub struct SearchOptions {
     pub k: usize,
     /// Threads to use.
     pub threads: Threads,
-    /// Whether to count the histogram of every feature's score.
+    /// Whether to count the histogram of every feature's score (which scores every feature,
+    /// so the group bounds skip nothing).
     pub histogram: bool,
+    /// Scores every feature even where a group bound ([`FeatureIndex`]) shows that none of a
+    /// group's poses can enter the top k. The results are the same either way; this is for
+    /// tests and benchmarks that compare the two.
+    #[serde(default)]
+    pub exhaustive: bool,
 }
 
 impl Default for SearchOptions {
@@ -61,6 +67,7 @@ impl Default for SearchOptions {
             k: 100,
             threads: Threads::Auto,
             histogram: true,
+            exhaustive: false,
         }
     }
 }
@@ -90,7 +97,7 @@ pub struct SearchResult {
     pub histogram: [u32; HISTOGRAM_BINS],
     /// The best possible score of the query.
     pub max_score: u32,
-    /// Features scored.
+    /// Features scored one by one: all of them, less the groups that their bounds skipped.
     pub features_scanned: usize,
 }
 
@@ -132,7 +139,16 @@ pub enum IndexError {
 }
 
 /// Features stored pose by pose, ready to scan.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
+///
+/// When every pose has the same number of features (one per view), the index also keeps, for
+/// each group of [`BOUND_GROUP_POSES`] consecutive poses and each view, the OR and the AND of
+/// the group's codes at that view ([`GroupBounds`], built on first use or by
+/// [`FeatureIndex::prepare_bounds`]). No code of the group can agree with a query on more bits
+/// than `popcount(mask & code & OR) + popcount(mask & !code & !AND)`, so a scan skips every
+/// group whose best view's bound is below the top k's bar: neighbouring frames of a trial have
+/// nearly the same codes, and on a library of every frame most groups are skipped. The bound is
+/// exact integer arithmetic, so the results are the exhaustive scan's, bit for bit.
+#[derive(Clone, Debug, Default)]
 pub struct FeatureIndex {
     lo: Vec<u64>,
     hi: Vec<u32>,
@@ -146,6 +162,72 @@ pub struct FeatureIndex {
     uniform_pose_features: usize,
     /// The number of features of the last pose.
     last_pose_features: usize,
+    /// The group bounds, once built (never for an index whose poses differ in size).
+    bounds: std::sync::OnceLock<Option<GroupBounds>>,
+}
+
+/// The group bounds are derived from the features, so two indexes are equal when their
+/// features are, whether or not either has built its bounds yet.
+impl PartialEq for FeatureIndex {
+    fn eq(&self, other: &Self) -> bool {
+        self.lo == other.lo
+            && self.hi == other.hi
+            && self.view == other.view
+            && self.pose_start == other.pose_start
+    }
+}
+
+impl Eq for FeatureIndex {}
+
+/// Consecutive poses that share one bound per view (see [`FeatureIndex`]). Sixteen neighbouring
+/// frames of a capture at 120 Hz span 0.13 s, within which most of a pose's bits stay put; the
+/// bounds take 2 / 16 of the index's memory and a bound pass reads an eighth of what a full
+/// scan reads.
+pub const BOUND_GROUP_POSES: usize = 16;
+
+/// Groups whose bounds are scored per kernel call (each a pair of `views` codes).
+const BOUND_CHUNK_GROUPS: usize = 128;
+
+/// For each group of [`BOUND_GROUP_POSES`] poses and each view `v`, the OR and the AND of the
+/// group's features at `v`: `[group * views + v]` in each array. A view that no pose of the
+/// (last, short) group has holds OR 0 and AND all ones, which bound every query at 0.
+#[derive(Clone, Debug)]
+struct GroupBounds {
+    views: usize,
+    or_lo: Vec<u64>,
+    or_hi: Vec<u32>,
+    and_lo: Vec<u64>,
+    and_hi: Vec<u32>,
+}
+
+impl GroupBounds {
+    /// The bounds of an index whose poses all have `views` features (the last one may have
+    /// fewer).
+    fn of(index: &FeatureIndex, views: usize) -> GroupBounds {
+        let poses = index.pose_count();
+        let groups = poses.div_ceil(BOUND_GROUP_POSES);
+        let mut bounds = GroupBounds {
+            views,
+            or_lo: vec![0; groups * views],
+            or_hi: vec![0; groups * views],
+            and_lo: vec![!0; groups * views],
+            and_hi: vec![!0; groups * views],
+        };
+        for p in 0..poses {
+            let slot = p / BOUND_GROUP_POSES * views;
+            for (v, f) in index.pose_features(p).enumerate() {
+                bounds.or_lo[slot + v] |= index.lo[f];
+                bounds.or_hi[slot + v] |= index.hi[f];
+                bounds.and_lo[slot + v] &= index.lo[f];
+                bounds.and_hi[slot + v] &= index.hi[f];
+            }
+        }
+        bounds
+    }
+
+    fn heap_bytes(&self) -> usize {
+        (self.or_lo.len() + self.and_lo.len()) * 8 + (self.or_hi.len() + self.and_hi.len()) * 4
+    }
 }
 
 impl FeatureIndex {
@@ -172,6 +254,8 @@ impl FeatureIndex {
         if self.pose_start.is_empty() {
             self.pose_start.push(0);
         }
+        // New features: the bounds are built again when next needed.
+        self.bounds = std::sync::OnceLock::new();
         let before = self.lo.len();
         for (view, f) in features {
             self.lo.push(f.lo);
@@ -250,7 +334,25 @@ impl FeatureIndex {
             max_pose_features,
             uniform_pose_features,
             last_pose_features,
+            bounds: std::sync::OnceLock::new(),
         })
+    }
+
+    /// Builds the group bounds now (a pass over the features) rather than in the first search
+    /// that would use them: a database does so at load, off the search's clock.
+    pub fn prepare_bounds(&self) {
+        self.group_bounds();
+    }
+
+    /// The group bounds, built on first use; `None` when the poses differ in their number of
+    /// features (then every search scores every feature).
+    fn group_bounds(&self) -> Option<&GroupBounds> {
+        self.bounds
+            .get_or_init(|| match self.uniform_pose_features {
+                0 => None,
+                n => Some(GroupBounds::of(self, n)),
+            })
+            .as_ref()
     }
 
     /// Number of features.
@@ -291,7 +393,15 @@ impl FeatureIndex {
 
     /// Bytes used by the scanned arrays and their bookkeeping.
     pub fn heap_bytes(&self) -> usize {
-        self.lo.len() * 8 + self.hi.len() * 4 + self.view.len() * 2 + self.pose_start.len() * 4
+        self.lo.len() * 8
+            + self.hi.len() * 4
+            + self.view.len() * 2
+            + self.pose_start.len() * 4
+            + self
+                .bounds
+                .get()
+                .and_then(Option::as_ref)
+                .map_or(0, GroupBounds::heap_bytes)
     }
 
     /// Searches with the best kernel for this CPU.
@@ -316,12 +426,19 @@ impl FeatureIndex {
         } else {
             Kernel::Portable
         };
+        // The bounds serve a scan that picks a top k and scores nothing else.
+        let bounds = if options.histogram || options.exhaustive || options.k == 0 {
+            None
+        } else {
+            self.group_bounds().map(|bounds| Bounds::new(bounds, query))
+        };
         let scan = Scan {
             index: self,
             query: KernelQuery::new(query.code, query.mask),
             kernel,
             k: options.k,
             histogram: options.histogram,
+            bounds,
             max_score,
             pose_reciprocal: match self.uniform_pose_features {
                 n @ 1..=BLOCK_FEATURES => Some((1u64 << 32).div_ceil(n as u64)),
@@ -335,9 +452,9 @@ impl FeatureIndex {
             Threads::Auto => 1,
             Threads::Fixed(n) => n.max(1),
         };
-        let (candidates, histogram) = if threads == 1 {
+        let (candidates, histogram, scored) = if threads == 1 {
             let part = scan.run(0..self.pose_count());
-            (part.top.candidates, part.histogram)
+            (part.top.candidates, part.histogram, part.scored)
         } else {
             let ranges = self.split_poses(threads);
             let mut parts: Vec<Option<Partial>> = ranges.iter().map(|_| None).collect();
@@ -358,13 +475,15 @@ impl FeatureIndex {
             // order, so the concatenation is in feature order too.
             let mut candidates = Vec::new();
             let mut histogram = [0u32; HISTOGRAM_BINS];
+            let mut scored = 0;
             for part in parts.into_iter().flatten() {
                 for (m, h) in histogram.iter_mut().zip(part.histogram.iter()) {
                     *m += h;
                 }
                 candidates.extend(part.top.candidates);
+                scored += part.scored;
             }
-            (candidates, histogram)
+            (candidates, histogram, scored)
         };
         let mut hits = best_first(candidates, options.k);
         for hit in &mut hits {
@@ -374,7 +493,7 @@ impl FeatureIndex {
             hits,
             histogram,
             max_score,
-            features_scanned: self.len(),
+            features_scanned: scored,
         }
     }
 
@@ -399,6 +518,69 @@ impl FeatureIndex {
     }
 }
 
+/// A query's view of the group bounds: the two halves of the bound as kernel queries, so that
+/// the same kernel that scores the features scores the bounds.
+#[derive(Clone, Copy)]
+struct Bounds<'a> {
+    bounds: &'a GroupBounds,
+    /// Scores `popcount(mask & code & OR)`: every bit set, masked by the query's set bits.
+    ones: KernelQuery,
+    /// Scores `popcount(mask & !code & !AND)`: no bit set, masked by the query's clear bits.
+    zeros: KernelQuery,
+}
+
+impl<'a> Bounds<'a> {
+    fn new(bounds: &'a GroupBounds, query: &Query) -> Bounds<'a> {
+        let (code, mask) = (query.code, query.mask);
+        Bounds {
+            bounds,
+            ones: KernelQuery::new(
+                Feature { lo: !0, hi: !0 },
+                Feature {
+                    lo: mask.lo & code.lo,
+                    hi: mask.hi & code.hi,
+                },
+            ),
+            zeros: KernelQuery::new(
+                Feature { lo: 0, hi: 0 },
+                Feature {
+                    lo: mask.lo & !code.lo,
+                    hi: mask.hi & !code.hi,
+                },
+            ),
+        }
+    }
+
+    /// The bound of each group `groups` (at most [`BOUND_CHUNK_GROUPS`]) into `out`: the most
+    /// bits that any code of the group can agree on at its best view. The halves count
+    /// disjoint bits (the query's set and clear ones), so their sum is at most 90.
+    fn score(
+        &self,
+        kernel: Kernel,
+        groups: std::ops::Range<usize>,
+        buffers: &mut [Vec<u8>; 2],
+        out: &mut [u8],
+    ) {
+        let b = self.bounds;
+        let n = b.views;
+        let features = groups.start * n..groups.end * n;
+        let [ones, zeros] = buffers;
+        let (ones, zeros) = (&mut ones[..features.len()], &mut zeros[..features.len()]);
+        let (or_lo, or_hi) = (&b.or_lo[features.clone()], &b.or_hi[features.clone()]);
+        let (and_lo, and_hi) = (&b.and_lo[features.clone()], &b.and_hi[features]);
+        kernel.score_unchecked_dispatch(or_lo, or_hi, self.ones, ones);
+        kernel.score_unchecked_dispatch(and_lo, and_hi, self.zeros, zeros);
+        for ((o, ones), zeros) in out.iter_mut().zip(ones.chunks(n)).zip(zeros.chunks(n)) {
+            *o = ones
+                .iter()
+                .zip(zeros)
+                .map(|(a, b)| a + b)
+                .max()
+                .unwrap_or(0);
+        }
+    }
+}
+
 /// One search's fixed inputs, shared by the threads that scan parts of the index.
 struct Scan<'a> {
     index: &'a FeatureIndex,
@@ -406,6 +588,8 @@ struct Scan<'a> {
     kernel: Kernel,
     k: usize,
     histogram: bool,
+    /// The group bounds, when this scan may skip groups.
+    bounds: Option<Bounds<'a>>,
     max_score: u32,
     /// `ceil(2^32 / n)` when poses have `n` features (see `uniform_pose_features`); then
     /// `(i * r) >> 32 == i / n` for every position `i` in a block, as `i * n < 2^32`.
@@ -416,6 +600,9 @@ impl Scan<'_> {
     /// Scans a range of poses block by block: score, count, then pick the poses that can still
     /// enter the top k.
     fn run(&self, poses: std::ops::Range<usize>) -> Partial {
+        if let Some(bounds) = self.bounds {
+            return self.run_bounded(poses, bounds);
+        }
         let index = self.index;
         let mut partial = Partial::new(self.k);
         let mut scores = vec![0u8; BLOCK_FEATURES.max(index.max_pose_features)];
@@ -450,6 +637,7 @@ impl Scan<'_> {
                 self.query,
                 block,
             );
+            partial.scored += block.len();
             if let Some(counter) = &mut counter {
                 counter.add(block);
             }
@@ -460,6 +648,69 @@ impl Scan<'_> {
         }
         if let Some(counter) = counter {
             partial.histogram = counter.finish();
+        }
+        partial
+    }
+
+    /// [`Scan::run`] with the group bounds: the bounds of a chunk of groups first, then the
+    /// groups whose bound reaches the top k's bar, scored and picked from as `run` does. A
+    /// skipped group holds no pose that `run` would admit: `run` admits only poses scoring at
+    /// least the bar, which is the same here (nothing else was admitted before), and no pose of
+    /// the group can score as much. So the candidates, and the results, are the same.
+    fn run_bounded(&self, poses: std::ops::Range<usize>, bounds: Bounds<'_>) -> Partial {
+        let index = self.index;
+        let n = bounds.bounds.views;
+        let mut partial = Partial::new(self.k);
+        if poses.is_empty() {
+            return partial;
+        }
+        let group_features = BOUND_GROUP_POSES * n;
+        let mut scores = vec![0u8; BLOCK_FEATURES.max(group_features)];
+        let mut buffers = [0, 1].map(|_| vec![0u8; BOUND_CHUNK_GROUPS * n]);
+        let mut group_bounds = [0u8; BOUND_CHUNK_GROUPS];
+        // Groups scored at once: as many whole groups as fit a block.
+        let block_groups = (BLOCK_FEATURES / group_features).max(1);
+        let groups = poses.start / BOUND_GROUP_POSES..(poses.end - 1) / BOUND_GROUP_POSES + 1;
+        let mut chunk_start = groups.start;
+        while chunk_start < groups.end {
+            if partial.top.min_score > self.max_score {
+                // Nothing can enter any more.
+                break;
+            }
+            let chunk = chunk_start..(chunk_start + BOUND_CHUNK_GROUPS).min(groups.end);
+            let chunk_bounds = &mut group_bounds[..chunk.len()];
+            bounds.score(self.kernel, chunk.clone(), &mut buffers, chunk_bounds);
+            let mut g = chunk.start;
+            while g < chunk.end {
+                // The bar only rises, so a group below it now stays below it.
+                let reaches =
+                    |g: usize| u32::from(chunk_bounds[g - chunk.start]) >= partial.top.min_score;
+                if !reaches(g) {
+                    g += 1;
+                    continue;
+                }
+                let mut end = g + 1;
+                while end < chunk.end && end - g < block_groups && reaches(end) {
+                    end += 1;
+                }
+                let first_pose = (g * BOUND_GROUP_POSES).max(poses.start);
+                let end_pose = (end * BOUND_GROUP_POSES).min(poses.end);
+                let first = index.pose_start[first_pose] as usize;
+                let last = index.pose_start[end_pose] as usize;
+                let block = &mut scores[..last - first];
+                self.kernel.score_unchecked_dispatch(
+                    &index.lo[first..last],
+                    &index.hi[first..last],
+                    self.query,
+                    block,
+                );
+                partial.scored += block.len();
+                if partial.top.min_score <= self.max_score {
+                    self.select(first_pose..end_pose, first, block, &mut partial.top);
+                }
+                g = end;
+            }
+            chunk_start = chunk.end;
         }
         partial
     }
@@ -707,6 +958,8 @@ fn find_at_least(scores: &[u8], min: u32) -> Option<usize> {
 struct Partial {
     top: TopK,
     histogram: [u32; HISTOGRAM_BINS],
+    /// Features scored one by one.
+    scored: usize,
 }
 
 impl Partial {
@@ -714,6 +967,7 @@ impl Partial {
         Partial {
             top: TopK::new(k),
             histogram: [0; HISTOGRAM_BINS],
+            scored: 0,
         }
     }
 }
@@ -940,15 +1194,12 @@ mod tests {
                     mask,
                 };
                 for (k, threads) in [(100, 1), (100, 2), (1, 2), (5000, 1), (0, 2)] {
-                    let options = SearchOptions {
-                        k,
-                        threads: Threads::Fixed(threads),
-                        histogram: true,
-                    };
                     let slow = reference_search(&index, &query, k);
                     for kernel in Kernel::available() {
-                        let fast = index.search_with_kernel(&query, &options, kernel);
-                        assert_eq!(fast, slow, "n={n} bits={bits} k={k} t={threads} {kernel:?}");
+                        let context = format!("n={n} bits={bits} k={k} t={threads} {kernel:?}");
+                        assert_matches_reference(
+                            &index, &query, k, threads, kernel, &slow, &context,
+                        );
                     }
                 }
             }
@@ -1011,11 +1262,9 @@ mod tests {
         ) {
             let index = index_from(&poses);
             let query = Query { code, mask };
-            let options = SearchOptions { k, threads: Threads::Fixed(threads), histogram: true };
+            let slow = reference_search(&index, &query, k);
             for kernel in Kernel::available() {
-                let fast = index.search_with_kernel(&query, &options, kernel);
-                let slow = reference_search(&index, &query, k);
-                prop_assert_eq!(&fast, &slow);
+                assert_matches_reference(&index, &query, k, threads, kernel, &slow, "");
             }
         }
 
@@ -1039,12 +1288,141 @@ mod tests {
                 mask.set_bit(if lo_only { b % 64 } else { b }, true);
             }
             let query = Query { code, mask };
-            let options = SearchOptions { k, threads: Threads::Fixed(threads), histogram: true };
+            let slow = reference_search(&index, &query, k);
             for kernel in Kernel::available() {
-                let fast = index.search_with_kernel(&query, &options, kernel);
-                let slow = reference_search(&index, &query, k);
-                prop_assert_eq!(&fast, &slow);
+                assert_matches_reference(&index, &query, k, threads, kernel, &slow, "");
             }
         }
+
+        /// Poses of one size (so the group bounds serve), held for runs of frames (so whole
+        /// groups are alike and get skipped) and drawn from a few codes (so scores tie at the
+        /// k-th place, often across a skipped group).
+        #[test]
+        fn bounded_search_equals_reference_on_held_poses(
+            pool in proptest::collection::vec(feature_strategy(), 1..6),
+            views in 1usize..6,
+            held in proptest::collection::vec((0usize..64, 1usize..50), 0..40),
+            code in feature_strategy(),
+            mask_bits in proptest::collection::vec(0usize..90, 1..20),
+            k in 0usize..120,
+            threads in 1usize..4,
+        ) {
+            let poses: Vec<Vec<Feature>> = held
+                .iter()
+                .flat_map(|&(pose, frames)| {
+                    let features: Vec<Feature> =
+                        (0..views).map(|v| pool[(pose + v * 7) % pool.len()]).collect();
+                    std::iter::repeat_n(features, frames)
+                })
+                .collect();
+            let index = index_from(&poses);
+            let mut mask = Feature::default();
+            for b in mask_bits {
+                mask.set_bit(b, true);
+            }
+            let query = Query { code, mask };
+            let slow = reference_search(&index, &query, k);
+            for kernel in Kernel::available() {
+                assert_matches_reference(&index, &query, k, threads, kernel, &slow, "");
+            }
+        }
+    }
+
+    /// Every way of running the search gives the reference's results: with the histogram
+    /// (which scores every feature), and without it with and without the group bounds.
+    fn assert_matches_reference(
+        index: &FeatureIndex,
+        query: &Query,
+        k: usize,
+        threads: usize,
+        kernel: Kernel,
+        reference: &SearchResult,
+        context: &str,
+    ) {
+        for (histogram, exhaustive) in [(true, false), (false, true), (false, false)] {
+            let options = SearchOptions {
+                k,
+                threads: Threads::Fixed(threads),
+                histogram,
+                exhaustive,
+            };
+            let fast = index.search_with_kernel(query, &options, kernel);
+            let context =
+                format!("{context} {kernel:?} histogram {histogram} exhaustive {exhaustive}");
+            assert_eq!(fast.hits, reference.hits, "{context}");
+            assert_eq!(fast.max_score, reference.max_score, "{context}");
+            if histogram {
+                assert_eq!(fast.histogram, reference.histogram, "{context}");
+            } else {
+                assert_eq!(fast.histogram, [0; HISTOGRAM_BINS], "{context}");
+            }
+            if histogram || exhaustive {
+                assert_eq!(fast.features_scanned, index.len(), "{context}");
+            } else {
+                assert!(fast.features_scanned <= index.len(), "{context}");
+            }
+        }
+    }
+
+    #[test]
+    fn group_bounds_skip_held_poses_and_keep_the_ties() {
+        // 20 codes each held for 500 frames; the query matches code 3 exactly, and k cuts into
+        // its 500 equal poses: the tie at the k-th place goes to the lowest pose ids, as in the
+        // exhaustive scan, and most groups are never scored.
+        let mut rng = crate::synthetic::SplitMix64::new(11);
+        let codes: Vec<Vec<Feature>> = (0..20)
+            .map(|_| {
+                (0..24)
+                    .map(|_| Feature {
+                        lo: rng.next_u64(),
+                        hi: rng.next_u64() as u32 & crate::feature::HI_MASK,
+                    })
+                    .collect()
+            })
+            .collect();
+        let poses: Vec<Vec<Feature>> = codes
+            .iter()
+            .flat_map(|c| std::iter::repeat_n(c.clone(), 500))
+            .collect();
+        let index = index_from(&poses);
+        let query = Query::exact(codes[3][5]);
+        for (k, threads) in [(120, 1), (120, 2), (50, 2), (600, 1)] {
+            let slow = reference_search(&index, &query, k);
+            let options = SearchOptions {
+                k,
+                threads: Threads::Fixed(threads),
+                histogram: false,
+                exhaustive: false,
+            };
+            for kernel in Kernel::available() {
+                let fast = index.search_with_kernel(&query, &options, kernel);
+                assert_eq!(fast.hits, slow.hits, "k {k} threads {threads} {kernel:?}");
+                assert!(
+                    fast.features_scanned * 4 < index.len(),
+                    "k {k} threads {threads} {kernel:?}: {} of {} scored",
+                    fast.features_scanned,
+                    index.len()
+                );
+            }
+            assert_eq!(slow.hits[0].pose, 1500);
+        }
+        // Pushing a pose builds the bounds again: the new pose is found.
+        let mut index = index;
+        let new_code = Feature { lo: 0x5555, hi: 3 };
+        let search = |index: &FeatureIndex| {
+            index.search(
+                &Query::exact(new_code),
+                &SearchOptions {
+                    k: 1,
+                    histogram: false,
+                    ..SearchOptions::default()
+                },
+            )
+        };
+        assert_ne!(search(&index).hits[0].pose, 10_000);
+        index
+            .push_pose((0..24).map(|v| (v as u16, new_code)))
+            .unwrap();
+        assert_eq!(search(&index).hits[0].pose, 10_000);
     }
 }

@@ -337,7 +337,8 @@ impl Database {
             })
             .collect();
         let index = feature_index(&joints, &stored)?;
-        let columns = JointColumns::of(&joints);
+        // The search's group bounds are built beside the columns, off the first search's clock.
+        let (columns, ()) = rayon::join(|| JointColumns::of(&joints), || index.prepare_bounds());
         Ok(Database {
             stored,
             joints,
