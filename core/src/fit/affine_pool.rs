@@ -61,13 +61,7 @@ pub(super) fn affine_fill(
     options: &super::RerankOptions,
 ) -> Vec<Hit> {
     let residuals = &mut residuals.0;
-    let mut ranked: Vec<(f32, u32)> = residuals
-        .iter()
-        .enumerate()
-        .filter(|(_, r)| r.is_finite())
-        .map(|(p, &r)| (r, p as u32))
-        .collect();
-    keep_best(&mut ranked, want.saturating_mul(FILL_POSES_PER_RESULT));
+    let ranked = best_of(residuals, want.saturating_mul(FILL_POSES_PER_RESULT));
     let mut set = super::pose_distance::Distinct::new(db, options);
     for &p in kept {
         set.admit(p);
@@ -238,8 +232,22 @@ fn pool_keeping(
             Some((p, std::mem::replace(r, f32::INFINITY)))
         })
         .collect();
-    // A bar that about 2n poses pass, from every 16th residual, so that only those few are
-    // collected and ordered (a selection over all of them costs as much as the scan).
+    let ranked = best_of(&residuals, n);
+    // Every pose's own residual again, for a fill (which excludes what it is told to).
+    for (p, r) in set_aside {
+        residuals[p] = r;
+    }
+    (best_views(db, query, ranked), Some(Residuals(residuals)))
+}
+
+/// The best `n` finite residuals as `(residual, pose)`, by residual, ties by pose id.
+///
+/// A bar that about `2n` residuals pass is taken from every 16th one, so that only those few
+/// are collected and ordered: a selection over all of them costs as much as computing them.
+fn best_of(residuals: &[f32], n: usize) -> Vec<(f32, u32)> {
+    if n == 0 {
+        return Vec::new();
+    }
     let bar = {
         let mut sample: Vec<f32> = residuals
             .iter()
@@ -273,15 +281,11 @@ fn pool_keeping(
     };
     let mut ranked = collect(bar);
     if ranked.len() < n && bar.is_finite() {
-        // The sample misjudged the spread (or many of the best were excluded): take them all.
+        // The sample misjudged the spread (or many of the best were set aside): take them all.
         ranked = collect(f32::INFINITY);
     }
     keep_best(&mut ranked, n);
-    // Every pose's own residual again, for a fill (which excludes what it is told to).
-    for (p, r) in set_aside {
-        residuals[p] = r;
-    }
-    (best_views(db, query, ranked), Some(Residuals(residuals)))
+    ranked
 }
 
 /// Keeps the best `n` of `(residual, pose)` pairs, ordered by residual, ties by pose id.
