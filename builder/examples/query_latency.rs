@@ -13,7 +13,9 @@
 //!   is exact: the search counts every feature's score).
 //!
 //! Prints the CPU model, then one Markdown row per database, configuration and joint count:
-//! median, p90, p99 and max in microseconds, and the median and least number of results.
+//! median, p90, p99 and max in microseconds, the median and least number of results, and the
+//! share of features the bit search scored one by one (less than all where its group bounds
+//! skipped groups of poses; all of them when the histogram is counted).
 
 use kamae_builder::eval::{Drawing, random_view, simulate_sketch};
 use kamae_core::fit::{RerankOptions, search_and_rerank};
@@ -95,9 +97,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         queries
     );
     println!(
-        "\n| database | configuration | joints | median µs | p90 µs | p99 µs | max µs | results median / least |"
+        "\n| database | configuration | joints | median µs | p90 µs | p99 µs | max µs | results median / least | features scored |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for placed in [6usize, 8, 10] {
         let mut rng = SplitMix64::new(seed ^ placed as u64);
         let sketches: Vec<Sketch> = (0..queries)
@@ -115,10 +117,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         for config in configs() {
             let mut micros = vec![Vec::with_capacity(queries); dbs.len()];
             let mut results = vec![Vec::with_capacity(queries); dbs.len()];
+            let mut scored = vec![0usize; dbs.len()];
             for sketch in &sketches {
                 for (d, db) in dbs.iter().enumerate() {
                     let started = Instant::now();
-                    let (_, ranked) = search_and_rerank(
+                    let (search, ranked) = search_and_rerank(
                         db,
                         sketch,
                         &QueryOptions::default(),
@@ -127,6 +130,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     );
                     micros[d].push(started.elapsed().as_micros() as u64);
                     results[d].push(ranked.len() as u64);
+                    scored[d] += search.features_scanned;
                 }
             }
             for (d, path) in paths.iter().enumerate() {
@@ -134,8 +138,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 us.sort_unstable();
                 let mut n = results[d].clone();
                 n.sort_unstable();
+                let all = dbs[d].feature_count() * sketches.len();
                 println!(
-                    "| {} | {} | {placed} | {} | {} | {} | {} | {} / {} |",
+                    "| {} | {} | {placed} | {} | {} | {} | {} | {} / {} | {:.1}% |",
                     path.file_name().map_or_else(
                         || path.display().to_string(),
                         |f| f.to_string_lossy().into_owned()
@@ -147,6 +152,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     us.last().copied().unwrap_or(0),
                     percentile(&n, 0.5),
                     n.first().copied().unwrap_or(0),
+                    100.0 * scored[d] as f64 / all.max(1) as f64,
                 );
             }
         }
