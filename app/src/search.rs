@@ -11,7 +11,15 @@
 //! Every change of the sketch, the search settings or the database bumps the
 //! [`SearchState::revision`]; requests and answers carry it, and the database generation, so an
 //! old answer never replaces a newer one and an answer computed on a database no longer in use
-//! is dropped. The score histogram is part of the answer, computed on the worker too.
+//! is dropped.
+//!
+//! The score histogram (the results panel's plot) counts every feature's score, which on a
+//! large library costs several times the search itself: the bit search skips the groups of
+//! poses that cannot enter the results, the count cannot. So the worker answers with the
+//! results first ([`HistogramState::Pending`]) and then, unless a newer request is waiting,
+//! counts the histogram exactly and sends the same answer again with it
+//! ([`HistogramState::Counted`]). The search's time ([`SearchOutcome::elapsed`]) does not
+//! include the count.
 //!
 //! The worker's job is "answer a [`SearchRequest`] with a [`SearchAnswer`]": [`answer_request`] runs
 //! the search and then, with "Follow drawing" on ([`SearchSettings::follow_drawing`]) and the
@@ -57,8 +65,23 @@ pub struct SearchOutcome {
     /// The pose the artist keeps selected ([`SearchRequest::pinned`]) when the search no longer
     /// ranks it: its camera fitted to this sketch anew, and bent into it with "Follow drawing".
     pub pinned: Option<PinnedAnswer>,
-    /// How long the search took, with its refinement.
+    /// How long the search took, with its refinement (not the histogram's count).
     pub elapsed: Duration,
+    /// Whether `result.histogram` is counted yet.
+    pub histogram_state: HistogramState,
+}
+
+/// Where an outcome's score histogram stands.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HistogramState {
+    /// None is counted for this outcome (no search yet, or a search that counts none).
+    Absent,
+    /// The results are in and the worker counts the histogram next; until it arrives,
+    /// `result.histogram` holds the counts of the results shown before (so that the plot does
+    /// not blink), or none.
+    Pending,
+    /// Counted exactly, over every feature, for this sketch.
+    Counted,
 }
 
 /// The pose the artist keeps selected while the drawing changes: the 3D view's.
@@ -99,6 +122,7 @@ impl SearchOutcome {
             refinements: Vec::new(),
             pinned: None,
             elapsed: Duration::ZERO,
+            histogram_state: HistogramState::Absent,
         }
     }
 }
@@ -119,10 +143,12 @@ pub fn run_search(db: &Database, sketch: &Sketch, settings: &SearchSettings) -> 
             mirrored: settings.mirrored,
             ..RerankOptions::default()
         };
-        search_and_rerank(db, sketch, &query_options, &options, true)
+        // The histogram is counted after the results ([`count_histogram`]).
+        search_and_rerank(db, sketch, &query_options, &options, false)
     } else {
         let options = SearchOptions {
             k,
+            histogram: false,
             ..SearchOptions::default()
         };
         (
@@ -152,7 +178,33 @@ pub fn run_search(db: &Database, sketch: &Sketch, settings: &SearchSettings) -> 
         refinements: Vec::new(),
         pinned: None,
         elapsed: started.elapsed(),
+        histogram_state: HistogramState::Pending,
     }
+}
+
+/// Counts the score histogram of an outcome that waits for it ([`HistogramState::Pending`]):
+/// every feature's score for the sketch, exactly, as the bit search would have counted it.
+/// Any other outcome is left as it is.
+pub fn count_histogram(
+    db: &Database,
+    sketch: &Sketch,
+    settings: &SearchSettings,
+    outcome: &mut SearchOutcome,
+) {
+    if outcome.histogram_state != HistogramState::Pending {
+        return;
+    }
+    let query_options = QueryOptions {
+        tolerance: settings.tolerance,
+    };
+    let options = SearchOptions {
+        k: 0,
+        histogram: true,
+        ..SearchOptions::default()
+    };
+    let counted = db.search_sketch(sketch, &query_options, &options);
+    outcome.result.histogram = counted.histogram;
+    outcome.histogram_state = HistogramState::Counted;
 }
 
 /// With "Follow drawing" on and the results re-ranked, bends the first
@@ -425,10 +477,37 @@ fn worker_loop(
             database_generation: request.database_generation,
             outcome,
         };
+        let pending = answer.outcome.histogram_state == HistogramState::Pending;
+        let follow_up = pending.then(|| answer.clone());
         if sender.send(answer).is_err() {
             return;
         }
         wake_ui();
+        // Then the histogram, unless a newer sketch waits: its answer comes first.
+        let newer_waiting = shared
+            .slot
+            .lock()
+            .map(|slot| slot.request.is_some() || slot.quit)
+            .unwrap_or(true);
+        if let Some(mut answer) = follow_up
+            && !newer_waiting
+        {
+            let counted = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                count_histogram(
+                    &request.database,
+                    &request.sketch,
+                    &request.settings,
+                    &mut answer.outcome,
+                );
+            }));
+            if counted.is_err() {
+                continue;
+            }
+            if sender.send(answer).is_err() {
+                return;
+            }
+            wake_ui();
+        }
     }
 }
 
@@ -598,13 +677,14 @@ impl SearchState {
         });
         if !worker.is_alive() {
             // No thread to answer: search here rather than never.
-            let outcome = answer_request(
+            let mut outcome = answer_request(
                 &self.search,
                 db,
                 model.joints(),
                 settings,
                 self.pinned.as_ref(),
             );
+            count_histogram(db, model.joints(), settings, &mut outcome);
             let answered = self.accept(SearchAnswer {
                 revision: request.revision,
                 database_generation,
@@ -639,7 +719,8 @@ impl SearchState {
     /// For tests and scripts: the product never waits.
     pub fn wait_for_current(&mut self, timeout: Duration) -> bool {
         let deadline = Instant::now() + timeout;
-        while self.is_searching() {
+        // The histogram too: it follows the results.
+        while self.is_searching() || self.shown.histogram_state == HistogramState::Pending {
             let left = deadline.saturating_duration_since(Instant::now());
             let Some(answer) = self.worker.as_ref().and_then(|w| w.wait_answer(left)) else {
                 return false;
@@ -663,12 +744,26 @@ impl SearchState {
 
     /// Shows `answer` unless it is older than the results shown or was computed on another
     /// database than the one in use; true if it is shown.
-    fn accept(&mut self, answer: SearchAnswer) -> bool {
+    fn accept(&mut self, mut answer: SearchAnswer) -> bool {
         let current_generation = self.key.map(|k| k.database_generation);
-        if answer.revision <= self.shown_revision
-            || Some(answer.database_generation) != current_generation
-        {
+        if Some(answer.database_generation) != current_generation {
             return false;
+        }
+        // The histogram of the results shown: the same answer, counted.
+        if answer.revision == self.shown_revision
+            && self.shown.histogram_state == HistogramState::Pending
+            && answer.outcome.histogram_state == HistogramState::Counted
+        {
+            self.shown.result.histogram = answer.outcome.result.histogram;
+            self.shown.histogram_state = HistogramState::Counted;
+            return true;
+        }
+        if answer.revision <= self.shown_revision {
+            return false;
+        }
+        if answer.outcome.histogram_state == HistogramState::Pending {
+            // Until it is counted, the plot keeps the counts it has.
+            answer.outcome.result.histogram = self.shown.result.histogram;
         }
         self.shown = answer.outcome;
         self.shown_revision = answer.revision;
@@ -713,6 +808,11 @@ impl SearchState {
     /// How long the search shown took.
     pub fn elapsed(&self) -> Duration {
         self.shown.elapsed
+    }
+
+    /// Whether the histogram of the results shown is counted yet.
+    pub fn histogram_state(&self) -> HistogramState {
+        self.shown.histogram_state
     }
 
     /// Answers shown since the start.
@@ -960,6 +1060,53 @@ mod tests {
         assert_eq!(search.results_revision(), 3);
         assert_eq!(search.result().max_score, 3);
         assert_eq!(search.count(), 2);
+    }
+
+    #[test]
+    fn the_histogram_follows_the_results_counted_over_every_feature() {
+        let ctx = egui::Context::default();
+        let db = db(300);
+        let mut model = SketchModel::new();
+        for (x, y) in [(0.0, -100.0), (0.0, 40.0), (-40.0, -60.0), (40.0, -60.0)] {
+            model.place_next(Vec2::new(x, y));
+        }
+        let settings = SearchSettings::default();
+        // The search alone answers with the histogram pending; the count is exact.
+        let mut outcome = run_search(&db, model.joints(), &settings);
+        assert_eq!(outcome.histogram_state, HistogramState::Pending);
+        assert_eq!(outcome.result.histogram, [0; HISTOGRAM_BINS]);
+        count_histogram(&db, model.joints(), &settings, &mut outcome);
+        assert_eq!(outcome.histogram_state, HistogramState::Counted);
+        let total: u32 = outcome.result.histogram.iter().sum();
+        assert_eq!(total as usize, db.feature_count());
+        // The worker sends the results, then the same answer with the histogram.
+        let mut search = SearchState::new(SearchMode::Background, default_search_function());
+        assert!(matches!(
+            search.refresh(&ctx, &db, &model, &settings, 0),
+            Refresh::Submitted { .. }
+        ));
+        assert!(search.wait_next_answer(WAIT));
+        assert_eq!(search.histogram_state(), HistogramState::Pending);
+        assert!(!search.is_searching(), "the results are shown");
+        let hits = search.result().hits.clone();
+        assert!(search.wait_next_answer(WAIT));
+        assert_eq!(search.histogram_state(), HistogramState::Counted);
+        assert_eq!(search.result().histogram, outcome.result.histogram);
+        assert_eq!(search.result().hits, hits, "the results stay");
+        assert_eq!(search.count(), 1, "one answer, completed");
+        // A new sketch's answer keeps the last counts until its own arrive.
+        model.place_next(Vec2::new(-60.0, 0.0));
+        let _ = search.refresh(&ctx, &db, &model, &settings, 0);
+        assert!(search.wait_next_answer(WAIT));
+        assert_eq!(search.histogram_state(), HistogramState::Pending);
+        assert_eq!(search.result().histogram, outcome.result.histogram);
+        // Blocking waits for the count too.
+        let mut blocking = SearchState::new(SearchMode::Blocking, default_search_function());
+        let refresh = blocking.refresh(&ctx, &db, &model, &settings, 0);
+        assert!(matches!(refresh, Refresh::Submitted { answered: true, .. }));
+        assert_eq!(blocking.histogram_state(), HistogramState::Counted);
+        let total: u32 = blocking.result().histogram.iter().sum();
+        assert_eq!(total as usize, db.feature_count());
     }
 
     #[test]
