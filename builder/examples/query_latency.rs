@@ -9,8 +9,10 @@
 //! database, and query `q` runs on each database in turn before query `q + 1`. Two
 //! configurations:
 //! * `query`: `kamae-builder query`'s (k 20, 50 bit candidates, 100 affine, no histogram);
-//! * `app`: the app's (k 60, 120 bit candidates, 100 affine, with the score histogram, which
-//!   is exact: the search counts every feature's score).
+//! * `app`: the app's (k 60, 120 bit candidates, 100 affine). The app's score histogram is
+//!   exact and counted after the results, on the search worker (`kamae::search::count_histogram`),
+//!   so it is timed apart: the last column is the median time of that count (every feature
+//!   scored, no top k), which is not in the query's time.
 //!
 //! Prints the CPU model, then one Markdown row per database, configuration and joint count:
 //! median, p90, p99 and max in microseconds, the median and least number of results, and the
@@ -20,7 +22,7 @@
 use kamae_builder::eval::{Drawing, random_view, simulate_sketch};
 use kamae_core::fit::{RerankOptions, search_and_rerank};
 use kamae_core::synthetic::SplitMix64;
-use kamae_core::{Database, QueryOptions, Sketch};
+use kamae_core::{Database, QueryOptions, SearchOptions, Sketch};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -28,6 +30,7 @@ use std::time::Instant;
 struct Config {
     name: &'static str,
     options: RerankOptions,
+    /// Whether the app counts the histogram after the results.
     histogram: bool,
 }
 
@@ -97,9 +100,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         queries
     );
     println!(
-        "\n| database | configuration | joints | median µs | p90 µs | p99 µs | max µs | results median / least | features scored |"
+        "\n| database | configuration | joints | median µs | p90 µs | p99 µs | max µs | results median / least | features scored | histogram after, median µs |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     for placed in [6usize, 8, 10] {
         let mut rng = SplitMix64::new(seed ^ placed as u64);
         let sketches: Vec<Sketch> = (0..queries)
@@ -118,6 +121,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let mut micros = vec![Vec::with_capacity(queries); dbs.len()];
             let mut results = vec![Vec::with_capacity(queries); dbs.len()];
             let mut scored = vec![0usize; dbs.len()];
+            let mut counts = vec![Vec::with_capacity(queries); dbs.len()];
             for sketch in &sketches {
                 for (d, db) in dbs.iter().enumerate() {
                     let started = Instant::now();
@@ -126,11 +130,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         sketch,
                         &QueryOptions::default(),
                         &config.options,
-                        config.histogram,
+                        false,
                     );
                     micros[d].push(started.elapsed().as_micros() as u64);
                     results[d].push(ranked.len() as u64);
                     scored[d] += search.features_scanned;
+                    if config.histogram {
+                        let started = Instant::now();
+                        let counted = db.search_sketch(
+                            sketch,
+                            &QueryOptions::default(),
+                            &SearchOptions {
+                                k: 0,
+                                histogram: true,
+                                ..SearchOptions::default()
+                            },
+                        );
+                        counts[d].push(started.elapsed().as_micros() as u64);
+                        std::hint::black_box(counted);
+                    }
                 }
             }
             for (d, path) in paths.iter().enumerate() {
@@ -139,8 +157,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let mut n = results[d].clone();
                 n.sort_unstable();
                 let all = dbs[d].feature_count() * sketches.len();
+                let mut count_us = counts[d].clone();
+                count_us.sort_unstable();
+                let count_column = if config.histogram {
+                    percentile(&count_us, 0.5).to_string()
+                } else {
+                    "-".to_owned()
+                };
                 println!(
-                    "| {} | {} | {placed} | {} | {} | {} | {} | {} / {} | {:.1}% |",
+                    "| {} | {} | {placed} | {} | {} | {} | {} | {} / {} | {:.1}% | {} |",
                     path.file_name().map_or_else(
                         || path.display().to_string(),
                         |f| f.to_string_lossy().into_owned()
@@ -153,6 +178,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     percentile(&n, 0.5),
                     n.first().copied().unwrap_or(0),
                     100.0 * scored[d] as f64 / all.max(1) as f64,
+                    count_column,
                 );
             }
         }
