@@ -181,23 +181,60 @@ impl Eq for FeatureIndex {}
 
 /// Consecutive poses that share one bound per view (see [`FeatureIndex`]). Sixteen neighbouring
 /// frames of a capture at 120 Hz span 0.13 s, within which most of a pose's bits stay put; the
-/// bounds take 2 / 16 of the index's memory and a bound pass reads an eighth of what a full
-/// scan reads.
+/// groups' bounds take 2 / 16 of the index's memory (and the spans' a sixteenth of that).
 pub const BOUND_GROUP_POSES: usize = 16;
 
-/// Groups whose bounds are scored per kernel call (each a pair of `views` codes).
-const BOUND_CHUNK_GROUPS: usize = 128;
+/// Groups per span: the bounds' second level, the OR and the AND of sixteen groups' (256
+/// poses', some 2 s of a capture at 120 Hz). A scan bounds a span first and the span's groups
+/// only if the span's bound reaches the bar: on a library of every frame most spans fail, and
+/// the spans' bounds are a sixteenth of the groups' to read.
+pub const BOUND_SPAN_GROUPS: usize = 16;
 
-/// For each group of [`BOUND_GROUP_POSES`] poses and each view `v`, the OR and the AND of the
-/// group's features at `v`: `[group * views + v]` in each array. A view that no pose of the
-/// (last, short) group has holds OR 0 and AND all ones, which bound every query at 0.
-#[derive(Clone, Debug)]
-struct GroupBounds {
-    views: usize,
+/// Spans whose bounds are scored per kernel call (each a pair of `views` codes).
+const BOUND_CHUNK_SPANS: usize = 64;
+
+/// The OR and the AND of a set of features per view, for each of a run of units (groups, or
+/// spans): `[unit * views + v]` in each array. A view that no feature of a (last, short) unit
+/// has holds OR 0 and AND all ones, which bound every query at 0.
+#[derive(Clone, Debug, Default)]
+struct BoundLevel {
     or_lo: Vec<u64>,
     or_hi: Vec<u32>,
     and_lo: Vec<u64>,
     and_hi: Vec<u32>,
+}
+
+impl BoundLevel {
+    /// `units * views` identities (OR 0, AND all ones).
+    fn new(slots: usize) -> BoundLevel {
+        BoundLevel {
+            or_lo: vec![0; slots],
+            or_hi: vec![0; slots],
+            and_lo: vec![!0; slots],
+            and_hi: vec![!0; slots],
+        }
+    }
+
+    /// Folds `(or, and)` of one feature or one unit into slot `slot`.
+    fn fold(&mut self, slot: usize, or: (u64, u32), and: (u64, u32)) {
+        self.or_lo[slot] |= or.0;
+        self.or_hi[slot] |= or.1;
+        self.and_lo[slot] &= and.0;
+        self.and_hi[slot] &= and.1;
+    }
+
+    fn heap_bytes(&self) -> usize {
+        (self.or_lo.len() + self.and_lo.len()) * 8 + (self.or_hi.len() + self.and_hi.len()) * 4
+    }
+}
+
+/// For each group of [`BOUND_GROUP_POSES`] poses, and each span of [`BOUND_SPAN_GROUPS`]
+/// groups, the OR and the AND of its features at each view.
+#[derive(Clone, Debug)]
+struct GroupBounds {
+    views: usize,
+    groups: BoundLevel,
+    spans: BoundLevel,
 }
 
 impl GroupBounds {
@@ -205,28 +242,37 @@ impl GroupBounds {
     /// fewer).
     fn of(index: &FeatureIndex, views: usize) -> GroupBounds {
         let poses = index.pose_count();
-        let groups = poses.div_ceil(BOUND_GROUP_POSES);
-        let mut bounds = GroupBounds {
-            views,
-            or_lo: vec![0; groups * views],
-            or_hi: vec![0; groups * views],
-            and_lo: vec![!0; groups * views],
-            and_hi: vec![!0; groups * views],
-        };
+        let group_count = poses.div_ceil(BOUND_GROUP_POSES);
+        let span_count = group_count.div_ceil(BOUND_SPAN_GROUPS);
+        let mut groups = BoundLevel::new(group_count * views);
         for p in 0..poses {
             let slot = p / BOUND_GROUP_POSES * views;
             for (v, f) in index.pose_features(p).enumerate() {
-                bounds.or_lo[slot + v] |= index.lo[f];
-                bounds.or_hi[slot + v] |= index.hi[f];
-                bounds.and_lo[slot + v] &= index.lo[f];
-                bounds.and_hi[slot + v] &= index.hi[f];
+                let feature = (index.lo[f], index.hi[f]);
+                groups.fold(slot + v, feature, feature);
             }
         }
-        bounds
+        let mut spans = BoundLevel::new(span_count * views);
+        for g in 0..group_count {
+            let slot = g / BOUND_SPAN_GROUPS * views;
+            for v in 0..views {
+                let at = g * views + v;
+                spans.fold(
+                    slot + v,
+                    (groups.or_lo[at], groups.or_hi[at]),
+                    (groups.and_lo[at], groups.and_hi[at]),
+                );
+            }
+        }
+        GroupBounds {
+            views,
+            groups,
+            spans,
+        }
     }
 
     fn heap_bytes(&self) -> usize {
-        (self.or_lo.len() + self.and_lo.len()) * 8 + (self.or_hi.len() + self.and_hi.len()) * 4
+        self.groups.heap_bytes() + self.spans.heap_bytes()
     }
 }
 
@@ -551,23 +597,26 @@ impl<'a> Bounds<'a> {
         }
     }
 
-    /// The bound of each group `groups` (at most [`BOUND_CHUNK_GROUPS`]) into `out`: the most
-    /// bits that any code of the group can agree on at its best view. The halves count
-    /// disjoint bits (the query's set and clear ones), so their sum is at most 90.
+    /// The bound of each unit `units` of `level` (groups or spans; at most as many as
+    /// `buffers` hold) into `out`: the most bits that any code of the unit can agree on at its
+    /// best view. The halves count disjoint bits (the query's set and clear ones), so their
+    /// sum is at most 90.
     fn score(
         &self,
         kernel: Kernel,
-        groups: std::ops::Range<usize>,
+        level: &BoundLevel,
+        units: std::ops::Range<usize>,
         buffers: &mut [Vec<u8>; 2],
         out: &mut [u8],
     ) {
-        let b = self.bounds;
-        let n = b.views;
-        let features = groups.start * n..groups.end * n;
+        let n = self.bounds.views;
+        let features = units.start * n..units.end * n;
         let [ones, zeros] = buffers;
         let (ones, zeros) = (&mut ones[..features.len()], &mut zeros[..features.len()]);
-        let (or_lo, or_hi) = (&b.or_lo[features.clone()], &b.or_hi[features.clone()]);
-        let (and_lo, and_hi) = (&b.and_lo[features.clone()], &b.and_hi[features]);
+        let or_lo = &level.or_lo[features.clone()];
+        let or_hi = &level.or_hi[features.clone()];
+        let and_lo = &level.and_lo[features.clone()];
+        let and_hi = &level.and_hi[features];
         kernel.score_unchecked_dispatch(or_lo, or_hi, self.ones, ones);
         kernel.score_unchecked_dispatch(and_lo, and_hi, self.zeros, zeros);
         for ((o, ones), zeros) in out.iter_mut().zip(ones.chunks(n)).zip(zeros.chunks(n)) {
@@ -652,11 +701,12 @@ impl Scan<'_> {
         partial
     }
 
-    /// [`Scan::run`] with the group bounds: the bounds of a chunk of groups first, then the
-    /// groups whose bound reaches the top k's bar, scored and picked from as `run` does. A
-    /// skipped group holds no pose that `run` would admit: `run` admits only poses scoring at
-    /// least the bar, which is the same here (nothing else was admitted before), and no pose of
-    /// the group can score as much. So the candidates, and the results, are the same.
+    /// [`Scan::run`] with the group bounds: the bounds of a chunk of spans first, then those of
+    /// the groups of each span whose bound reaches the top k's bar, then the groups whose bound
+    /// reaches it, scored and picked from as `run` does. A skipped span or group holds no pose
+    /// that `run` would admit: `run` admits only poses scoring at least the bar, which is the
+    /// same here (nothing else was admitted before), and no pose of it can score as much. So
+    /// the candidates, and the results, are the same.
     fn run_bounded(&self, poses: std::ops::Range<usize>, bounds: Bounds<'_>) -> Partial {
         let index = self.index;
         let n = bounds.bounds.views;
@@ -666,49 +716,69 @@ impl Scan<'_> {
         }
         let group_features = BOUND_GROUP_POSES * n;
         let mut scores = vec![0u8; BLOCK_FEATURES.max(group_features)];
-        let mut buffers = [0, 1].map(|_| vec![0u8; BOUND_CHUNK_GROUPS * n]);
-        let mut group_bounds = [0u8; BOUND_CHUNK_GROUPS];
+        let units = BOUND_CHUNK_SPANS.max(BOUND_SPAN_GROUPS);
+        let mut buffers = [0, 1].map(|_| vec![0u8; units * n]);
+        let mut span_bounds = [0u8; BOUND_CHUNK_SPANS];
+        let mut group_bounds = [0u8; BOUND_SPAN_GROUPS];
         // Groups scored at once: as many whole groups as fit a block.
         let block_groups = (BLOCK_FEATURES / group_features).max(1);
         let groups = poses.start / BOUND_GROUP_POSES..(poses.end - 1) / BOUND_GROUP_POSES + 1;
-        let mut chunk_start = groups.start;
-        while chunk_start < groups.end {
+        let spans = groups.start / BOUND_SPAN_GROUPS..(groups.end - 1) / BOUND_SPAN_GROUPS + 1;
+        let mut chunk_start = spans.start;
+        while chunk_start < spans.end {
             if partial.top.min_score > self.max_score {
                 // Nothing can enter any more.
                 break;
             }
-            let chunk = chunk_start..(chunk_start + BOUND_CHUNK_GROUPS).min(groups.end);
-            let chunk_bounds = &mut group_bounds[..chunk.len()];
-            bounds.score(self.kernel, chunk.clone(), &mut buffers, chunk_bounds);
-            let mut g = chunk.start;
-            while g < chunk.end {
-                // The bar only rises, so a group below it now stays below it.
-                let reaches =
-                    |g: usize| u32::from(chunk_bounds[g - chunk.start]) >= partial.top.min_score;
-                if !reaches(g) {
-                    g += 1;
+            let chunk = chunk_start..(chunk_start + BOUND_CHUNK_SPANS).min(spans.end);
+            let chunk_bounds = &mut span_bounds[..chunk.len()];
+            let level = &bounds.bounds.spans;
+            bounds.score(
+                self.kernel,
+                level,
+                chunk.clone(),
+                &mut buffers,
+                chunk_bounds,
+            );
+            for span in chunk.clone() {
+                // The bar only rises, so a span or group below it now stays below it.
+                if u32::from(chunk_bounds[span - chunk.start]) < partial.top.min_score {
                     continue;
                 }
-                let mut end = g + 1;
-                while end < chunk.end && end - g < block_groups && reaches(end) {
-                    end += 1;
+                let span_groups = (span * BOUND_SPAN_GROUPS).max(groups.start)
+                    ..((span + 1) * BOUND_SPAN_GROUPS).min(groups.end);
+                let these = &mut group_bounds[..span_groups.len()];
+                let level = &bounds.bounds.groups;
+                bounds.score(self.kernel, level, span_groups.clone(), &mut buffers, these);
+                let mut g = span_groups.start;
+                while g < span_groups.end {
+                    let reaches =
+                        |g: usize| u32::from(these[g - span_groups.start]) >= partial.top.min_score;
+                    if !reaches(g) {
+                        g += 1;
+                        continue;
+                    }
+                    let mut end = g + 1;
+                    while end < span_groups.end && end - g < block_groups && reaches(end) {
+                        end += 1;
+                    }
+                    let first_pose = (g * BOUND_GROUP_POSES).max(poses.start);
+                    let end_pose = (end * BOUND_GROUP_POSES).min(poses.end);
+                    let first = index.pose_start[first_pose] as usize;
+                    let last = index.pose_start[end_pose] as usize;
+                    let block = &mut scores[..last - first];
+                    self.kernel.score_unchecked_dispatch(
+                        &index.lo[first..last],
+                        &index.hi[first..last],
+                        self.query,
+                        block,
+                    );
+                    partial.scored += block.len();
+                    if partial.top.min_score <= self.max_score {
+                        self.select(first_pose..end_pose, first, block, &mut partial.top);
+                    }
+                    g = end;
                 }
-                let first_pose = (g * BOUND_GROUP_POSES).max(poses.start);
-                let end_pose = (end * BOUND_GROUP_POSES).min(poses.end);
-                let first = index.pose_start[first_pose] as usize;
-                let last = index.pose_start[end_pose] as usize;
-                let block = &mut scores[..last - first];
-                self.kernel.score_unchecked_dispatch(
-                    &index.lo[first..last],
-                    &index.hi[first..last],
-                    self.query,
-                    block,
-                );
-                partial.scored += block.len();
-                if partial.top.min_score <= self.max_score {
-                    self.select(first_pose..end_pose, first, block, &mut partial.top);
-                }
-                g = end;
             }
             chunk_start = chunk.end;
         }
