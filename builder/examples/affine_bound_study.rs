@@ -1,0 +1,194 @@
+//! Could block bounds make the affine pool sub-linear? A study on a real library:
+//!
+//! `cargo run --release -p kamae-builder --example affine_bound_study -- DB [--sketches N] [--seed S]`
+//!
+//! The affine pool ranks every pose by the residual of the best affine camera, which is the
+//! distance of the centred sketch `S` (n × 2) from the 3-dimensional column space of the pose's
+//! centred joints: `r_p = ‖(I − P_p) S‖²`, with `P_p` the orthogonal projector onto it. For a
+//! run of neighbouring poses with a centre pose `c`, `‖(I − P_p) S‖ ≥ ‖(I − P_c) S‖ −
+//! ‖P_p − P_c‖ ‖S‖`, so one residual and one radius `δ = max_p ‖P_p − P_c‖` bound the whole
+//! run from below. This is the tightest bound of that family (a stored, quantised centre and a
+//! stored basis can only be looser), so the share of runs it skips is the most such a bound
+//! could save.
+//!
+//! For runs of 16, 8 and 4 poses (centre: the middle pose; `δ` taken as `‖P_p − P_c‖_F / √2`,
+//! which is at least the spectral norm for projectors of equal rank), it prints the radii's
+//! quantiles and, over `N` of the evaluation's simulated sketches (10 joints), the share of
+//! runs whose bound exceeds the 100th best residual (the pool's bar), which a bounded pool
+//! could skip. All arithmetic is in `f64` from the database's joints.
+
+use glam::{DVec3, Vec3};
+use kamae_builder::eval::{BONE_CHANGE, Drawing, random_view, simulate_sketch};
+use kamae_core::synthetic::SplitMix64;
+use kamae_core::{Database, JOINT_COUNT};
+use std::path::PathBuf;
+
+/// The affine pool's size in the product query.
+const POOL: usize = 100;
+
+/// An orthonormal basis (three columns over the ten joints) of a pose's centred joints, by
+/// Gram-Schmidt; `None` when they are (nearly) coplanar.
+fn basis(joints: &[Vec3; JOINT_COUNT]) -> Option<[[f64; JOINT_COUNT]; 3]> {
+    let mean = joints.iter().map(|v| v.as_dvec3()).sum::<DVec3>() / JOINT_COUNT as f64;
+    let mut columns = [[0f64; JOINT_COUNT]; 3];
+    for (k, joint) in joints.iter().enumerate() {
+        let x = joint.as_dvec3() - mean;
+        columns[0][k] = x.x;
+        columns[1][k] = x.y;
+        columns[2][k] = x.z;
+    }
+    for a in 0..3 {
+        let (done, rest) = columns.split_at_mut(a);
+        let column = &mut rest[0];
+        for earlier in done.iter() {
+            let d: f64 = column.iter().zip(earlier).map(|(x, y)| x * y).sum();
+            for (x, y) in column.iter_mut().zip(earlier) {
+                *x -= d * y;
+            }
+        }
+        let norm = column.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if norm < 1e-9 {
+            return None;
+        }
+        for v in column.iter_mut() {
+            *v /= norm;
+        }
+    }
+    Some(columns)
+}
+
+/// `‖P_a − P_b‖_F / √2` for two bases.
+fn distance(a: &[[f64; JOINT_COUNT]; 3], b: &[[f64; JOINT_COUNT]; 3]) -> f64 {
+    let mut overlap = 0.0;
+    for u in a {
+        for v in b {
+            let d: f64 = u.iter().zip(v).map(|(x, y)| x * y).sum();
+            overlap += d * d;
+        }
+    }
+    ((6.0 - 2.0 * overlap).max(0.0)).sqrt() / 2f64.sqrt()
+}
+
+/// `‖(I − P) S‖²` for a basis and a centred sketch given as its two columns.
+fn residual(basis: &Option<[[f64; JOINT_COUNT]; 3]>, s: &[[f64; JOINT_COUNT]; 2]) -> f64 {
+    let total: f64 = s.iter().flatten().map(|v| v * v).sum();
+    let Some(basis) = basis else {
+        return total;
+    };
+    let explained: f64 = s
+        .iter()
+        .flat_map(|column| {
+            basis.iter().map(move |u| {
+                let d: f64 = u.iter().zip(column).map(|(x, y)| x * y).sum();
+                d * d
+            })
+        })
+        .sum();
+    (total - explained).max(0.0)
+}
+
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    sorted
+        .get(((q * sorted.len() as f64) as usize).min(sorted.len().saturating_sub(1)))
+        .copied()
+        .unwrap_or(f64::NAN)
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut path = None;
+    let (mut sketches, mut seed) = (20usize, 1u64);
+    let mut args = std::env::args().skip(1);
+    while let Some(arg) = args.next() {
+        match arg.as_str() {
+            "--sketches" => sketches = args.next().ok_or("--sketches N")?.parse()?,
+            "--seed" => seed = args.next().ok_or("--seed S")?.parse()?,
+            _ => path = Some(PathBuf::from(arg)),
+        }
+    }
+    let path = path.ok_or("usage: affine_bound_study DB [--sketches N] [--seed S]")?;
+    let db = Database::load(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let poses = db.pose_count();
+    let bases: Vec<_> = (0..poses as u32)
+        .map(|p| db.pose(p).and_then(|pose| basis(pose.joints)))
+        .collect();
+    let mut rng = SplitMix64::new(seed);
+    let drawn: Vec<[[f64; JOINT_COUNT]; 2]> = (0..sketches)
+        .filter_map(|_| {
+            let pose = db.pose(rng.below(poses as u64) as u32)?;
+            let drawing = Drawing {
+                view: random_view(&mut rng),
+                jitter: 0.05,
+                placed: JOINT_COUNT,
+                bone_change: BONE_CHANGE,
+            };
+            let sketch = simulate_sketch(pose.joints, &drawing, &mut rng);
+            let points: Vec<glam::DVec2> = sketch
+                .iter()
+                .map(|p| p.unwrap_or_default().as_dvec2())
+                .collect();
+            let mean = points.iter().copied().sum::<glam::DVec2>() / JOINT_COUNT as f64;
+            let mut columns = [[0f64; JOINT_COUNT]; 2];
+            for (k, p) in points.iter().enumerate() {
+                columns[0][k] = p.x - mean.x;
+                columns[1][k] = p.y - mean.y;
+            }
+            Some(columns)
+        })
+        .collect();
+    println!(
+        "{}: {poses} poses, {} sketches of 10 joints, pool of {POOL}",
+        path.display(),
+        drawn.len()
+    );
+    println!(
+        "\n| poses per run | radius q10 | q50 | q90 | 100th residual / Σ|s|², median | runs a bound skips, median | least | most |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    for lanes in [16usize, 8, 4] {
+        let runs = poses / lanes;
+        let radius: Vec<f64> = (0..runs)
+            .map(|run| {
+                let centre = &bases[run * lanes + lanes / 2];
+                (run * lanes..(run + 1) * lanes)
+                    .map(|p| match (centre, &bases[p]) {
+                        (Some(c), Some(b)) => distance(c, b),
+                        _ => f64::INFINITY,
+                    })
+                    .fold(0.0, f64::max)
+            })
+            .collect();
+        let mut sorted = radius.clone();
+        sorted.sort_by(f64::total_cmp);
+        let (mut skipped, mut bars) = (Vec::new(), Vec::new());
+        for s in &drawn {
+            let total: f64 = s.iter().flatten().map(|v| v * v).sum();
+            let mut residuals: Vec<f64> = bases.iter().map(|b| residual(b, s)).collect();
+            let mut ranked = residuals.clone();
+            ranked.select_nth_unstable_by(POOL - 1, f64::total_cmp);
+            let bar = ranked[POOL - 1];
+            bars.push(bar / total);
+            let skip = (0..runs)
+                .filter(|&run| {
+                    let centre = residuals[run * lanes + lanes / 2].sqrt();
+                    let least = (centre - radius[run] * total.sqrt()).max(0.0);
+                    least * least > bar
+                })
+                .count();
+            skipped.push(skip as f64 / runs as f64);
+            residuals.clear();
+        }
+        skipped.sort_by(f64::total_cmp);
+        bars.sort_by(f64::total_cmp);
+        println!(
+            "| {lanes} | {:.4} | {:.4} | {:.4} | {:.5} | {:.1}% | {:.1}% | {:.1}% |",
+            quantile(&sorted, 0.1),
+            quantile(&sorted, 0.5),
+            quantile(&sorted, 0.9),
+            quantile(&bars, 0.5),
+            100.0 * quantile(&skipped, 0.5),
+            100.0 * skipped.first().copied().unwrap_or(0.0),
+            100.0 * skipped.last().copied().unwrap_or(0.0),
+        );
+    }
+    Ok(())
+}
