@@ -12,7 +12,9 @@ use crate::skeleton::Dof;
 pub const MAX_VIEWS: usize = 4096;
 /// The most features (poses x views) a database may derive: 2^25, 28 times the default
 /// database's 1.2 million (the whole CMU library at the paper's 24 views would have about 17
-/// million) and about 1.3 GB at the peak of loading (some 38 bytes a feature).
+/// million) and about 1.7 GB at the peak of loading: 50 bytes a feature, measured as the peak
+/// resident set of `kamae-builder info` between the default and the stride-1 libraries
+/// (BENCHMARKS.md); some 16 of them stay (the index with its group bounds).
 pub const MAX_FEATURES: u64 = 1 << 25;
 
 /// Checks the tables of a database (see the module docs).
