@@ -216,13 +216,44 @@ fn pool_keeping(
     if n == 0 {
         return (Vec::new(), None);
     }
-    let Some(placed) = affine_placed(sketch) else {
+    let Some(mut residuals) = residuals_with_kernel(db, sketch, kernel) else {
         return (Vec::new(), None);
     };
+    let pool = affine_pool_from(db, query, n, exclude, &mut residuals);
+    (pool, Some(residuals))
+}
+
+/// Every pose's affine residual for `sketch` (`None` for too few joints or a degenerate
+/// sketch), computed before the pool is chosen from them ([`affine_pool_from`]): the product's
+/// query computes them beside the bit search, which the pool's choice waits for.
+pub(super) fn affine_residuals_of(db: &Database, sketch: &Sketch) -> Option<Residuals> {
+    residuals_with_kernel(db, sketch, AffineKernel::detect())
+}
+
+fn residuals_with_kernel(
+    db: &Database,
+    sketch: &Sketch,
+    kernel: AffineKernel,
+) -> Option<Residuals> {
+    let placed = affine_placed(sketch)?;
     // The buffer is kept per thread: at 200 KB a fresh one per query would be fresh pages
     // from the kernel every time.
-    let mut residuals = RESIDUALS.with(|r| r.take());
-    affine_residuals_into(db, &CentredSketch::of(&placed), kernel, &mut residuals);
+    let mut values = RESIDUALS.with(|r| r.take());
+    affine_residuals_into(db, &CentredSketch::of(&placed), kernel, &mut values);
+    Some(Residuals(values))
+}
+
+/// [`affine_pool`] from residuals computed before: the `n` poses not among `exclude` with the
+/// least residuals, each at its best-scoring stored view under `query`. The residuals are as
+/// they were after it (the excluded poses' too), for a fill.
+pub(super) fn affine_pool_from(
+    db: &Database,
+    query: &Query,
+    n: usize,
+    exclude: &[Hit],
+    residuals: &mut Residuals,
+) -> Vec<Hit> {
+    let residuals = &mut residuals.0;
     // Excluded poses are set aside for the selection, and their residuals kept to be put back.
     let set_aside: Vec<(usize, f32)> = exclude
         .iter()
@@ -232,12 +263,12 @@ fn pool_keeping(
             Some((p, std::mem::replace(r, f32::INFINITY)))
         })
         .collect();
-    let ranked = best_of(&residuals, n);
+    let ranked = best_of(residuals, n);
     // Every pose's own residual again, for a fill (which excludes what it is told to).
-    for (p, r) in set_aside {
+    for (p, r) in set_aside.into_iter().rev() {
         residuals[p] = r;
     }
-    (best_views(db, query, ranked), Some(Residuals(residuals)))
+    best_views(db, query, ranked)
 }
 
 /// The best `n` finite residuals as `(residual, pose)`, by residual, ties by pose id.

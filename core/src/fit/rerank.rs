@@ -1,7 +1,9 @@
 //! Re-ranking: the bit search's candidates and the affine pool's screened and fitted, ordered
 //! by fit error and kept diverse; and the product's whole retrieval, [`search_and_rerank`].
 
-use super::affine_pool::{Residuals, affine_fill, affine_pool_keeping};
+use super::affine_pool::{
+    Residuals, affine_fill, affine_pool_from, affine_pool_keeping, affine_residuals_of,
+};
 use super::pose_distance::{diversify, diversify_onto};
 use super::view_fit::{CentredSketch, fit_placed, placed_of, screen_axes};
 use super::{FittedHit, RerankOptions};
@@ -108,6 +110,26 @@ fn fit_reading(
     )
 }
 
+/// [`fit_reading`] for the drawn reading, whose affine residuals (`None` when there are none)
+/// were computed beside the bit search.
+fn fit_drawn_reading(
+    db: &Database,
+    sketch: &Sketch,
+    query: &Query,
+    hits: &[Hit],
+    options: &RerankOptions,
+    mut residuals: Option<Residuals>,
+) -> (Vec<FittedHit>, Option<Residuals>) {
+    let extra = match &mut residuals {
+        Some(residuals) => affine_pool_from(db, query, options.affine, hits, residuals),
+        None => Vec::new(),
+    };
+    (
+        fit_candidates(db, sketch, hits, &extra, options, false),
+        residuals,
+    )
+}
+
 /// The product's retrieval: the bit search for the screening pool (with the score histogram
 /// when `histogram` is set, for the app's plot), then [`rerank`]. Returns the search result (its
 /// `hits` are the bit-ranked pool) and the re-ranked results.
@@ -141,8 +163,20 @@ fn search_and_rerank_in_pool(
     };
     // One query serves both the bit search and the affine pool's best-view scores.
     let query = Query::from_sketch(sketch, query_options);
-    let result = db.search(&query, &search);
-    let (mut fitted, residuals) = fit_reading(db, sketch, &query, &result.hits, options, false);
+    // The affine residuals do not depend on the bit search's result (only the pool's choice
+    // from them does), so they are computed beside it: the scan, which the group bounds keep
+    // short, and the residuals, which read every pose's whitened joints at memory speed,
+    // overlap on the two cores.
+    let (result, residuals) = rayon::join(
+        || db.search(&query, &search),
+        || {
+            (options.affine > 0)
+                .then(|| affine_residuals_of(db, sketch))
+                .flatten()
+        },
+    );
+    let (mut fitted, residuals) =
+        fit_drawn_reading(db, sketch, &query, &result.hits, options, residuals);
     if options.mirrored {
         let swapped = sides_swapped(sketch);
         let query = Query::from_sketch(&swapped, query_options);
