@@ -679,14 +679,7 @@ impl Scan<'_> {
                 }
             };
             let last = index.pose_start[end_pose] as usize;
-            let block = &mut scores[..last - first];
-            self.kernel.score_unchecked_dispatch(
-                &index.lo[first..last],
-                &index.hi[first..last],
-                self.query,
-                block,
-            );
-            partial.scored += block.len();
+            let block = self.score_features(first..last, &mut scores, &mut partial);
             if let Some(counter) = &mut counter {
                 counter.add(block);
             }
@@ -766,14 +759,7 @@ impl Scan<'_> {
                     let end_pose = (end * BOUND_GROUP_POSES).min(poses.end);
                     let first = index.pose_start[first_pose] as usize;
                     let last = index.pose_start[end_pose] as usize;
-                    let block = &mut scores[..last - first];
-                    self.kernel.score_unchecked_dispatch(
-                        &index.lo[first..last],
-                        &index.hi[first..last],
-                        self.query,
-                        block,
-                    );
-                    partial.scored += block.len();
+                    let block = self.score_features(first..last, &mut scores, &mut partial);
                     if partial.top.min_score <= self.max_score {
                         self.select(first_pose..end_pose, first, block, &mut partial.top);
                     }
@@ -783,6 +769,25 @@ impl Scan<'_> {
             chunk_start = chunk.end;
         }
         partial
+    }
+
+    /// Scores features `features` into the front of `scores` (which holds at least that many),
+    /// counted as scored; returns the scores.
+    fn score_features<'s>(
+        &self,
+        features: std::ops::Range<usize>,
+        scores: &'s mut [u8],
+        partial: &mut Partial,
+    ) -> &'s mut [u8] {
+        let block = &mut scores[..features.len()];
+        self.kernel.score_unchecked_dispatch(
+            &self.index.lo[features.clone()],
+            &self.index.hi[features],
+            self.query,
+            block,
+        );
+        partial.scored += block.len();
+        block
     }
 
     /// Admits every pose of a scored block (`poses`, whose features start at `first`)
@@ -1332,10 +1337,7 @@ mod tests {
         ) {
             let index = index_from(&poses);
             let query = Query { code, mask };
-            let slow = reference_search(&index, &query, k);
-            for kernel in Kernel::available() {
-                assert_matches_reference(&index, &query, k, threads, kernel, &slow, "");
-            }
+            assert_every_kernel_matches_reference(&index, &query, k, threads);
         }
 
         #[test]
@@ -1358,10 +1360,7 @@ mod tests {
                 mask.set_bit(if lo_only { b % 64 } else { b }, true);
             }
             let query = Query { code, mask };
-            let slow = reference_search(&index, &query, k);
-            for kernel in Kernel::available() {
-                assert_matches_reference(&index, &query, k, threads, kernel, &slow, "");
-            }
+            assert_every_kernel_matches_reference(&index, &query, k, threads);
         }
 
         /// Poses of one size (so the group bounds serve), held for runs of frames (so whole
@@ -1391,10 +1390,20 @@ mod tests {
                 mask.set_bit(b, true);
             }
             let query = Query { code, mask };
-            let slow = reference_search(&index, &query, k);
-            for kernel in Kernel::available() {
-                assert_matches_reference(&index, &query, k, threads, kernel, &slow, "");
-            }
+            assert_every_kernel_matches_reference(&index, &query, k, threads);
+        }
+    }
+
+    /// [`assert_matches_reference`] for every kernel this CPU has.
+    fn assert_every_kernel_matches_reference(
+        index: &FeatureIndex,
+        query: &Query,
+        k: usize,
+        threads: usize,
+    ) {
+        let slow = reference_search(index, query, k);
+        for kernel in Kernel::available() {
+            assert_matches_reference(index, query, k, threads, kernel, &slow, "");
         }
     }
 
