@@ -1,5 +1,5 @@
-//! The bitset search: score every feature, keep each pose once at its best view, return the top
-//! k poses and the histogram of all scores.
+//! The bitset search: score every feature that can matter, keep each pose once at its best view,
+//! return the top k poses and, when asked, the histogram of all scores.
 //!
 //! # How it is fast
 //! * Features are two parallel arrays (the low 64 bits and the high 26 bits), stored pose by
@@ -14,6 +14,12 @@
 //!   nothing more, and only the few that reach it are looked at one by one.
 //! * Large indexes are split in two halves scanned on two threads and merged; small ones stay on
 //!   one thread, where a hand-off would cost more than it saves ([`PARALLEL_MIN_FEATURES`]).
+//! * Without a histogram, a scan skips whole groups of neighbouring poses: the index keeps the
+//!   OR and the AND of each group's (and each span of groups') codes per view, whose bound on
+//!   any member's score is scored by the same kernel first ([`FeatureIndex`],
+//!   [`BOUND_GROUP_POSES`], [`BOUND_SPAN_GROUPS`]). Nothing skipped could have entered the top
+//!   k, so the results stay exact; on a library of every frame some 1 to 4 % of the features
+//!   are scored.
 //!
 //! Ties are broken deterministically: equal scores rank by lower feature index, and a pose's best
 //! view is its first view with the best score. The results equal [`reference_search`]'s exactly
