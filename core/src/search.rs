@@ -148,7 +148,7 @@ pub enum IndexError {
 ///
 /// When every pose has the same number of features (one per view), the index also keeps, for
 /// each group of [`BOUND_GROUP_POSES`] consecutive poses and each view, the OR and the AND of
-/// the group's codes at that view ([`GroupBounds`], built on first use or by
+/// the group's codes at that view (`GroupBounds`, built on first use or by
 /// [`FeatureIndex::prepare_bounds`]). No code of the group can agree with a query on more bits
 /// than `popcount(mask & code & OR) + popcount(mask & !code & !AND)`, so a scan skips every
 /// group whose best view's bound is below the top k's bar: neighbouring frames of a trial have
