@@ -44,7 +44,7 @@ pub fn affine_pool(
 const FILL_POSES_PER_RESULT: usize = 256;
 
 /// Candidates to fill a short result list: poses in the order of `residuals` (the drawn
-/// reading's, from [`affine_pool_keeping`], with the candidates already fitted set aside by
+/// reading's, from [`affine_residuals_of`], with the candidates already fitted set aside by
 /// [`Residuals::set_aside`]), skipping every pose near-identical (by the diversity rule of
 /// `options`) to one of `kept` (the results so far) or to one taken before it, until `want`
 /// are taken or `want * FILL_POSES_PER_RESULT` poses were looked at. Every pose looked at is
@@ -166,13 +166,20 @@ pub fn affine_pool_with_kernel(
     exclude: &[Hit],
     kernel: AffineKernel,
 ) -> Vec<Hit> {
+    if n == 0 {
+        return Vec::new();
+    }
+    let Some(mut residuals) = residuals_with_kernel(db, sketch, kernel) else {
+        return Vec::new();
+    };
     // The residuals go back to this thread's buffer as they drop.
-    pool_keeping(db, sketch, query, n, exclude, kernel).0
+    affine_pool_from(db, query, n, exclude, &mut residuals)
 }
 
-/// Every pose's affine residual for one sketch: what [`affine_pool_keeping`] hands on to
-/// [`affine_fill`], so that a fill does not compute them again. Dropped, it gives its buffer
-/// back to this thread for the next query.
+/// Every pose's affine residual for one sketch ([`affine_residuals_of`]): the pool is chosen
+/// from them ([`affine_pool_from`]) and a fill goes on from them ([`affine_fill`]), so that
+/// neither computes them again. Dropped, it gives its buffer back to this thread for the next
+/// query.
 pub(super) struct Residuals(Vec<f32>);
 
 impl Residuals {
@@ -191,36 +198,6 @@ impl Drop for Residuals {
         let buffer = std::mem::take(&mut self.0);
         RESIDUALS.with(|r| r.set(buffer));
     }
-}
-
-/// [`affine_pool`], and its residuals for a later [`affine_fill`] (`None` where there are
-/// none: `n` is 0, too few joints, a degenerate sketch).
-pub(super) fn affine_pool_keeping(
-    db: &Database,
-    sketch: &Sketch,
-    query: &Query,
-    n: usize,
-    exclude: &[Hit],
-) -> (Vec<Hit>, Option<Residuals>) {
-    pool_keeping(db, sketch, query, n, exclude, AffineKernel::detect())
-}
-
-fn pool_keeping(
-    db: &Database,
-    sketch: &Sketch,
-    query: &Query,
-    n: usize,
-    exclude: &[Hit],
-    kernel: AffineKernel,
-) -> (Vec<Hit>, Option<Residuals>) {
-    if n == 0 {
-        return (Vec::new(), None);
-    }
-    let Some(mut residuals) = residuals_with_kernel(db, sketch, kernel) else {
-        return (Vec::new(), None);
-    };
-    let pool = affine_pool_from(db, query, n, exclude, &mut residuals);
-    (pool, Some(residuals))
 }
 
 /// Every pose's affine residual for `sketch` (`None` for too few joints or a degenerate

@@ -1,9 +1,7 @@
 //! Re-ranking: the bit search's candidates and the affine pool's screened and fitted, ordered
 //! by fit error and kept diverse; and the product's whole retrieval, [`search_and_rerank`].
 
-use super::affine_pool::{
-    Residuals, affine_fill, affine_pool_from, affine_pool_keeping, affine_residuals_of,
-};
+use super::affine_pool::{Residuals, affine_fill, affine_pool_from, affine_residuals_of};
 use super::pose_distance::{diversify, diversify_onto};
 use super::view_fit::{CentredSketch, fit_placed, placed_of, screen_axes};
 use super::{FittedHit, RerankOptions};
@@ -90,9 +88,19 @@ fn fit_candidates(
     fitted
 }
 
+/// The affine residuals a reading's pool and fill come from: `None` without an affine pool
+/// (`options.affine` 0), for too few joints or a degenerate sketch.
+fn reading_residuals(db: &Database, sketch: &Sketch, options: &RerankOptions) -> Option<Residuals> {
+    if options.affine == 0 {
+        return None;
+    }
+    affine_residuals_of(db, sketch)
+}
+
 /// One reading of the sketch (as drawn, or with its sides swapped) fitted: the bit search's
-/// `hits` screened and fitted, and the affine pool's poses fitted, best first; and the
-/// reading's affine residuals, for a fill ([`fill`]).
+/// `hits` screened and fitted, and the affine pool's poses (chosen from the reading's
+/// `residuals`, [`reading_residuals`]) fitted, best first; and the residuals, for a fill
+/// ([`fill`]).
 // (Running the affine pool beside the bit candidates' fits, with `rayon::join`, measured no
 // faster: both halves are already parallel.)
 fn fit_reading(
@@ -102,22 +110,6 @@ fn fit_reading(
     hits: &[Hit],
     options: &RerankOptions,
     mirrored: bool,
-) -> (Vec<FittedHit>, Option<Residuals>) {
-    let (extra, residuals) = affine_pool_keeping(db, sketch, query, options.affine, hits);
-    (
-        fit_candidates(db, sketch, hits, &extra, options, mirrored),
-        residuals,
-    )
-}
-
-/// [`fit_reading`] for the drawn reading, whose affine residuals (`None` when there are none)
-/// were computed beside the bit search.
-fn fit_drawn_reading(
-    db: &Database,
-    sketch: &Sketch,
-    query: &Query,
-    hits: &[Hit],
-    options: &RerankOptions,
     mut residuals: Option<Residuals>,
 ) -> (Vec<FittedHit>, Option<Residuals>) {
     let extra = match &mut residuals {
@@ -125,7 +117,7 @@ fn fit_drawn_reading(
         None => Vec::new(),
     };
     (
-        fit_candidates(db, sketch, hits, &extra, options, false),
+        fit_candidates(db, sketch, hits, &extra, options, mirrored),
         residuals,
     )
 }
@@ -169,14 +161,10 @@ fn search_and_rerank_in_pool(
     // overlap on the two cores.
     let (result, residuals) = rayon::join(
         || db.search(&query, &search),
-        || {
-            (options.affine > 0)
-                .then(|| affine_residuals_of(db, sketch))
-                .flatten()
-        },
+        || reading_residuals(db, sketch, options),
     );
     let (mut fitted, residuals) =
-        fit_drawn_reading(db, sketch, &query, &result.hits, options, residuals);
+        fit_reading(db, sketch, &query, &result.hits, options, false, residuals);
     if options.mirrored {
         let swapped = sides_swapped(sketch);
         let query = Query::from_sketch(&swapped, query_options);
@@ -185,7 +173,8 @@ fn search_and_rerank_in_pool(
             ..search
         };
         let other = db.search(&query, &search);
-        fitted.extend(fit_reading(db, &swapped, &query, &other.hits, options, true).0);
+        let residuals = reading_residuals(db, &swapped, options);
+        fitted.extend(fit_reading(db, &swapped, &query, &other.hits, options, true, residuals).0);
         // Stable: on equal errors the sketch as drawn comes first.
         fitted.sort_by(|a, b| a.fit.error.total_cmp(&b.fit.error));
     }
@@ -202,8 +191,9 @@ fn search_and_rerank_in_pool(
 /// Fills a result list that diversity left short of `options.k` (the candidates were mostly
 /// near-identical: neighbouring frames, poses held still) with further distinct poses from the
 /// drawn reading's affine residuals ([`affine_fill`], no second pass over the poses), fitted
-/// and appended after the results already ranked, best first among themselves. The results already ranked never move, so a search whose
-/// candidates give `k` distinct results is exactly what it was without the fill.
+/// and appended after the results already ranked, best first among themselves. The results
+/// already ranked never move, so a search whose candidates give `k` distinct results is
+/// exactly what it was without the fill.
 fn fill(
     db: &Database,
     sketch: &Sketch,
