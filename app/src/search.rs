@@ -197,13 +197,7 @@ pub fn count_histogram(
     let query_options = QueryOptions {
         tolerance: settings.tolerance,
     };
-    let options = SearchOptions {
-        k: 0,
-        histogram: true,
-        ..SearchOptions::default()
-    };
-    let counted = db.search_sketch(sketch, &query_options, &options);
-    outcome.result.histogram = counted.histogram;
+    outcome.result.histogram = db.score_histogram(sketch, &query_options);
     outcome.histogram_state = HistogramState::Counted;
 }
 

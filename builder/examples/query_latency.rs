@@ -10,7 +10,7 @@
 //! configurations:
 //! * `query`: `kamae-builder query`'s (k 20, 50 bit candidates, 100 affine, no histogram);
 //! * `app`: the app's (k 60, 120 bit candidates, 100 affine). The app's score histogram is
-//!   exact and counted after the results, on the search worker (`kamae::search::count_histogram`),
+//!   exact and counted after the results, on the search worker (`Database::score_histogram`),
 //!   so it is timed apart: the last column is the median time of that count (every feature
 //!   scored, no top k), which is not in the query's time.
 //!
@@ -22,7 +22,7 @@
 use kamae_builder::eval::{Drawing, random_view, simulate_sketch};
 use kamae_core::fit::{RerankOptions, search_and_rerank};
 use kamae_core::synthetic::SplitMix64;
-use kamae_core::{Database, QueryOptions, SearchOptions, Sketch};
+use kamae_core::{Database, QueryOptions, Sketch};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -137,15 +137,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     scored[d] += search.features_scanned;
                     if config.histogram {
                         let started = Instant::now();
-                        let counted = db.search_sketch(
-                            sketch,
-                            &QueryOptions::default(),
-                            &SearchOptions {
-                                k: 0,
-                                histogram: true,
-                                ..SearchOptions::default()
-                            },
-                        );
+                        let counted = db.score_histogram(sketch, &QueryOptions::default());
                         counts[d].push(started.elapsed().as_micros() as u64);
                         std::hint::black_box(counted);
                     }

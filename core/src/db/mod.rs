@@ -595,6 +595,23 @@ impl Database {
             .search(&Query::from_sketch(sketch, query_options), options)
     }
 
+    /// The histogram of every feature's score for a sketch, exactly, with no top k: what a
+    /// search with the histogram counts, for a caller that ran the search without it (the
+    /// app's worker, after the results).
+    pub fn score_histogram(
+        &self,
+        sketch: &Sketch,
+        query_options: &QueryOptions,
+    ) -> [u32; crate::search::HISTOGRAM_BINS] {
+        let options = SearchOptions {
+            k: 0,
+            histogram: true,
+            ..SearchOptions::default()
+        };
+        self.search_sketch(sketch, query_options, &options)
+            .histogram
+    }
+
     /// Searches the database for a query.
     pub fn search(&self, query: &Query, options: &SearchOptions) -> SearchResult {
         self.index.search(query, options)
