@@ -272,7 +272,10 @@ fn best_of(residuals: &[f32], n: usize) -> Vec<(f32, u32)> {
     };
     let collect = |bar: f32| -> Vec<(f32, u32)> {
         const CHUNK: usize = 64;
-        let mut passed = Vec::with_capacity(4 * n);
+        // Room for what a bar about 2n pass lets through, never more than there are poses:
+        // the fill asks for up to 256 poses per missing result, far more than a small
+        // library holds.
+        let mut passed = Vec::with_capacity(n.saturating_mul(4).min(residuals.len()));
         for (c, chunk) in residuals.chunks(CHUNK).enumerate() {
             // Most chunks hold no pose under the bar: a branch-free count (which vectorises)
             // rules them out before any pose is looked at.
