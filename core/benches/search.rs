@@ -215,11 +215,30 @@ fn affine(c: &mut Criterion) {
     group.finish();
 }
 
+/// The feature derivation of a load, every kernel, on the default library's pose count.
+fn derive(c: &mut Criterion) {
+    let db = kamae_core::synthetic::random_database(49_401, 11);
+    let cameras: Vec<_> = db.views().views.iter().map(|v| v.camera()).collect();
+    let joints: Vec<_> = (0..db.pose_count() as u32)
+        .filter_map(|id| db.pose(id).map(|p| *p.joints))
+        .collect();
+    let n = joints.len() * cameras.len();
+    let (mut lo, mut hi) = (vec![0u64; n], vec![0u32; n]);
+    let mut group = c.benchmark_group("derive");
+    group.throughput(Throughput::Elements(n as u64));
+    for kernel in kamae_core::FeatureKernel::available() {
+        group.bench_function(kernel.name(), |b| {
+            b.iter(|| kernel.derive(black_box(&joints), &cameras, &mut lo, &mut hi))
+        });
+    }
+    group.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default()
         .warm_up_time(Duration::from_secs(1))
         .measurement_time(Duration::from_secs(3));
-    targets = search, bandwidth, kernels, threads, histogram, affine
+    targets = search, bandwidth, kernels, threads, histogram, affine, derive
 }
 criterion_main!(benches);

@@ -18,7 +18,9 @@
 //! neck, pelvis and both arms) skips the high words entirely, a third less memory to read.
 //!
 //! The affine residual loop ([`AffineKernel`]) is chosen apart: it needs only AVX2 or AVX-512 F
-//! for its width, whatever popcount instructions the CPU has.
+//! for its width, whatever popcount instructions the CPU has. So is the derivation of the
+//! features when a database loads ([`FeatureKernel`]): with AVX-512 F a view's 90 comparisons
+//! are six vector compares instead of 200 scalar ones, the same bits as the portable code.
 //!
 //! On aarch64 (Apple silicon, ARM laptops) every variant but the portable one is compiled out;
 //! there `count_ones` on a `u64` already compiles to NEON's `cnt` + `addv`, and a hand-written
@@ -30,8 +32,8 @@
 //! the CPU has those features, which [`Kernel::available`] checks with
 //! `is_x86_feature_detected!` before any such kernel can be chosen; the hand-written kernels'
 //! unaligned loads and stores read and write only within the slices they are given.
-//! `cargo bench -p kamae-core` (group `kernels`, and `bench/faiss_compare.py`) measures what each
-//! variant pays back.
+//! `cargo bench -p kamae-core` (groups `kernels`, `affine` and `derive`, and
+//! `bench/faiss_compare.py`) measures what each variant pays back.
 #![allow(unsafe_code)]
 
 use crate::columns::{JointColumns, MIN_RELATIVE_DETERMINANT};
@@ -715,6 +717,177 @@ impl AffineKernel {
     }
 }
 
+/// A variant of the feature derivation at load ([`FeatureKernel::derive`]): every pose's ten
+/// joints projected into every view and turned into the 90 order bits of
+/// [`Feature::from_points`]. It is most of a load's work (7 million features for the whole
+/// staged library at every frame), so it is detected apart from the scoring kernels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum FeatureKernel {
+    /// Plain Rust: [`crate::view::Camera::project`] and [`Feature::from_points`], a feature at a
+    /// time.
+    Portable,
+    /// x86-64 with AVX-512 F: the ten x and ten y of a view in two registers, projected with
+    /// the portable code's multiplications and additions in its order (so the same bits), the
+    /// two sides of all 90 comparisons gathered by six pairs of two-register permutes
+    /// (`vpermt2ps`) and compared into mask registers, sixteen bits a compare.
+    Avx512,
+}
+
+/// Lanes of the six 16-lane registers that hold one side of the 90 comparisons of a feature:
+/// lane `l` of register `c` is bit `16 c + l`, pair `p = bit / 2` on axis `bit % 2`, and holds
+/// that pair's first joint (`FIRST`) or second joint (`SECOND`), as an index into the 32 lanes
+/// of the x register (0..16) followed by the y register (16..32). Lanes past bit 89 read lane 0
+/// and are masked off.
+const fn comparison_lanes(second: bool) -> [[i32; 16]; 6] {
+    let mut lanes = [[0i32; 16]; 6];
+    let mut bit = 0;
+    while bit < crate::feature::BIT_COUNT {
+        let (i, j) = crate::feature::PAIRS[bit / 2];
+        let joint = if second { j } else { i };
+        lanes[bit / 16][bit % 16] = joint as i32 + 16 * (bit % 2) as i32;
+        bit += 1;
+    }
+    lanes
+}
+
+#[cfg(target_arch = "x86_64")]
+const FIRST_LANES: [[i32; 16]; 6] = comparison_lanes(false);
+#[cfg(target_arch = "x86_64")]
+const SECOND_LANES: [[i32; 16]; 6] = comparison_lanes(true);
+
+fn derive_portable(
+    joints: &[[glam::Vec3; JOINT_COUNT]],
+    cameras: &[crate::view::Camera],
+    lo: &mut [u64],
+    hi: &mut [u32],
+) {
+    let features = joints.iter().flat_map(|pose| {
+        cameras.iter().map(move |camera| {
+            let projected: [glam::Vec2; JOINT_COUNT] =
+                std::array::from_fn(|j| camera.project(pose[j]));
+            Feature::from_points(&projected)
+        })
+    });
+    for ((lo, hi), f) in lo.iter_mut().zip(hi.iter_mut()).zip(features) {
+        *lo = f.lo;
+        *hi = f.hi;
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn derive_avx512(
+    joints: &[[glam::Vec3; JOINT_COUNT]],
+    cameras: &[crate::view::Camera],
+    lo: &mut [u64],
+    hi: &mut [u32],
+) {
+    use std::arch::x86_64::*;
+    // SAFETY: each load reads 16 values from a local array of exactly 16.
+    let lanes = |table: &[i32; 16]| unsafe { _mm512_loadu_si512(table.as_ptr().cast()) };
+    let first: [__m512i; 6] = std::array::from_fn(|c| lanes(&FIRST_LANES[c]));
+    let second: [__m512i; 6] = std::array::from_fn(|c| lanes(&SECOND_LANES[c]));
+    let views = cameras.len();
+    let mut out = lo
+        .chunks_exact_mut(views.max(1))
+        .zip(hi.chunks_exact_mut(views.max(1)));
+    for pose in joints {
+        let Some((lo, hi)) = out.next() else {
+            return;
+        };
+        let mut axes = [[0f32; 16]; 3];
+        for (j, point) in pose.iter().enumerate() {
+            axes[0][j] = point.x;
+            axes[1][j] = point.y;
+            axes[2][j] = point.z;
+        }
+        // SAFETY: as above, 16 values from arrays of 16.
+        let [px, py, pz] = axes.map(|axis| unsafe { _mm512_loadu_ps(axis.as_ptr()) });
+        // `Vec3::dot` is `(x * x') + (y * y') + (z * z')`, left to right, and Rust never fuses
+        // a multiply into an add: the same operations in the same order give the same floats.
+        let dot = |d: glam::Vec3| {
+            _mm512_add_ps(
+                _mm512_add_ps(
+                    _mm512_mul_ps(px, _mm512_set1_ps(d.x)),
+                    _mm512_mul_ps(py, _mm512_set1_ps(d.y)),
+                ),
+                _mm512_mul_ps(pz, _mm512_set1_ps(d.z)),
+            )
+        };
+        for ((camera, lo), hi) in cameras.iter().zip(lo.iter_mut()).zip(hi.iter_mut()) {
+            let (xs, ys) = (dot(camera.screen_x), dot(camera.screen_y));
+            // Bit b is `side_b(first) > side_b(second)`, ordered and quiet as Rust's `>`: false
+            // when either is NaN.
+            let bits: [u64; 6] = std::array::from_fn(|c| {
+                let a = _mm512_permutex2var_ps(xs, first[c], ys);
+                let b = _mm512_permutex2var_ps(xs, second[c], ys);
+                u64::from(_mm512_cmp_ps_mask::<_CMP_GT_OQ>(a, b))
+            });
+            *lo = bits[0] | bits[1] << 16 | bits[2] << 32 | bits[3] << 48;
+            *hi = (bits[4] | bits[5] << 16) as u32 & crate::feature::HI_MASK;
+        }
+    }
+}
+
+impl FeatureKernel {
+    /// The widest feature kernel this CPU can run (detected once); the `derive` benchmark
+    /// group measures each against the portable one.
+    pub fn detect() -> FeatureKernel {
+        FeatureKernel::available()
+            .last()
+            .copied()
+            .unwrap_or(FeatureKernel::Portable)
+    }
+
+    /// Every feature kernel this CPU can run, portable first.
+    pub fn available() -> Vec<FeatureKernel> {
+        let mut kernels = vec![FeatureKernel::Portable];
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            kernels.push(FeatureKernel::Avx512);
+        }
+        kernels
+    }
+
+    /// A short name for benchmarks.
+    pub fn name(self) -> &'static str {
+        match self {
+            FeatureKernel::Portable => "portable",
+            FeatureKernel::Avx512 => "avx512f",
+        }
+    }
+
+    /// The features of every pose of `joints` seen from each of `cameras`, pose by pose in
+    /// view order, into `lo` and `hi` (the [`Feature`] halves); both must hold
+    /// `joints.len() * cameras.len()` values, or the poses past them are left out. Every
+    /// kernel gives the bits of [`Feature::from_points`] on [`crate::view::Camera::project`]; a
+    /// kernel this CPU cannot run falls back to the portable one.
+    pub fn derive(
+        self,
+        joints: &[[glam::Vec3; JOINT_COUNT]],
+        cameras: &[crate::view::Camera],
+        lo: &mut [u64],
+        hi: &mut [u32],
+    ) {
+        let kernel = if FeatureKernel::available().contains(&self) {
+            self
+        } else {
+            FeatureKernel::Portable
+        };
+        match kernel {
+            FeatureKernel::Portable => derive_portable(joints, cameras, lo, hi),
+            #[cfg(target_arch = "x86_64")]
+            FeatureKernel::Avx512 => {
+                // SAFETY: `kernel` is available, so `is_x86_feature_detected!` confirmed
+                // AVX-512 F (`FeatureKernel::available` lists Avx512 only then).
+                unsafe { derive_avx512(joints, cameras, lo, hi) }
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => derive_portable(joints, cameras, lo, hi),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -766,6 +939,63 @@ mod tests {
                         }
                     }
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn every_feature_kernel_gives_the_bits_of_from_points() {
+        use crate::view::View;
+        use glam::Vec3;
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let cameras: Vec<crate::view::Camera> = (0..24)
+            .map(|v| View::new(v as f32 * 15.0, -30.0 + (v % 5) as f32 * 15.0).camera())
+            .chain([View::new(0.0, 0.0).camera(), View::new(90.0, 0.0).camera()])
+            .collect();
+        // Whole millimetres as the file stores them, many on the same few values, so that
+        // exact ties (equal projections, zero differences) are common; then a few NaN and
+        // infinite joints, whose comparisons are false.
+        let mut joints: Vec<[Vec3; JOINT_COUNT]> = (0..400)
+            .map(|p| {
+                let spread = if p % 2 == 0 { 4 } else { 2000 };
+                std::array::from_fn(|_| {
+                    let mut mm = || ((next() % spread) as f32 - (spread / 2) as f32) / 1000.0;
+                    Vec3::new(mm(), mm(), mm())
+                })
+            })
+            .collect();
+        joints[3][2].x = f32::NAN;
+        joints[5][7] = Vec3::splat(f32::INFINITY);
+        joints[9][0].y = f32::NEG_INFINITY;
+        for kernel in FeatureKernel::available() {
+            // Poses a few at a time, so that a short tail and an empty call are covered too.
+            for poses in [0, 1, 3, joints.len()] {
+                let n = poses * cameras.len();
+                let mut lo = vec![u64::MAX; n + 1];
+                let mut hi = vec![u32::MAX; n + 1];
+                kernel.derive(&joints[..poses], &cameras, &mut lo[..n], &mut hi[..n]);
+                for (p, pose) in joints[..poses].iter().enumerate() {
+                    for (v, camera) in cameras.iter().enumerate() {
+                        let projected = std::array::from_fn(|j| camera.project(pose[j]));
+                        let expected = Feature::from_points(&projected);
+                        let got = Feature {
+                            lo: lo[p * cameras.len() + v],
+                            hi: hi[p * cameras.len() + v],
+                        };
+                        assert_eq!(got, expected, "{kernel:?}, pose {p}, view {v}");
+                    }
+                }
+                assert_eq!(
+                    (lo[n], hi[n]),
+                    (u64::MAX, u32::MAX),
+                    "{kernel:?} wrote past"
+                );
             }
         }
     }

@@ -59,7 +59,7 @@ pub mod view;
 pub use db::Database;
 pub use feature::Feature;
 pub use joints::{INPUT_ORDER, JOINT_COUNT, Joint};
-pub use kernels::{AffineKernel, Kernel};
+pub use kernels::{AffineKernel, FeatureKernel, Kernel};
 pub use query::{Query, QueryOptions, Sketch};
 pub use search::{FeatureIndex, Hit, SearchOptions, SearchResult};
 pub use view::{View, ViewSet};

@@ -35,6 +35,7 @@ pub use validate::{MAX_FEATURES, MAX_VIEWS};
 use crate::columns::{JointColumns, MILLIMETRES_PER_METRE};
 use crate::feature::Feature;
 use crate::joints::JOINT_COUNT;
+use crate::kernels::FeatureKernel;
 use crate::query::{Query, QueryOptions, Sketch};
 use crate::ranges::{JointRanges, RangeBuilder};
 use crate::search::{FeatureIndex, SearchOptions, SearchResult};
@@ -144,16 +145,11 @@ fn feature_index(
     let mut lo = vec![0u64; joints.len() * views];
     let mut hi = vec![0u32; joints.len() * views];
     let chunk = FEATURE_POSES_PER_TASK * views.max(1);
+    let kernel = FeatureKernel::detect();
     lo.par_chunks_mut(chunk)
         .zip(hi.par_chunks_mut(chunk))
         .zip(joints.par_chunks(FEATURE_POSES_PER_TASK))
-        .for_each(|((lo, hi), joints)| {
-            let features = joints.iter().flat_map(|j| joint_features(j, &cameras));
-            for ((lo, hi), f) in lo.iter_mut().zip(hi.iter_mut()).zip(features) {
-                *lo = f.lo;
-                *hi = f.hi;
-            }
-        });
+        .for_each(|((lo, hi), joints)| kernel.derive(joints, &cameras, lo, hi));
     let mut view: Vec<u16> = (0..joints.len()).flat_map(|_| 0..views as u16).collect();
     let mut pose_start: Vec<u32> = Vec::with_capacity(joints.len() + 1);
     if stored.kept.is_empty() {
