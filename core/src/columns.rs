@@ -73,19 +73,36 @@ impl JointColumns {
         let poses = joints.len();
         let padded = poses.next_multiple_of(Self::LANES);
         let mut values = vec![0i16; 3 * JOINT_COUNT * padded];
+        // Every pass below runs on all cores, in chunks of poses: a load of the whole staged
+        // library at every frame whitens 295,883 poses for each of six sets of joints.
+        use rayon::prelude::*;
         // Both conversions saturate (`as` from f32), and NaN becomes 0.
         let millimetres = |v: f32| round_to_i16(v * MILLIMETRES_PER_METRE);
-        for (p, pose) in joints.iter().enumerate() {
-            for (j, point) in pose.iter().enumerate() {
-                for (axis, v) in point.to_array().into_iter().enumerate() {
-                    values[(3 * j + axis) * padded + p] = millimetres(v);
+        // Tiles of every column over one range of poses, so that each task reads its poses
+        // once and writes 30 short runs.
+        const POSES_PER_TASK: usize = 4096;
+        let mut tiles: Vec<Vec<&mut [i16]>> = Vec::new();
+        for column in values.chunks_mut(padded.max(1)) {
+            for (t, tile) in column.chunks_mut(POSES_PER_TASK).enumerate() {
+                if t == tiles.len() {
+                    tiles.push(Vec::with_capacity(3 * JOINT_COUNT));
                 }
+                tiles[t].push(tile);
             }
         }
-        // Each set is a pass over all poses: on both cores.
-        use rayon::prelude::*;
-        let whitened = (AFFINE_MIN_JOINTS..=JOINT_COUNT)
+        tiles
             .into_par_iter()
+            .zip(joints.par_chunks(POSES_PER_TASK))
+            .for_each(|(mut columns, poses)| {
+                for (p, pose) in poses.iter().enumerate() {
+                    for (j, point) in pose.iter().enumerate() {
+                        for (axis, v) in point.to_array().into_iter().enumerate() {
+                            columns[3 * j + axis][p] = millimetres(v);
+                        }
+                    }
+                }
+            });
+        let whitened = (AFFINE_MIN_JOINTS..=JOINT_COUNT)
             .map(|count| {
                 let mut set: Vec<usize> = INPUT_ORDER[..count].iter().map(|j| j.index()).collect();
                 set.sort_unstable();
@@ -101,20 +118,29 @@ impl JointColumns {
     }
 
     fn whitened_set(joints: &[[Vec3; JOINT_COUNT]], padded: usize, set: Vec<usize>) -> WhitenedSet {
+        use rayon::prelude::*;
+        /// Runs of [`JointColumns::LANES`] poses per parallel task.
+        const RUNS_PER_TASK: usize = 64;
         let count = set.len();
         let mut runs = vec![0i16; 3 * count * padded];
         let unit = |v: f32| round_to_i16(v * Self::WHITENED_SCALE);
-        for (p, pose) in joints.iter().enumerate() {
-            let Some(rows) = whiten(pose, &set) else {
-                continue;
-            };
-            let (run, lane) = (p / Self::LANES, p % Self::LANES);
-            for (k, column) in rows[..count].iter().enumerate() {
-                for (row, v) in column.to_array().into_iter().enumerate() {
-                    runs[((run * count + k) * 3 + row) * Self::LANES + lane] = unit(v);
+        // A run's values are contiguous, so each task owns whole runs of the output.
+        let run_len = 3 * count * Self::LANES;
+        runs.par_chunks_mut((run_len * RUNS_PER_TASK).max(1))
+            .zip(joints.par_chunks(Self::LANES * RUNS_PER_TASK))
+            .for_each(|(runs, joints)| {
+                for (p, pose) in joints.iter().enumerate() {
+                    let Some(rows) = whiten(pose, &set) else {
+                        continue;
+                    };
+                    let (run, lane) = (p / Self::LANES, p % Self::LANES);
+                    for (k, column) in rows[..count].iter().enumerate() {
+                        for (row, v) in column.to_array().into_iter().enumerate() {
+                            runs[((run * count + k) * 3 + row) * Self::LANES + lane] = unit(v);
+                        }
+                    }
                 }
-            }
-        }
+            });
         WhitenedSet { joints: set, runs }
     }
 
