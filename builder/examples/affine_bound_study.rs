@@ -16,11 +16,21 @@
 //! quantiles and, over `N` of the evaluation's simulated sketches (10 joints), the share of
 //! runs whose bound exceeds the 100th best residual (the pool's bar), which a bounded pool
 //! could skip. All arithmetic is in `f64` from the database's joints.
+//!
+//! A second table asks the same of a cheaper first pass: the stored whitened joints (16-bit)
+//! rounded to 8 bits, half the bytes to read. With `|w − q| ≤ δ` per value (`δ` = half a step of
+//! 1/127, and the 16-bit rounding), each of a pose's six sums is off by at most `δ ‖s‖₁`, which
+//! bounds the explained part from above and the residual from below (less a relative margin of
+//! 1e-4 for the kernels' `f32` rounding). It prints the share of poses, and of 16-pose runs (the
+//! kernel's unit of work), whose bound does not exceed the pool's bar: those a second, exact
+//! pass would still have to read, and how often the bound exceeded the exact residual (it must
+//! never).
 
 use glam::{DVec3, Vec3};
 use kamae_builder::eval::{BONE_CHANGE, Drawing, random_view, simulate_sketch};
+use kamae_core::columns::JointColumns;
 use kamae_core::synthetic::SplitMix64;
-use kamae_core::{Database, JOINT_COUNT};
+use kamae_core::{Database, JOINT_COUNT, Sketch};
 use std::path::PathBuf;
 
 /// The affine pool's size in the product query.
@@ -112,6 +122,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .map(|p| db.pose(p).and_then(|pose| basis(pose.joints)))
         .collect();
     let mut rng = SplitMix64::new(seed);
+    let mut kept: Vec<Sketch> = Vec::new();
     let drawn: Vec<[[f64; JOINT_COUNT]; 2]> = (0..sketches)
         .filter_map(|_| {
             let pose = db.pose(rng.below(poses as u64) as u32)?;
@@ -122,6 +133,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 bone_change: BONE_CHANGE,
             };
             let sketch = simulate_sketch(pose.joints, &drawing, &mut rng);
+            kept.push(sketch);
             let points: Vec<glam::DVec2> = sketch
                 .iter()
                 .map(|p| p.unwrap_or_default().as_dvec2())
@@ -190,5 +202,99 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             100.0 * skipped.last().copied().unwrap_or(0.0),
         );
     }
+    eight_bit_bound_table(&db, &kept)
+}
+
+/// The second table: how much of the affine pass an 8-bit first pass could leave out.
+fn eight_bit_bound_table(
+    db: &Database,
+    sketches: &[Sketch],
+) -> Result<(), Box<dyn std::error::Error>> {
+    const LANES: usize = JointColumns::LANES;
+    let columns = db.joint_columns();
+    let scale = JointColumns::WHITENED_SCALE;
+    // Half an 8-bit step, and the 16-bit rounding the stored values already carry.
+    let delta = 0.5 / 127.0 + 0.5 / scale;
+    let (mut poses_left, mut runs_left, mut violations) = (Vec::new(), Vec::new(), 0usize);
+    for sketch in sketches {
+        let Some(residuals) = kamae_core::fit::affine_residuals(db, sketch) else {
+            continue;
+        };
+        // The kernel's units: the sketch as the fit scales it, centred.
+        let Some(unit) = kamae_core::query::sketch_scale(sketch) else {
+            continue;
+        };
+        let placed: Vec<usize> = (0..JOINT_COUNT).filter(|&j| sketch[j].is_some()).collect();
+        let points: Vec<glam::Vec2> = placed
+            .iter()
+            .filter_map(|&j| sketch[j].map(|p| p / unit))
+            .collect();
+        let mean = points.iter().copied().sum::<glam::Vec2>() / points.len() as f32;
+        let centred: Vec<glam::Vec2> = points.iter().map(|p| *p - mean).collect();
+        let ss: f32 = centred.iter().map(|p| p.length_squared()).sum();
+        let l1 = centred
+            .iter()
+            .fold(glam::Vec2::ZERO, |sum, p| sum + p.abs());
+        let Some(whitened) = columns.whitened_runs(&placed) else {
+            continue;
+        };
+        let mut ranked = residuals.clone();
+        ranked.select_nth_unstable_by(POOL - 1, f32::total_cmp);
+        let bar = ranked[POOL - 1];
+        let n = placed.len();
+        let (mut poses, mut runs) = (0usize, 0usize);
+        for run in 0..residuals.len().div_ceil(LANES) {
+            let mut any = false;
+            for lane in 0..LANES {
+                let p = run * LANES + lane;
+                let Some(&exact) = residuals.get(p) else {
+                    break;
+                };
+                let (mut ax, mut ay) = ([0f32; 3], [0f32; 3]);
+                for (k, s) in centred.iter().enumerate() {
+                    for row in 0..3 {
+                        let stored = f32::from(whitened[((run * n + k) * 3 + row) * LANES + lane]);
+                        let q = (stored / scale * 127.0).round() / 127.0;
+                        ax[row] += q * s.x;
+                        ay[row] += q * s.y;
+                    }
+                }
+                let explained: f32 = ax
+                    .iter()
+                    .map(|a| (a.abs() + delta * l1.x).powi(2))
+                    .sum::<f32>()
+                    + ay.iter()
+                        .map(|a| (a.abs() + delta * l1.y).powi(2))
+                        .sum::<f32>();
+                let bound = ss - explained - 1e-4 * ss;
+                if bound > exact {
+                    violations += 1;
+                }
+                if bound <= bar {
+                    poses += 1;
+                    any = true;
+                }
+            }
+            runs += usize::from(any);
+        }
+        poses_left.push(poses as f64 / residuals.len() as f64);
+        runs_left.push(runs as f64 / residuals.len().div_ceil(LANES) as f64);
+    }
+    poses_left.sort_by(f64::total_cmp);
+    runs_left.sort_by(f64::total_cmp);
+    println!("\n| 8-bit first pass | median | q90 | most |");
+    println!("|---|---|---|---|");
+    for (name, shares) in [
+        ("poses to score exactly", &poses_left),
+        ("16-pose runs to read again", &runs_left),
+    ] {
+        println!(
+            "| {name} | {:.1}% | {:.1}% | {:.1}% |",
+            100.0 * quantile(shares, 0.5),
+            100.0 * quantile(shares, 0.9),
+            100.0 * shares.last().copied().unwrap_or(0.0),
+        );
+    }
+    println!("\nbounds above the exact residual: {violations}");
     Ok(())
 }
