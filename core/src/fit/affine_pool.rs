@@ -61,25 +61,42 @@ pub(super) fn affine_fill(
     options: &super::RerankOptions,
 ) -> Vec<Hit> {
     let residuals = &mut residuals.0;
-    let ranked = best_of(residuals, want.saturating_mul(FILL_POSES_PER_RESULT));
     let mut set = super::pose_distance::Distinct::new(db, options);
     for &p in kept {
         set.admit(p);
     }
-    let mut taken = Vec::with_capacity(want);
-    for &(r, p) in &ranked {
-        if taken.len() >= want {
+    let limit = want.saturating_mul(FILL_POSES_PER_RESULT);
+    let batch = want.saturating_mul(FILL_BATCH_PER_RESULT).max(1);
+    let (mut taken, mut looked) = (Vec::with_capacity(want), 0usize);
+    // The ranking is taken a batch at a time: each batch is the best poses not looked at yet
+    // (those looked at are set aside below), so the batches are the whole ranking's order,
+    // and the poses looked at, and taken, are the same as from one ranking of `limit`.
+    'ranking: while taken.len() < want && looked < limit {
+        let ranked = best_of(residuals, batch.min(limit - looked));
+        if ranked.is_empty() {
             break;
         }
-        // Looked at: taken now, or near-identical to a result for good (the results only
-        // grow), so a later round starts past it.
-        residuals[p as usize] = f32::INFINITY;
-        if set.admit(p) {
-            taken.push((r, p));
+        for &(r, p) in &ranked {
+            if taken.len() >= want {
+                break 'ranking;
+            }
+            // Looked at: taken now, or near-identical to a result for good (the results only
+            // grow), so a later batch or round starts past it.
+            residuals[p as usize] = f32::INFINITY;
+            looked += 1;
+            if set.admit(p) {
+                taken.push((r, p));
+            }
         }
     }
     best_views(db, query, taken)
 }
+
+/// Poses per result still wanted in each batch of [`affine_fill`]'s ranking. Ranking all
+/// `want * FILL_POSES_PER_RESULT` poses at once was most of a fill's time on the stride-1
+/// library (25,600 poses ordered for 100 results, of which some 3,700 were looked at); the fill
+/// looks at 10 to 40 poses per result there, so one batch mostly suffices.
+const FILL_BATCH_PER_RESULT: usize = 32;
 
 /// The affine kernel's view of a sketch: the columns of its placed joints.
 fn affine_sketch<'a>(columns: &'a JointColumns, centred: &CentredSketch) -> AffineSketch<'a> {
@@ -459,6 +476,116 @@ mod tests {
             *point = None;
         }
         assert!(affine_residuals(&db, &three).is_none());
+    }
+
+    /// [`affine_fill`] as it was, from one ranking of every pose it may look at.
+    fn affine_fill_from_one_ranking(
+        db: &Database,
+        query: &crate::Query,
+        residuals: &mut Residuals,
+        kept: &[u32],
+        want: usize,
+        options: &crate::fit::RerankOptions,
+    ) -> Vec<Hit> {
+        let residuals = &mut residuals.0;
+        let ranked = best_of(residuals, want.saturating_mul(FILL_POSES_PER_RESULT));
+        let mut set = crate::fit::pose_distance::Distinct::new(db, options);
+        for &p in kept {
+            set.admit(p);
+        }
+        let mut taken = Vec::with_capacity(want);
+        for &(r, p) in &ranked {
+            if taken.len() >= want {
+                break;
+            }
+            residuals[p as usize] = f32::INFINITY;
+            if set.admit(p) {
+                taken.push((r, p));
+            }
+        }
+        best_views(db, query, taken)
+    }
+
+    #[test]
+    fn the_batched_fill_takes_what_one_ranking_takes() {
+        // Every pose three times over (ties at every residual) and neighbouring frames alike,
+        // so that diversity turns most poses away and the fill needs several batches.
+        use crate::db::{DbMeta, NewPose, Trial};
+        use crate::synthetic::{SplitMix64, random_channels, stick_skeleton};
+        let skeleton = stick_skeleton();
+        let mut rng = SplitMix64::new(5);
+        let mut poses = Vec::new();
+        for i in 0..1500u32 {
+            let channels = random_channels(&skeleton, &mut rng);
+            for copy in 0..3 {
+                poses.push(NewPose {
+                    trial: 0,
+                    frame: i * 40 + copy * 7 + 1,
+                    channels: channels.clone(),
+                });
+            }
+        }
+        let trial = Trial {
+            frame_count: 1500 * 40,
+            ..Trial::default()
+        };
+        let db = Database::new(
+            DbMeta::default(),
+            crate::view::ViewSet::paper(),
+            vec![skeleton],
+            vec![trial],
+            &poses,
+            None,
+        )
+        .expect("a valid synthetic database");
+        // Far apart only: most poses are turned away, so the fill needs batch after batch
+        // and some calls end at their limit of poses looked at, others with every pose seen.
+        let strict = |min_pose_distance| crate::fit::RerankOptions {
+            min_pose_distance,
+            ..crate::fit::RerankOptions::default()
+        };
+        for (trial, options) in [
+            crate::fit::RerankOptions::default(),
+            strict(0.8),
+            strict(3.0),
+        ]
+        .iter()
+        .enumerate()
+        {
+            let drawn = View::new(rng.range(0.0, 360.0), rng.range(-30.0, 30.0));
+            let sketch = traced_in_pixels(&db, 11 + trial as u32, &drawn);
+            let query = crate::Query::from_sketch(&sketch, &crate::QueryOptions::default());
+            for want in [0, 1, 7, 40, 400] {
+                let kept: Vec<u32> = (0..5).map(|i| i * 97).collect();
+                let (Some(mut batched), Some(mut whole)) = (
+                    affine_residuals_of(&db, &sketch),
+                    affine_residuals_of(&db, &sketch),
+                ) else {
+                    panic!("ten joints placed");
+                };
+                batched.set_aside(&kept);
+                whole.set_aside(&kept);
+                // Two rounds, as the fill runs them: the second starts past the first.
+                for round in 0..2 {
+                    let got = affine_fill(&db, &query, &mut batched, &kept, want, options);
+                    let expected =
+                        affine_fill_from_one_ranking(&db, &query, &mut whole, &kept, want, options);
+                    let poses = |hits: &[Hit]| hits.iter().map(|h| h.pose).collect::<Vec<_>>();
+                    assert_eq!(poses(&got), poses(&expected), "want {want}, round {round}");
+                    assert_eq!(got, expected);
+                    let same = batched.0.len() == whole.0.len()
+                        && batched
+                            .0
+                            .iter()
+                            .zip(&whole.0)
+                            .all(|(a, b)| a.to_bits() == b.to_bits());
+                    assert!(
+                        same,
+                        "residuals set aside differ: want {want}, round {round}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]
