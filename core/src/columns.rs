@@ -123,22 +123,17 @@ impl JointColumns {
         const RUNS_PER_TASK: usize = 64;
         let count = set.len();
         let mut runs = vec![0i16; 3 * count * padded];
-        let unit = |v: f32| round_to_i16(v * Self::WHITENED_SCALE);
-        // A run's values are contiguous, so each task owns whole runs of the output.
+        // A run's values are contiguous, so each task owns whole runs of the output, and a run
+        // is whitened as one: its 16 poses side by side (`whiten_run`).
         let run_len = 3 * count * Self::LANES;
         runs.par_chunks_mut((run_len * RUNS_PER_TASK).max(1))
             .zip(joints.par_chunks(Self::LANES * RUNS_PER_TASK))
             .for_each(|(runs, joints)| {
-                for (p, pose) in joints.iter().enumerate() {
-                    let Some(rows) = whiten(pose, &set) else {
-                        continue;
-                    };
-                    let (run, lane) = (p / Self::LANES, p % Self::LANES);
-                    for (k, column) in rows[..count].iter().enumerate() {
-                        for (row, v) in column.to_array().into_iter().enumerate() {
-                            runs[((run * count + k) * 3 + row) * Self::LANES + lane] = unit(v);
-                        }
-                    }
+                for (out, poses) in runs
+                    .chunks_exact_mut(run_len.max(1))
+                    .zip(joints.chunks(Self::LANES))
+                {
+                    whiten_run(poses, &set, out);
                 }
             });
         WhitenedSet { joints: set, runs }
@@ -185,6 +180,7 @@ fn round_to_i16(v: f32) -> i16 {
 /// `L⁻¹ (x_j − x̄)` for each joint `j` of `set` (in the first `set.len()` entries), with
 /// `L Lᵀ = Σ (x_j − x̄)(x_j − x̄)ᵀ` over the set (Cholesky); `None` when that matrix is not
 /// clearly positive definite (the joints nearly coplanar) or the set is empty or out of range.
+#[cfg(test)]
 fn whiten(joints: &[Vec3; JOINT_COUNT], set: &[usize]) -> Option<[Vec3; JOINT_COUNT]> {
     // In f64: a nearly coplanar set (an arm held straight beside the torso) makes the Cholesky
     // factor ill-conditioned, and f32 would leave rows that are no longer orthonormal.
@@ -238,6 +234,115 @@ fn whiten(joints: &[Vec3; JOINT_COUNT], set: &[usize]) -> Option<[Vec3; JOINT_CO
     rows.iter().all(|y| y.is_finite()).then_some(rows)
 }
 
+/// [`whiten`] for a run of up to [`JointColumns::LANES`] poses at once, written into `out` as
+/// [`WhitenedSet`] lays out a run (`out[(k * 3 + row) * LANES + lane]`, in units of
+/// [`JointColumns::WHITENED_SCALE`]); a pose that [`whiten`] gives `None` for, and the lanes
+/// past the last pose, are left as they are (zeros).
+///
+/// Every step is the scalar code's expression, in its order, lane by lane over the poses: the
+/// compiler turns those loops into vector arithmetic, which has no dependency chain through the
+/// divisions and square roots, and the values are the scalar code's to the bit (IEEE
+/// arithmetic, no fused or reordered operations).
+fn whiten_run(poses: &[[Vec3; JOINT_COUNT]], set: &[usize], out: &mut [i16]) {
+    const L: usize = JointColumns::LANES;
+    let n = set.len().min(JOINT_COUNT);
+    if n == 0 || set.iter().any(|&j| j >= JOINT_COUNT) || out.len() < 3 * n * L {
+        return;
+    }
+    let lanes = poses.len().min(L);
+    // x[k][axis][lane]: joint k of the set, centred below.
+    let mut x = [[[0f64; L]; 3]; JOINT_COUNT];
+    for (lane, pose) in poses.iter().enumerate().take(L) {
+        for (k, &j) in set[..n].iter().enumerate() {
+            for (axis, v) in pose[j].to_array().into_iter().enumerate() {
+                x[k][axis][lane] = f64::from(v);
+            }
+        }
+    }
+    let mut mean = [[0f64; L]; 3];
+    for joint in &x[..n] {
+        for (mean, values) in mean.iter_mut().zip(joint) {
+            for l in 0..L {
+                mean[l] += values[l];
+            }
+        }
+    }
+    for axis in &mut mean {
+        for value in axis.iter_mut() {
+            *value /= n as f64;
+        }
+    }
+    for joint in &mut x[..n] {
+        for (values, mean) in joint.iter_mut().zip(&mean) {
+            for l in 0..L {
+                values[l] -= mean[l];
+            }
+        }
+    }
+    let zero = [0f64; L];
+    let (mut c11, mut c12, mut c13, mut c22, mut c23, mut c33) =
+        (zero, zero, zero, zero, zero, zero);
+    for [px, py, pz] in &x[..n] {
+        for l in 0..L {
+            c11[l] += px[l] * px[l];
+            c12[l] += px[l] * py[l];
+            c13[l] += px[l] * pz[l];
+            c22[l] += py[l] * py[l];
+            c23[l] += py[l] * pz[l];
+            c33[l] += pz[l] * pz[l];
+        }
+    }
+    let (mut l11, mut l21, mut l31, mut l22, mut l32, mut l33) =
+        (zero, zero, zero, zero, zero, zero);
+    let mut valid = [false; L];
+    for l in 0..L {
+        let trace = c11[l] + c22[l] + c33[l];
+        let det = c11[l] * (c22[l] * c33[l] - c23[l] * c23[l])
+            - c12[l] * (c12[l] * c33[l] - c13[l] * c23[l])
+            + c13[l] * (c12[l] * c23[l] - c13[l] * c22[l]);
+        l11[l] = c11[l].sqrt();
+        l21[l] = c12[l] / l11[l];
+        l31[l] = c13[l] / l11[l];
+        l22[l] = (c22[l] - l21[l] * l21[l]).max(0.0).sqrt();
+        l32[l] = (c23[l] - l31[l] * l21[l]) / l22[l];
+        l33[l] = (c33[l] - l31[l] * l31[l] - l32[l] * l32[l]).max(0.0).sqrt();
+        // NaN fails every comparison, as `partial_cmp` is not `Greater` for it.
+        valid[l] = det > MIN_RELATIVE_DETERMINANT * trace * trace * trace
+            && l11[l] > 0.0
+            && l22[l] > 0.0
+            && l33[l] > 0.0;
+    }
+    // Forward substitution, y = L⁻¹ x, in f32 as stored.
+    let mut y = [[[0f32; L]; 3]; JOINT_COUNT];
+    for ([px, py, pz], y) in x[..n].iter().zip(&mut y) {
+        for l in 0..L {
+            let y1 = px[l] / l11[l];
+            let y2 = (py[l] - l21[l] * y1) / l22[l];
+            let y3 = (pz[l] - l31[l] * y1 - l32[l] * y2) / l33[l];
+            y[0][l] = y1 as f32;
+            y[1][l] = y2 as f32;
+            y[2][l] = y3 as f32;
+        }
+    }
+    for y in &y[..n] {
+        for axis in y {
+            for l in 0..L {
+                valid[l] &= axis[l].is_finite();
+            }
+        }
+    }
+    for (k, y) in y[..n].iter().enumerate() {
+        for (row, axis) in y.iter().enumerate() {
+            let out = &mut out[(k * 3 + row) * L..(k * 3 + row + 1) * L];
+            for l in 0..lanes {
+                if valid[l] {
+                    out[l] = round_to_i16(axis[l] * JointColumns::WHITENED_SCALE);
+                }
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -272,6 +377,52 @@ mod tests {
         }
         for v in values {
             assert_eq!(round_to_i16(v), v.round() as i16, "{v}");
+        }
+    }
+
+    #[test]
+    fn runs_of_poses_are_whitened_as_pose_by_pose() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f32 / (1u64 << 53) as f32
+        };
+        // Random poses (a partial last run), poses in a plane, on a line and on one point
+        // (coplanar: no whitening), a tiny pose and one with a joint repeated.
+        let mut joints: Vec<[Vec3; JOINT_COUNT]> = (0..203)
+            .map(|_| std::array::from_fn(|_| Vec3::new(next(), next(), next()) - 0.5))
+            .collect();
+        joints[3] = std::array::from_fn(|j| Vec3::new(next(), next(), 0.0) * (j as f32));
+        // Nearly in a plane: positive definite, but under the relative bound.
+        joints[5] = std::array::from_fn(|_| Vec3::new(next(), next(), 1e-5 * next()));
+        joints[17] = std::array::from_fn(|j| Vec3::splat(j as f32 * 0.1));
+        joints[18] = [Vec3::new(0.2, -0.1, 0.3); JOINT_COUNT];
+        joints[40] = std::array::from_fn(|_| (Vec3::new(next(), next(), next()) - 0.5) * 1e-4);
+        joints[41][4] = joints[41][2];
+        let columns = JointColumns::of(&joints);
+        for count in AFFINE_MIN_JOINTS..=JOINT_COUNT {
+            let mut set: Vec<usize> = INPUT_ORDER[..count].iter().map(|j| j.index()).collect();
+            set.sort_unstable();
+            let Some(runs) = columns.whitened_runs(&set) else {
+                panic!("a set for {count} joints");
+            };
+            let lanes = JointColumns::LANES;
+            for (p, pose) in joints.iter().enumerate() {
+                let (run, lane) = (p / lanes, p % lanes);
+                let expected = whiten(pose, &set);
+                for k in 0..count {
+                    for row in 0..3 {
+                        let got = runs[((run * count + k) * 3 + row) * lanes + lane];
+                        let want = expected.map_or(0, |rows| {
+                            round_to_i16(rows[k].to_array()[row] * JointColumns::WHITENED_SCALE)
+                        });
+                        assert_eq!(got, want, "pose {p}, {count} joints, joint {k}, row {row}");
+                    }
+                }
+            }
+            assert!(whiten(&joints[17], &set).is_none() && whiten(&joints[18], &set).is_none());
         }
     }
 }
