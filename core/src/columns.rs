@@ -382,13 +382,8 @@ mod tests {
 
     #[test]
     fn runs_of_poses_are_whitened_as_pose_by_pose() {
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f32 / (1u64 << 53) as f32
-        };
+        let mut rng = crate::synthetic::SplitMix64::new(0x9e37_79b9_7f4a_7c15);
+        let mut next = move || rng.next_f32();
         // Random poses (a partial last run), poses in a plane, on a line and on one point
         // (coplanar: no whitening), a tiny pose and one with a joint repeated.
         let mut joints: Vec<[Vec3; JOINT_COUNT]> = (0..203)

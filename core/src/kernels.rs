@@ -947,13 +947,8 @@ mod tests {
     fn every_feature_kernel_gives_the_bits_of_from_points() {
         use crate::view::View;
         use glam::Vec3;
-        let mut state = 0x2545_f491_4f6c_dd1du64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut rng = crate::synthetic::SplitMix64::new(0x2545_f491_4f6c_dd1d);
+        let mut next = move || rng.next_u64();
         let cameras: Vec<crate::view::Camera> = (0..24)
             .map(|v| View::new(v as f32 * 15.0, -30.0 + (v % 5) as f32 * 15.0).camera())
             .chain([View::new(0.0, 0.0).camera(), View::new(90.0, 0.0).camera()])
