@@ -833,7 +833,7 @@ impl FeatureKernel {
     /// The widest feature kernel this CPU can run (detected once); the `derive` benchmark
     /// group measures each against the portable one.
     pub fn detect() -> FeatureKernel {
-        FeatureKernel::available()
+        FeatureKernel::detected()
             .last()
             .copied()
             .unwrap_or(FeatureKernel::Portable)
@@ -841,12 +841,24 @@ impl FeatureKernel {
 
     /// Every feature kernel this CPU can run, portable first.
     pub fn available() -> Vec<FeatureKernel> {
-        let mut kernels = vec![FeatureKernel::Portable];
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            kernels.push(FeatureKernel::Avx512);
-        }
-        kernels
+        FeatureKernel::detected().to_vec()
+    }
+
+    /// Whether this CPU can run this kernel.
+    pub fn is_available(self) -> bool {
+        FeatureKernel::detected().contains(&self)
+    }
+
+    fn detected() -> &'static [FeatureKernel] {
+        static DETECTED: OnceLock<Vec<FeatureKernel>> = OnceLock::new();
+        DETECTED.get_or_init(|| {
+            let mut kernels = vec![FeatureKernel::Portable];
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                kernels.push(FeatureKernel::Avx512);
+            }
+            kernels
+        })
     }
 
     /// A short name for benchmarks.
@@ -869,7 +881,7 @@ impl FeatureKernel {
         lo: &mut [u64],
         hi: &mut [u32],
     ) {
-        let kernel = if FeatureKernel::available().contains(&self) {
+        let kernel = if self.is_available() {
             self
         } else {
             FeatureKernel::Portable
@@ -1006,5 +1018,6 @@ mod tests {
         assert!(times.iter().all(|&(_, ns)| ns > 0 && ns < u64::MAX));
         assert!(Kernel::detect().is_available());
         assert!(AffineKernel::detect().is_available());
+        assert!(FeatureKernel::detect().is_available());
     }
 }
