@@ -755,19 +755,26 @@ const FIRST_LANES: [[i32; 16]; 6] = comparison_lanes(false);
 #[cfg(target_arch = "x86_64")]
 const SECOND_LANES: [[i32; 16]; 6] = comparison_lanes(true);
 
+/// The features of ten joints seen from each camera, in view order, a feature at a time: what
+/// [`FeatureKernel::Portable`] computes, and every other kernel must agree with.
+pub fn joint_features(
+    joints: &[glam::Vec3; JOINT_COUNT],
+    cameras: &[crate::view::Camera],
+) -> impl Iterator<Item = Feature> {
+    cameras.iter().map(move |camera| {
+        let projected: [glam::Vec2; JOINT_COUNT] =
+            std::array::from_fn(|j| camera.project(joints[j]));
+        Feature::from_points(&projected)
+    })
+}
+
 fn derive_portable(
     joints: &[[glam::Vec3; JOINT_COUNT]],
     cameras: &[crate::view::Camera],
     lo: &mut [u64],
     hi: &mut [u32],
 ) {
-    let features = joints.iter().flat_map(|pose| {
-        cameras.iter().map(move |camera| {
-            let projected: [glam::Vec2; JOINT_COUNT] =
-                std::array::from_fn(|j| camera.project(pose[j]));
-            Feature::from_points(&projected)
-        })
-    });
+    let features = joints.iter().flat_map(|pose| joint_features(pose, cameras));
     for ((lo, hi), f) in lo.iter_mut().zip(hi.iter_mut()).zip(features) {
         *lo = f.lo;
         *hi = f.hi;
@@ -783,7 +790,7 @@ fn derive_avx512(
     hi: &mut [u32],
 ) {
     use std::arch::x86_64::*;
-    // SAFETY: each load reads 16 values from a local array of exactly 16.
+    // SAFETY: each load reads 16 values from an array of exactly 16 (a row of a constant table).
     let lanes = |table: &[i32; 16]| unsafe { _mm512_loadu_si512(table.as_ptr().cast()) };
     let first: [__m512i; 6] = std::array::from_fn(|c| lanes(&FIRST_LANES[c]));
     let second: [__m512i; 6] = std::array::from_fn(|c| lanes(&SECOND_LANES[c]));
@@ -801,7 +808,7 @@ fn derive_avx512(
             axes[1][j] = point.y;
             axes[2][j] = point.z;
         }
-        // SAFETY: as above, 16 values from arrays of 16.
+        // SAFETY: 16 values from each of these local arrays of 16.
         let [px, py, pz] = axes.map(|axis| unsafe { _mm512_loadu_ps(axis.as_ptr()) });
         // `Vec3::dot` is `(x * x') + (y * y') + (z * z')`, left to right, and Rust never fuses
         // a multiply into an add: the same operations in the same order give the same floats.

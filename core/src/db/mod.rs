@@ -33,7 +33,6 @@ pub use meta::{BuildParams, DEFAULT_AMC_FRAME_TIME_S, DbMeta, Note, SourceFormat
 pub use validate::{MAX_FEATURES, MAX_VIEWS};
 
 use crate::columns::{JointColumns, MILLIMETRES_PER_METRE};
-use crate::feature::Feature;
 use crate::joints::JOINT_COUNT;
 use crate::kernels::FeatureKernel;
 use crate::query::{Query, QueryOptions, Sketch};
@@ -45,7 +44,7 @@ use format::{
     dequantise_micrometres, dequantise_turn, kept_bit, quantise_micrometres, quantise_mm,
     quantise_turn,
 };
-use glam::{Vec2, Vec3};
+use glam::Vec3;
 use std::path::Path;
 use validate::{channel_offsets, validate};
 
@@ -182,17 +181,6 @@ fn feature_index(
         view.truncate(write);
     }
     FeatureIndex::from_parts(lo, hi, view, pose_start).map_err(|e| DbError::Invalid(e.to_string()))
-}
-
-/// The features of ten joints seen from each camera, in view order.
-pub fn joint_features(
-    joints: &[Vec3; JOINT_COUNT],
-    cameras: &[Camera],
-) -> impl Iterator<Item = Feature> {
-    cameras.iter().map(move |cam| {
-        let projected: [Vec2; JOINT_COUNT] = std::array::from_fn(|j| cam.project(joints[j]));
-        Feature::from_points(&projected)
-    })
 }
 
 impl Database {
@@ -642,6 +630,7 @@ fn decode_channels(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::feature::Feature;
     use crate::synthetic;
 
     #[test]
@@ -690,7 +679,7 @@ mod tests {
                 .iter()
                 .enumerate()
                 .map(|(p, j)| {
-                    joint_features(j, &cameras)
+                    crate::kernels::joint_features(j, &cameras)
                         .enumerate()
                         .filter(|(v, _)| kept_bit(&stored.kept, p * views + v))
                         .map(|(v, f)| (v as u16, f))

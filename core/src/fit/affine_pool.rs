@@ -160,7 +160,7 @@ fn affine_residuals_into(
     let runs = columns.padded() / lanes;
     let affine = affine_sketch(columns, centred);
     // The kernels write every value, so the buffer of the last query is only resized, not
-    // cleared: zeroing it first was a tenth of the pass on the stride-1 library.
+    // cleared: zeroing it first wrote 1.2 MB a query on the stride-1 library for nothing.
     residuals.resize(runs * lanes, 0.0);
     if runs >= PARALLEL_MIN_RUNS {
         let (a, b) = residuals.split_at_mut(runs / 2 * lanes);
