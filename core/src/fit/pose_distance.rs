@@ -21,7 +21,7 @@ pub fn pose_distance(a: &[Vec3; JOINT_COUNT], b: &[Vec3; JOINT_COUNT]) -> f32 {
 /// Whether [`pose_distance`]`(a, b) < bound`, stopping as soon as the sum is past the bound
 /// (most pairs of poses are far apart, so most calls stop after a few joints).
 fn pose_distance_below(a: &[Vec3; JOINT_COUNT], b: &[Vec3; JOINT_COUNT], bound: f32) -> bool {
-    let limit = bound * JOINT_COUNT as f32 * torso_of(a);
+    let limit = distance_limit(a, bound);
     // A turn about the vertical leaves heights alone, so the joints' height differences alone
     // bound the distance from below: most pairs are ruled out by them, before the turn.
     let heights: f32 = a.iter().zip(b).map(|(p, q)| (p.y - q.y).abs()).sum();
@@ -38,6 +38,11 @@ fn pose_distance_below(a: &[Vec3; JOINT_COUNT], b: &[Vec3; JOINT_COUNT], bound: 
     }
     // NaN fails too.
     sum < limit
+}
+
+/// [`pose_distance_below`]'s bound on the sum of joint distances, with `a` the first pose.
+fn distance_limit(a: &[Vec3; JOINT_COUNT], bound: f32) -> f32 {
+    bound * JOINT_COUNT as f32 * torso_of(a)
 }
 
 /// A normalised pose's torso length (the pelvis is at the origin), at least 1 mm.
@@ -75,8 +80,9 @@ fn facing_turn(a: &[Vec3; JOINT_COUNT], b: &[Vec3; JOINT_COUNT]) -> (f32, impl F
 pub(super) struct Distinct<'a> {
     db: &'a Database,
     min_frame_gap: u32,
-    min_pose_distance: f32,
     kept: Vec<u32>,
+    /// The kept poses' joints, for the distance rule.
+    near: NearSet,
     /// The frames kept of each trial (by the trial's address in the database).
     frames_of_trial: std::collections::HashMap<usize, Vec<u32>>,
 }
@@ -87,8 +93,8 @@ impl<'a> Distinct<'a> {
         Distinct {
             db,
             min_frame_gap: options.min_frame_gap,
-            min_pose_distance: options.min_pose_distance,
             kept: Vec::new(),
+            near: NearSet::new(options.min_pose_distance),
             frames_of_trial: std::collections::HashMap::new(),
         }
     }
@@ -109,22 +115,121 @@ impl<'a> Distinct<'a> {
         {
             return false;
         }
-        if self.kept.contains(&pose) {
-            return false;
-        }
-        if self.min_pose_distance > 0.0
-            && self.kept.iter().any(|&k| {
-                self.db.pose(k).is_some_and(|other| {
-                    pose_distance_below(other.joints, p.joints, self.min_pose_distance)
-                })
-            })
-        {
+        if self.kept.contains(&pose) || self.near.near(p.joints) {
             return false;
         }
         self.kept.push(pose);
+        self.near.push(p.joints);
         self.frames_of_trial.entry(trial).or_default().push(p.frame);
         true
     }
+}
+
+/// Poses' joints, asked whether a pose is closer than a distance to one of them: exactly
+/// [`pose_distance_below`] with each of them first, the answer of [`NearSet::near`].
+///
+/// A turn about the vertical moves no joint up or down, nor nearer to or farther from the
+/// vertical through the pelvis, so each joint's distance is at least the larger of its height
+/// difference and its radius difference. Their sum bounds the pose distance from below: it is
+/// summed for all the set's poses at once, in vector lanes, and rules out most pairs; only the
+/// pairs it leaves are looked at one by one. On a library of every frame the fill looks at some
+/// 1,700 poses a query against up to 120 kept ones, and pair by pair, with heights alone, this
+/// was most of its time.
+struct NearSet {
+    /// The rule's distance ([`RerankOptions::min_pose_distance`]); none is near at 0 or less.
+    distance: f32,
+    /// The poses' joints, in the order they came.
+    joints: Vec<[Vec3; JOINT_COUNT]>,
+    /// The poses' joint heights, joint by joint (`heights[j][i]` is joint `j` of pose `i`), and
+    /// their distances from the vertical axis through the pelvis (`radii`, laid out alike).
+    heights: [Vec<f32>; JOINT_COUNT],
+    radii: [Vec<f32>; JOINT_COUNT],
+    /// Each pose's [`distance_limit`] (as [`pose_distance_below`] computes it with that pose
+    /// first), widened by its share of the rounding margin ([`rule_out_bar`]).
+    bars: Vec<f32>,
+    /// The bounds of the pose being asked about, one per pose (kept to reuse its room).
+    bounds: Vec<f32>,
+}
+
+impl NearSet {
+    fn new(distance: f32) -> NearSet {
+        NearSet {
+            distance,
+            joints: Vec::new(),
+            heights: Default::default(),
+            radii: Default::default(),
+            bars: Vec::new(),
+            bounds: Vec::new(),
+        }
+    }
+
+    fn push(&mut self, joints: &[Vec3; JOINT_COUNT]) {
+        if self.rules_nothing_out() {
+            return;
+        }
+        self.joints.push(*joints);
+        for ((heights, radii), joint) in self.heights.iter_mut().zip(&mut self.radii).zip(joints) {
+            heights.push(joint.y);
+            radii.push(radius(*joint));
+        }
+        self.bars.push(rule_out_bar(joints, self.distance));
+    }
+
+    /// Whether the rule's distance is off (0, less, or NaN): then no pose is near another.
+    fn rules_nothing_out(&self) -> bool {
+        self.distance.is_nan() || self.distance <= 0.0
+    }
+
+    /// Whether [`pose_distance_below`]`(pose, joints, distance)` holds for a pose of the set.
+    fn near(&mut self, joints: &[Vec3; JOINT_COUNT]) -> bool {
+        if self.rules_nothing_out() {
+            return false;
+        }
+        self.bounds.clear();
+        self.bounds.resize(self.joints.len(), 0.0);
+        for ((heights, radii), joint) in self.heights.iter().zip(&self.radii).zip(joints) {
+            let (y, r) = (joint.y, radius(*joint));
+            for ((bound, &height), &other) in self.bounds.iter_mut().zip(heights).zip(radii) {
+                *bound += (height - y).abs().max((other - r).abs());
+            }
+        }
+        let own_margin = ROUNDING_PER_METRE * reach(joints);
+        self.bounds
+            .iter()
+            .zip(&self.bars)
+            .zip(&self.joints)
+            .any(|((&bound, &bar), other)| {
+                // Past the limit by more than the rounding of either sum: the distance the
+                // pair would compute is past it too. (A NaN bound is not ruled out.)
+                (bound <= bar + own_margin || bound.is_nan())
+                    && pose_distance_below(other, joints, self.distance)
+            })
+    }
+}
+
+/// How far [`NearSet`]'s bound must pass the limit to rule a pair out without computing the
+/// distance, per metre of [`reach`] of the two poses. Each of the ten terms of the bound and of
+/// the distance is a few `f32` roundings of coordinates (the cosine and sine of the turn, the
+/// differences, a square root), so either sum is off its exact value by some 10⁻⁶ of the
+/// coordinates' sizes at most; this is ten times that. Below it, a pair goes to the distance.
+const ROUNDING_PER_METRE: f32 = 1e-5;
+
+/// The bar [`NearSet`]'s bound must pass to rule out a pair with `kept` first: the limit of
+/// [`pose_distance_below`] plus the kept pose's share of the rounding margin (the other pose's
+/// share is added when it is looked at), and a thousandth of the limit besides.
+fn rule_out_bar(kept: &[Vec3; JOINT_COUNT], bound: f32) -> f32 {
+    distance_limit(kept, bound) * 1.001 + ROUNDING_PER_METRE * reach(kept)
+}
+
+/// The sum of a pose's joint heights and radii (in absolute value): how large the coordinates
+/// of the bound's and the distance's terms are.
+fn reach(joints: &[Vec3; JOINT_COUNT]) -> f32 {
+    joints.iter().map(|j| j.y.abs() + radius(*j)).sum()
+}
+
+/// A joint's distance from the vertical axis through the pelvis (the origin).
+fn radius(joint: Vec3) -> f32 {
+    (joint.x * joint.x + joint.z * joint.z).sqrt()
 }
 
 /// The best `options.k` of fitted candidates (best first) such that no two are near-identical.
@@ -170,6 +275,179 @@ pub(super) fn diversify_onto(
 mod tests {
     use super::*;
     use crate::synthetic::random_database;
+
+    /// [`Distinct::admit`] as it was, pair by pair: the reference for the height sums over all
+    /// kept poses at once.
+    fn admitted_pair_by_pair(db: &Database, options: &RerankOptions, order: &[u32]) -> Vec<bool> {
+        let mut kept: Vec<u32> = Vec::new();
+        order
+            .iter()
+            .map(|&pose| {
+                let Some(p) = db.pose(pose) else {
+                    return false;
+                };
+                let near = kept.iter().any(|&k| {
+                    let Some(other) = db.pose(k) else {
+                        return false;
+                    };
+                    (std::ptr::eq(other.trial, p.trial)
+                        && other.frame.abs_diff(p.frame) < options.min_frame_gap)
+                        || k == pose
+                        || (options.min_pose_distance > 0.0
+                            && pose_distance_below(
+                                other.joints,
+                                p.joints,
+                                options.min_pose_distance,
+                            ))
+                });
+                if !near {
+                    kept.push(pose);
+                }
+                !near
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_near_set_answers_as_the_distance_does_at_the_limit() {
+        // Pairs whose bound is their distance (all joints raised alike, or moved out from the
+        // vertical alike: no turn helps), at distances a hair either side of the limit, beside
+        // turned and random ones, where the bound is loose.
+        use crate::synthetic::SplitMix64;
+        let mut rng = SplitMix64::new(23);
+        let mut random_pose = || -> [Vec3; JOINT_COUNT] {
+            std::array::from_fn(|_| {
+                Vec3::new(
+                    rng.range(-1.0, 1.0),
+                    rng.range(-1.0, 1.0),
+                    rng.range(-1.0, 1.0),
+                )
+            })
+        };
+        let bases: Vec<[Vec3; JOINT_COUNT]> = (0..12).map(|_| random_pose()).collect();
+        let others: Vec<[Vec3; JOINT_COUNT]> = (0..12).map(|_| random_pose()).collect();
+        let mut near_limit = 0;
+        for (b, base) in bases.iter().enumerate() {
+            let raised = base.map(|j| j + Vec3::Y * 0.05);
+            let outward = base.map(|j| Vec3::new(j.x * 1.07, j.y, j.z * 1.07));
+            let turned = base.map(|j| glam::Mat3::from_rotation_y(0.3) * j + Vec3::Y * 0.02);
+            for (candidate, name) in [
+                (raised, "raised"),
+                (outward, "outward"),
+                (turned, "turned"),
+                (others[b], "random"),
+            ] {
+                let exact = pose_distance(base, &candidate);
+                for share in [-1e-3, -1e-5, -1e-6, 0.0, 1e-6, 1e-5, 1e-3, 0.5, -0.5] {
+                    let distance = exact * (1.0 + share);
+                    // The pose among others: the answer is any of them.
+                    let mut set = NearSet::new(distance);
+                    let kept: Vec<_> = others.iter().take(b).chain([base]).collect();
+                    for pose in &kept {
+                        set.push(pose);
+                    }
+                    let expected = kept
+                        .iter()
+                        .any(|pose| pose_distance_below(pose, &candidate, distance));
+                    if share.abs() < 1e-4 {
+                        near_limit += 1;
+                    }
+                    assert_eq!(
+                        set.near(&candidate),
+                        expected,
+                        "{name} pose {b}, distance {exact} x (1 + {share})"
+                    );
+                }
+            }
+        }
+        assert!(near_limit > 100);
+        // Off: nothing is near.
+        for distance in [0.0, -1.0, f32::NAN] {
+            let mut set = NearSet::new(distance);
+            set.push(&bases[0]);
+            assert!(!set.near(&bases[0]));
+        }
+    }
+
+    #[test]
+    fn the_set_admits_what_pair_by_pair_admits() {
+        // Poses repeated, nudged a little and a lot, at neighbouring and distant frames, so that
+        // every rule turns some away and the height bound both rules pairs out and lets near
+        // ones through to the full distance.
+        use crate::db::{DbMeta, NewPose, Trial};
+        use crate::synthetic::{SplitMix64, random_channels, stick_skeleton};
+        let skeleton = stick_skeleton();
+        let mut rng = SplitMix64::new(17);
+        let mut poses = Vec::new();
+        for i in 0..120u32 {
+            let channels = random_channels(&skeleton, &mut rng);
+            for copy in 0..4u32 {
+                let nudge = [0.0, 0.5, 3.0, 12.0][copy as usize];
+                let nudged = channels
+                    .iter()
+                    .map(|c| c + rng.range(-nudge, nudge))
+                    .collect();
+                // Two trials with the same frame numbers: the frame rule is per trial.
+                poses.push(NewPose {
+                    trial: (i % 2) as u16,
+                    frame: i / 2 * 50 + copy * [1, 9, 30, 3][(i % 4) as usize] + 1,
+                    channels: nudged,
+                });
+            }
+        }
+        let trial = Trial {
+            frame_count: 60 * 50 + 200,
+            ..Trial::default()
+        };
+        let db = Database::new(
+            DbMeta::default(),
+            crate::view::ViewSet::paper(),
+            vec![skeleton],
+            vec![trial.clone(), trial],
+            &poses,
+            None,
+        )
+        .expect("a valid synthetic database");
+        let count = db.pose_count() as u32;
+        for (min_frame_gap, min_pose_distance) in [
+            (0, 0.0),
+            (6, 0.0),
+            (6, 0.02),
+            (6, 0.1),
+            (0, 0.3),
+            (12, 1.0),
+            (6, 5.0),
+        ] {
+            let options = RerankOptions {
+                min_frame_gap,
+                min_pose_distance,
+                ..RerankOptions::default()
+            };
+            // Each pose twice (the second is always turned away), a missing pose, in a
+            // shuffled order.
+            let mut order: Vec<u32> = (0..count).chain(0..count).chain([count + 3]).collect();
+            for i in (1..order.len()).rev() {
+                order.swap(i, rng.below(i as u64 + 1) as usize);
+            }
+            let mut set = Distinct::new(&db, &options);
+            let got: Vec<bool> = order.iter().map(|&p| set.admit(p)).collect();
+            let expected = admitted_pair_by_pair(&db, &options, &order);
+            let admitted = expected.iter().filter(|&&a| a).count();
+            // Every pose once at most; a rule turns some poses away as well.
+            let rule = min_frame_gap > 0 || min_pose_distance > 0.0;
+            assert!(
+                admitted > 0 && admitted <= count as usize && !(rule && admitted == count as usize),
+                "the rule ({min_frame_gap}, {min_pose_distance}) admitted {admitted} of {count}"
+            );
+            let differs = got.iter().zip(&expected).position(|(a, b)| a != b);
+            assert_eq!(
+                differs,
+                None,
+                "({min_frame_gap}, {min_pose_distance}): pose {:?} of the order",
+                differs.map(|i| order[i])
+            );
+        }
+    }
 
     #[test]
     fn pose_distance_ignores_facing() {
