@@ -268,26 +268,22 @@ pub(super) fn affine_pool_from(
 
 /// The best `n` finite residuals as `(residual, pose)`, by residual, ties by pose id.
 ///
-/// A bar that about `2n` residuals pass is taken from every 16th one, so that only those few
-/// are collected and ordered: a selection over all of them costs as much as computing them.
+/// Only the residuals under a bar are collected and ordered: a selection over all of them costs
+/// as much as computing them. The bar is taken from [`BAR_SAMPLE`] residuals spread evenly over
+/// the poses, at the rank about `2n` of all would have; when fewer than `n` pass it (the
+/// sample misjudged the spread, or many of the best were set aside), from four times the rank,
+/// and so on, until every finite residual passes. Any bar that `n` pass gives the same best `n`.
 fn best_of(residuals: &[f32], n: usize) -> Vec<(f32, u32)> {
     if n == 0 {
         return Vec::new();
     }
-    let bar = {
-        let mut sample: Vec<f32> = residuals
-            .iter()
-            .step_by(16)
-            .copied()
-            .filter(|r| r.is_finite())
-            .collect();
-        let rank = (2 * n).div_ceil(16) + 4;
-        if sample.len() > rank {
-            *sample.select_nth_unstable_by(rank, f32::total_cmp).1
-        } else {
-            f32::INFINITY
-        }
-    };
+    let step = (residuals.len() / BAR_SAMPLE).max(1);
+    let mut sample: Vec<f32> = residuals
+        .iter()
+        .step_by(step)
+        .copied()
+        .filter(|r| r.is_finite())
+        .collect();
     let collect = |bar: f32| -> Vec<(f32, u32)> {
         const CHUNK: usize = 64;
         // Room for what a bar about 2n pass lets through, never more than there are poses:
@@ -308,14 +304,28 @@ fn best_of(residuals: &[f32], n: usize) -> Vec<(f32, u32)> {
         }
         passed
     };
-    let mut ranked = collect(bar);
-    if ranked.len() < n && bar.is_finite() {
-        // The sample misjudged the spread (or many of the best were set aside): take them all.
-        ranked = collect(f32::INFINITY);
-    }
+    let mut rank = (2 * n).div_ceil(step) + 4;
+    let mut ranked = loop {
+        let bar = if rank < sample.len() {
+            *sample.select_nth_unstable_by(rank, f32::total_cmp).1
+        } else {
+            f32::INFINITY
+        };
+        let passed = collect(bar);
+        if passed.len() >= n || bar == f32::INFINITY {
+            break passed;
+        }
+        rank = rank.saturating_mul(4);
+    };
     keep_best(&mut ranked, n);
     ranked
 }
+
+/// Residuals [`best_of`] samples to choose its bar, spread evenly over the poses: enough for a
+/// bar near the rank it aims at, few enough to select from in some 10 µs (a sample of every
+/// 16th residual, 18,500 on the stride-1 library, took some 90 µs a call, half of the fill's
+/// ranking).
+const BAR_SAMPLE: usize = 4096;
 
 /// Keeps the best `n` of `(residual, pose)` pairs, ordered by residual, ties by pose id.
 fn keep_best(ranked: &mut Vec<(f32, u32)>, n: usize) {
@@ -504,6 +514,73 @@ mod tests {
             }
         }
         best_views(db, query, taken)
+    }
+
+    #[test]
+    fn best_of_is_the_head_of_the_whole_ranking() {
+        use crate::synthetic::SplitMix64;
+        let mut rng = SplitMix64::new(31);
+        let reference = |residuals: &[f32], n: usize| {
+            let mut all: Vec<(f32, u32)> = residuals
+                .iter()
+                .enumerate()
+                .filter(|(_, r)| r.is_finite())
+                .map(|(i, &r)| (r, i as u32))
+                .collect();
+            all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            all.truncate(n);
+            all
+        };
+        for len in [1usize, 100, 5_000, 60_000] {
+            let step = (len / BAR_SAMPLE).max(1);
+            let patterns: [(&str, Vec<f32>); 5] = [
+                ("random", (0..len).map(|_| rng.range(0.0, 1.0)).collect()),
+                // Ties everywhere: the order is the pose ids'.
+                ("tied", (0..len).map(|i| (i % 3) as f32).collect()),
+                // The sampled poses are the best ones, so the first bar lets too few through.
+                (
+                    "sampled best",
+                    (0..len)
+                        .map(|i| {
+                            if i % step == 0 {
+                                0.01
+                            } else {
+                                0.5 + (i % 7) as f32
+                            }
+                        })
+                        .collect(),
+                ),
+                // Most set aside (infinite) or not a number.
+                (
+                    "set aside",
+                    (0..len)
+                        .map(|i| match i % 5 {
+                            0 => rng.range(0.0, 1.0),
+                            1 => f32::NAN,
+                            _ => f32::INFINITY,
+                        })
+                        .collect(),
+                ),
+                ("none finite", vec![f32::INFINITY; len]),
+            ];
+            for (name, residuals) in &patterns {
+                for n in [1usize, 7, 100, 5_000, len + 5] {
+                    let got = best_of(residuals, n);
+                    let expected = reference(residuals, n);
+                    let bits = |v: &[(f32, u32)]| -> Vec<(u32, u32)> {
+                        v.iter().map(|&(r, p)| (r.to_bits(), p)).collect()
+                    };
+                    let (got, expected) = (bits(&got), bits(&expected));
+                    let differs = got.iter().zip(&expected).position(|(a, b)| a != b);
+                    assert!(
+                        got.len() == expected.len() && differs.is_none(),
+                        "{name}, {len} poses, best {n}: {} of {}, first differing at {differs:?}",
+                        got.len(),
+                        expected.len()
+                    );
+                }
+            }
+        }
     }
 
     #[test]
