@@ -25,6 +25,12 @@
 //! kernel's unit of work), whose bound does not exceed the pool's bar: those a second, exact
 //! pass would still have to read, and how often the bound exceeded the exact residual (it must
 //! never).
+//!
+//! A third table bounds each 16-pose run (the kernel's unit of work, which a skip must spare
+//! whole) by its sub-runs of 16, 8 or 4 poses, each with its own centre and radius, at three
+//! bars: the 100th best residual (the pool's) and the 640th and 3,840th (a fill's first batch
+//! for 20 or 120 results). A first pass reads one pose in every sub-run; the last columns are
+//! the bytes read, centres and runs left together, against today's single pass.
 
 use glam::{DVec3, Vec3};
 use kamae_builder::eval::{BONE_CHANGE, Drawing, random_view, simulate_sketch};
@@ -202,7 +208,69 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             100.0 * skipped.last().copied().unwrap_or(0.0),
         );
     }
-    eight_bit_bound_table(&db, &kept)
+    eight_bit_bound_table(&db, &kept)?;
+    sub_run_table(&bases, &drawn);
+    Ok(())
+}
+
+/// The third table: 16-pose runs (the kernel's unit of work, which a skip must spare whole)
+/// bounded by the centres of their sub-runs of 16, 8 or 4 poses, each with its own radius: a run
+/// is skipped when every sub-run's bound exceeds the bar. The bars are the 100th best residual
+/// (the pool's) and the 640th and 3,840th (a fill's first batch: 20 or 120 poses wanted, 32
+/// looked at per pose). A first pass reads the centres, one pose in every sub-run.
+fn sub_run_table(bases: &[Option<[[f64; JOINT_COUNT]; 3]>], drawn: &[[[f64; JOINT_COUNT]; 2]]) {
+    const RUN: usize = 16;
+    let runs = bases.len() / RUN;
+    println!(
+        "\n| sub-run | centres read | bar | 16-pose runs skipped, median | q10 | bytes read vs today, median | q90 |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    for sub in [16usize, 8, 4] {
+        let per_run = RUN / sub;
+        let radius: Vec<f64> = (0..runs * per_run)
+            .map(|s| {
+                let centre = &bases[s * sub + sub / 2];
+                (s * sub..(s + 1) * sub)
+                    .map(|p| match (centre, &bases[p]) {
+                        (Some(c), Some(b)) => distance(c, b),
+                        _ => f64::INFINITY,
+                    })
+                    .fold(0.0, f64::max)
+            })
+            .collect();
+        for depth in [100usize, 640, 3840] {
+            let mut skipped = Vec::new();
+            for s in drawn {
+                let total: f64 = s.iter().flatten().map(|v| v * v).sum();
+                let residuals: Vec<f64> = bases.iter().map(|b| residual(b, s)).collect();
+                let mut ranked = residuals.clone();
+                ranked.select_nth_unstable_by(depth - 1, f64::total_cmp);
+                let bar = ranked[depth - 1];
+                let skip = (0..runs)
+                    .filter(|&run| {
+                        (run * per_run..(run + 1) * per_run).all(|s| {
+                            let centre = residuals[s * sub + sub / 2].sqrt();
+                            let least = (centre - radius[s] * total.sqrt()).max(0.0);
+                            least * least > bar
+                        })
+                    })
+                    .count();
+                skipped.push(skip as f64 / runs as f64);
+            }
+            skipped.sort_by(f64::total_cmp);
+            let centres = 1.0 / sub as f64;
+            let median = quantile(&skipped, 0.5);
+            let q10 = quantile(&skipped, 0.1);
+            println!(
+                "| {sub} | {:.1}% | {depth}th | {:.1}% | {:.1}% | {:.0}% | {:.0}% |",
+                100.0 * centres,
+                100.0 * median,
+                100.0 * q10,
+                100.0 * (centres + 1.0 - median),
+                100.0 * (centres + 1.0 - q10),
+            );
+        }
+    }
 }
 
 /// The second table: how much of the affine pass an 8-bit first pass could leave out.
