@@ -220,7 +220,7 @@ impl Drop for Residuals {
 
 /// Every pose's affine residual for `sketch` (`None` for too few joints or a degenerate
 /// sketch), computed before the pool is chosen from them ([`affine_pool_from`]): the product's
-/// query computes them beside the bit search, which the pool's choice waits for.
+/// query computes them right after the bit search, whose hits the pool excludes.
 pub(super) fn affine_residuals_of(db: &Database, sketch: &Sketch) -> Option<Residuals> {
     residuals_with_kernel(db, sketch, AffineKernel::detect())
 }

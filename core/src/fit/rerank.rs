@@ -156,13 +156,12 @@ fn search_and_rerank_in_pool(
     // One query serves both the bit search and the affine pool's best-view scores.
     let query = Query::from_sketch(sketch, query_options);
     // The affine residuals do not depend on the bit search's result (only the pool's choice
-    // from them does), so they are computed beside it: the scan, which the group bounds keep
-    // short, and the residuals, which read every pose's whitened joints at memory speed,
-    // overlap on the two cores.
-    let (result, residuals) = rayon::join(
-        || db.search(&query, &search),
-        || reading_residuals(db, sketch, options),
-    );
+    // from them does), but they are computed after it, not beside it: each step splits its own
+    // work over the two cores, and side by side the two contended for them and for memory, so
+    // that both together took longer in every configuration (BENCHMARKS.md, "Issue 15,
+    // 2026-12-22, second session").
+    let result = db.search(&query, &search);
+    let residuals = reading_residuals(db, sketch, options);
     let (mut fitted, residuals) =
         fit_reading(db, sketch, &query, &result.hits, options, false, residuals);
     if options.mirrored {
