@@ -105,7 +105,7 @@ impl Feature {
     }
 
     /// The feature of ten projected joints (indexed by [`Joint::index`](crate::Joint::index)).
-    #[inline]
+    #[inline(always)]
     pub fn from_points(points: &[Vec2; JOINT_COUNT]) -> Feature {
         // This runs for every (pose, view) when a database loads (7 million times for the
         // whole staged library), so it is written for speed: each joint is compared with all
@@ -126,6 +126,13 @@ impl Feature {
             y_bits |= u64::from(y_row >> (i + 1)) << pair;
             pair += (JOINT_COUNT - 1 - i) as u32;
         }
+        Feature::from_order_bits(x_bits, y_bits)
+    }
+
+    /// The feature whose pair `p`'s x bit is bit `p` of `x_bits` and whose y bit is bit `p` of
+    /// `y_bits` (pairs in [`PAIRS`] order): the two interleaved into the layout.
+    #[inline(always)]
+    pub(crate) fn from_order_bits(x_bits: u64, y_bits: u64) -> Feature {
         let interleave = |x: u64, y: u64| spread_bits(x) | spread_bits(y) << 1;
         Feature {
             lo: interleave(x_bits & 0xffff_ffff, y_bits & 0xffff_ffff),

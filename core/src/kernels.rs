@@ -726,6 +726,11 @@ pub enum FeatureKernel {
     /// Plain Rust: [`crate::view::Camera::project`] and [`Feature::from_points`], a feature at a
     /// time.
     Portable,
+    /// x86-64 with AVX2 (AMD Zen 2 and 3, Intel since Haswell): a view's ten x and ten y
+    /// projected in two registers each (the portable code's multiplications and additions, in
+    /// its order), and each joint compared with all ten at once, eight lanes a compare: the
+    /// rows of [`Feature::from_points`], made the same way.
+    Avx2,
     /// x86-64 with AVX-512 F: the ten x and ten y of a view in two registers, projected with
     /// the portable code's multiplications and additions in its order (so the same bits), the
     /// two sides of all 90 comparisons gathered by six pairs of two-register permutes
@@ -757,6 +762,7 @@ const SECOND_LANES: [[i32; 16]; 6] = comparison_lanes(true);
 
 /// The features of ten joints seen from each camera, in view order, a feature at a time: what
 /// [`FeatureKernel::Portable`] computes, and every other kernel must agree with.
+#[inline(always)]
 pub fn joint_features(
     joints: &[glam::Vec3; JOINT_COUNT],
     cameras: &[crate::view::Camera],
@@ -768,6 +774,7 @@ pub fn joint_features(
     })
 }
 
+#[inline(always)]
 fn derive_portable(
     joints: &[[glam::Vec3; JOINT_COUNT]],
     cameras: &[crate::view::Camera],
@@ -778,6 +785,76 @@ fn derive_portable(
     for ((lo, hi), f) in lo.iter_mut().zip(hi.iter_mut()).zip(features) {
         *lo = f.lo;
         *hi = f.hi;
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn derive_avx2(
+    joints: &[[glam::Vec3; JOINT_COUNT]],
+    cameras: &[crate::view::Camera],
+    lo: &mut [u64],
+    hi: &mut [u32],
+) {
+    use std::arch::x86_64::*;
+    let views = cameras.len();
+    let mut out = lo
+        .chunks_exact_mut(views.max(1))
+        .zip(hi.chunks_exact_mut(views.max(1)));
+    for pose in joints {
+        let Some((lo, hi)) = out.next() else {
+            return;
+        };
+        let mut axes = [[0f32; 16]; 3];
+        for (j, point) in pose.iter().enumerate() {
+            axes[0][j] = point.x;
+            axes[1][j] = point.y;
+            axes[2][j] = point.z;
+        }
+        // SAFETY: 8 values from each half of these local arrays of 16.
+        let half = |axis: &[f32; 16], h: usize| unsafe { _mm256_loadu_ps(axis[8 * h..].as_ptr()) };
+        let p: [[__m256; 2]; 3] = std::array::from_fn(|a| [half(&axes[a], 0), half(&axes[a], 1)]);
+        // `Vec3::dot` is `(x * x') + (y * y') + (z * z')`, left to right, and Rust never fuses
+        // a multiply into an add: the same operations in the same order give the same floats.
+        let dot = |d: glam::Vec3, h: usize| {
+            _mm256_add_ps(
+                _mm256_add_ps(
+                    _mm256_mul_ps(p[0][h], _mm256_set1_ps(d.x)),
+                    _mm256_mul_ps(p[1][h], _mm256_set1_ps(d.y)),
+                ),
+                _mm256_mul_ps(p[2][h], _mm256_set1_ps(d.z)),
+            )
+        };
+        for ((camera, lo), hi) in cameras.iter().zip(lo.iter_mut()).zip(hi.iter_mut()) {
+            let xs = [dot(camera.screen_x, 0), dot(camera.screen_x, 1)];
+            let ys = [dot(camera.screen_y, 0), dot(camera.screen_y, 1)];
+            let (mut x_values, mut y_values) = ([0f32; 16], [0f32; 16]);
+            // SAFETY: 8 values into each half of these local arrays of 16.
+            unsafe {
+                _mm256_storeu_ps(x_values.as_mut_ptr(), xs[0]);
+                _mm256_storeu_ps(x_values[8..].as_mut_ptr(), xs[1]);
+                _mm256_storeu_ps(y_values.as_mut_ptr(), ys[0]);
+                _mm256_storeu_ps(y_values[8..].as_mut_ptr(), ys[1]);
+            }
+            // Bit j of a row is `value_i > value_j`, ordered and quiet as Rust's `>`: false when
+            // either is NaN. Lanes past joint 9 are cut off.
+            let row = |values: &[__m256; 2], value: f32| {
+                let v = _mm256_set1_ps(value);
+                let low = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(v, values[0])) as u32;
+                let high = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(v, values[1])) as u32;
+                (low | high << 8) & ((1 << JOINT_COUNT) - 1)
+            };
+            let (mut x_bits, mut y_bits, mut pair) = (0u64, 0u64, 0u32);
+            for i in 0..JOINT_COUNT - 1 {
+                // Bits j > i of row i are the pairs (i, j), in order.
+                x_bits |= u64::from(row(&xs, x_values[i]) >> (i + 1)) << pair;
+                y_bits |= u64::from(row(&ys, y_values[i]) >> (i + 1)) << pair;
+                pair += (JOINT_COUNT - 1 - i) as u32;
+            }
+            let feature = Feature::from_order_bits(x_bits, y_bits);
+            *lo = feature.lo;
+            *hi = feature.hi;
+        }
     }
 }
 
@@ -861,8 +938,11 @@ impl FeatureKernel {
         DETECTED.get_or_init(|| {
             let mut kernels = vec![FeatureKernel::Portable];
             #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                kernels.push(FeatureKernel::Avx512);
+            if std::arch::is_x86_feature_detected!("avx2") {
+                kernels.push(FeatureKernel::Avx2);
+                if std::arch::is_x86_feature_detected!("avx512f") {
+                    kernels.push(FeatureKernel::Avx512);
+                }
             }
             kernels
         })
@@ -872,6 +952,7 @@ impl FeatureKernel {
     pub fn name(self) -> &'static str {
         match self {
             FeatureKernel::Portable => "portable",
+            FeatureKernel::Avx2 => "avx2",
             FeatureKernel::Avx512 => "avx512f",
         }
     }
@@ -895,6 +976,12 @@ impl FeatureKernel {
         };
         match kernel {
             FeatureKernel::Portable => derive_portable(joints, cameras, lo, hi),
+            #[cfg(target_arch = "x86_64")]
+            FeatureKernel::Avx2 => {
+                // SAFETY: `kernel` is available, so `is_x86_feature_detected!` confirmed AVX2
+                // (`FeatureKernel::available` lists Avx2 only then).
+                unsafe { derive_avx2(joints, cameras, lo, hi) }
+            }
             #[cfg(target_arch = "x86_64")]
             FeatureKernel::Avx512 => {
                 // SAFETY: `kernel` is available, so `is_x86_feature_detected!` confirmed
