@@ -91,6 +91,11 @@ pub struct Hit {
     pub score: u32,
 }
 
+/// Features per part of [`FeatureIndex::histogram_unless`]: some 0.3 ms of counting on two
+/// cores, so that a count no longer wanted stops that soon. (Each part starts and ends a
+/// counter on each core; parts of 2^17 features cost a tenth more in all than one scan.)
+pub const HISTOGRAM_PART_FEATURES: usize = 1 << 19;
+
 /// Number of histogram bins: one per score 0..=90.
 pub const HISTOGRAM_BINS: usize = BIT_COUNT + 1;
 
@@ -547,6 +552,95 @@ impl FeatureIndex {
             max_score,
             features_scanned: scored,
         }
+    }
+
+    /// The score histogram of every feature for `query` ([`SearchResult::histogram`] with no
+    /// top k), counted in parts of about [`HISTOGRAM_PART_FEATURES`] features, each on both
+    /// cores, and `None` as soon as `stop` says so between two parts: a caller that no longer
+    /// needs it (a newer sketch waits) is not held up by the whole count. The parts' sums are
+    /// the histogram of one scan.
+    pub fn histogram_unless(
+        &self,
+        query: &Query,
+        stop: &dyn Fn() -> bool,
+    ) -> Option<[u32; HISTOGRAM_BINS]> {
+        self.histogram_in_parts(query, HISTOGRAM_PART_FEATURES, stop)
+    }
+
+    /// [`FeatureIndex::histogram_unless`] with parts of about `part_features` features.
+    fn histogram_in_parts(
+        &self,
+        query: &Query,
+        part_features: usize,
+        stop: &dyn Fn() -> bool,
+    ) -> Option<[u32; HISTOGRAM_BINS]> {
+        let mut histogram = [0u32; HISTOGRAM_BINS];
+        if query.is_empty() || self.is_empty() {
+            return Some(histogram);
+        }
+        let scan = Scan {
+            index: self,
+            query: KernelQuery::new(query.code, query.mask),
+            kernel: Kernel::detect(),
+            k: 0,
+            histogram: true,
+            bounds: None,
+            max_score: query.max_score(),
+            pose_reciprocal: match self.uniform_pose_features {
+                n @ 1..=BLOCK_FEATURES => Some((1u64 << 32).div_ceil(n as u64)),
+                _ => None,
+            },
+        };
+        let parts = self.len().div_ceil(part_features.max(1)).max(1);
+        for part in self.split_poses(parts) {
+            if stop() {
+                return None;
+            }
+            // Each part's two halves on the two cores, on an index large enough for that.
+            let counts = if self.len() >= PARALLEL_MIN_FEATURES {
+                let halves = self.split_range(part, 2);
+                let (a, b) = rayon::join(
+                    || scan.run(halves[0].clone()),
+                    || scan.run(halves[1].clone()),
+                );
+                [Some(a), Some(b)]
+            } else {
+                [Some(scan.run(part)), None]
+            };
+            for part in counts.into_iter().flatten() {
+                for (m, h) in histogram.iter_mut().zip(part.histogram.iter()) {
+                    *m += h;
+                }
+            }
+        }
+        Some(histogram)
+    }
+
+    /// Splits poses `range` into `parts` ranges of about equal feature counts.
+    fn split_range(
+        &self,
+        range: std::ops::Range<usize>,
+        parts: usize,
+    ) -> Vec<std::ops::Range<usize>> {
+        let (first, last) = (
+            self.pose_start[range.start] as usize,
+            self.pose_start[range.end] as usize,
+        );
+        let mut ranges = Vec::with_capacity(parts);
+        let mut start = range.start;
+        for k in 1..=parts {
+            let end = if k == parts {
+                range.end
+            } else {
+                let target = (first + (last - first) * k / parts) as u32;
+                self.pose_start[..=range.end]
+                    .partition_point(|&s| s < target)
+                    .clamp(start, range.end)
+            };
+            ranges.push(start..end);
+            start = end;
+        }
+        ranges
     }
 
     /// Splits the poses into `parts` ranges of about equal feature counts.
@@ -1330,6 +1424,50 @@ mod tests {
         assert_eq!(on.hits[0].feature, 777);
         assert_eq!(off.histogram, [0; HISTOGRAM_BINS]);
         assert_eq!(on.histogram.iter().sum::<u32>(), 10_000);
+    }
+
+    #[test]
+    fn the_histogram_in_parts_is_the_histogram_of_one_scan() {
+        // Enough features for several parts on both cores, and a partial masked query.
+        const PART: usize = 1 << 16;
+        let index = crate::synthetic::random_index(3 * PART + 1234 + PARALLEL_MIN_FEATURES, 24, 5);
+        let code = index.feature(4321).unwrap_or_default();
+        let mask = Feature {
+            lo: 0x0f0f_f0f0_1234_5678,
+            hi: 0x2aa_aaaa,
+        };
+        let query = Query { code, mask };
+        let whole = index.search(&query, &SearchOptions::default()).histogram;
+        let asked = std::cell::Cell::new(0);
+        let parts = index.histogram_in_parts(&query, PART, &|| {
+            asked.set(asked.get() + 1);
+            false
+        });
+        assert_eq!(parts, Some(whole));
+        assert_eq!(whole.iter().sum::<u32>() as usize, index.len());
+        // Asked before each part.
+        let count = index.len().div_ceil(PART);
+        assert!(count >= 4);
+        assert_eq!(asked.get(), count);
+        // Stopped after the first part: nothing, not a partial count.
+        asked.set(0);
+        let stopped = index.histogram_in_parts(&query, PART, &|| {
+            asked.set(asked.get() + 1);
+            asked.get() > 1
+        });
+        assert_eq!(stopped, None);
+        assert_eq!(asked.get(), 2);
+        assert_eq!(index.histogram_unless(&query, &|| false), Some(whole));
+        // A small index, in one part on one core.
+        let small = crate::synthetic::random_index(5_000, 24, 6);
+        let whole = small.search(&query, &SearchOptions::default()).histogram;
+        assert_eq!(small.histogram_unless(&query, &|| false), Some(whole));
+        assert_eq!(whole.iter().sum::<u32>(), 5_000);
+        // An empty query counts nothing and is never stopped.
+        assert_eq!(
+            index.histogram_unless(&Query::default(), &|| true),
+            Some([0; HISTOGRAM_BINS])
+        );
     }
 
     proptest! {

@@ -596,6 +596,18 @@ impl Database {
             .histogram
     }
 
+    /// [`Database::score_histogram`], counted in parts and given up (`None`) as soon as `stop`
+    /// says so between two of them ([`crate::search::FeatureIndex::histogram_unless`]).
+    pub fn score_histogram_unless(
+        &self,
+        sketch: &Sketch,
+        query_options: &QueryOptions,
+        stop: &dyn Fn() -> bool,
+    ) -> Option<[u32; crate::search::HISTOGRAM_BINS]> {
+        self.index
+            .histogram_unless(&Query::from_sketch(sketch, query_options), stop)
+    }
+
     /// Searches the database for a query.
     pub fn search(&self, query: &Query, options: &SearchOptions) -> SearchResult {
         self.index.search(query, options)
