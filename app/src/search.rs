@@ -184,12 +184,15 @@ pub fn run_search(db: &Database, sketch: &Sketch, settings: &SearchSettings) -> 
 
 /// Counts the score histogram of an outcome that waits for it ([`HistogramState::Pending`]):
 /// every feature's score for the sketch, exactly, as the bit search would have counted it.
-/// Any other outcome is left as it is.
+/// The count goes in parts and is given up as soon as `stop` says so between two of them (a
+/// newer sketch waits: on a library of every frame the whole count takes some 4 ms); the
+/// outcome then still waits. Any other outcome is left as it is.
 pub fn count_histogram(
     db: &Database,
     sketch: &Sketch,
     settings: &SearchSettings,
     outcome: &mut SearchOutcome,
+    stop: &dyn Fn() -> bool,
 ) {
     if outcome.histogram_state != HistogramState::Pending {
         return;
@@ -197,8 +200,10 @@ pub fn count_histogram(
     let query_options = QueryOptions {
         tolerance: settings.tolerance,
     };
-    outcome.result.histogram = db.score_histogram(sketch, &query_options);
-    outcome.histogram_state = HistogramState::Counted;
+    if let Some(histogram) = db.score_histogram_unless(sketch, &query_options, stop) {
+        outcome.result.histogram = histogram;
+        outcome.histogram_state = HistogramState::Counted;
+    }
 }
 
 /// With "Follow drawing" on and the results re-ranked, bends the first
@@ -477,14 +482,17 @@ fn worker_loop(
             return;
         }
         wake_ui();
-        // Then the histogram, unless a newer sketch waits: its answer comes first.
-        let newer_waiting = shared
-            .slot
-            .lock()
-            .map(|slot| slot.request.is_some() || slot.quit)
-            .unwrap_or(true);
+        // Then the histogram, unless a newer sketch waits, or until one does: its answer
+        // comes first.
+        let newer_waiting = || {
+            shared
+                .slot
+                .lock()
+                .map(|slot| slot.request.is_some() || slot.quit)
+                .unwrap_or(true)
+        };
         if let Some(mut answer) = follow_up
-            && !newer_waiting
+            && !newer_waiting()
         {
             let counted = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                 count_histogram(
@@ -492,9 +500,10 @@ fn worker_loop(
                     &request.sketch,
                     &request.settings,
                     &mut answer.outcome,
+                    &newer_waiting,
                 );
             }));
-            if counted.is_err() {
+            if counted.is_err() || answer.outcome.histogram_state != HistogramState::Counted {
                 continue;
             }
             if sender.send(answer).is_err() {
@@ -678,7 +687,7 @@ impl SearchState {
                 settings,
                 self.pinned.as_ref(),
             );
-            count_histogram(db, model.joints(), settings, &mut outcome);
+            count_histogram(db, model.joints(), settings, &mut outcome, &|| false);
             let answered = self.accept(SearchAnswer {
                 revision: request.revision,
                 database_generation,
@@ -1069,7 +1078,12 @@ mod tests {
         let mut outcome = run_search(&db, model.joints(), &settings);
         assert_eq!(outcome.histogram_state, HistogramState::Pending);
         assert_eq!(outcome.result.histogram, [0; HISTOGRAM_BINS]);
-        count_histogram(&db, model.joints(), &settings, &mut outcome);
+        // Given up when asked to: the outcome still waits.
+        let mut stopped = outcome.clone();
+        count_histogram(&db, model.joints(), &settings, &mut stopped, &|| true);
+        assert_eq!(stopped.histogram_state, HistogramState::Pending);
+        assert_eq!(stopped.result.histogram, [0; HISTOGRAM_BINS]);
+        count_histogram(&db, model.joints(), &settings, &mut outcome, &|| false);
         assert_eq!(outcome.histogram_state, HistogramState::Counted);
         let total: u32 = outcome.result.histogram.iter().sum();
         assert_eq!(total as usize, db.feature_count());

@@ -10,7 +10,8 @@
 //! configurations:
 //! * `query`: `kamae-builder query`'s (k 20, 50 bit candidates, 100 affine, no histogram);
 //! * `app`: the app's (k 60, 120 bit candidates, 100 affine). The app's score histogram is
-//!   exact and counted after the results, on the search worker (`Database::score_histogram`),
+//!   exact and counted after the results, on the search worker, in parts that a newer sketch
+//!   stops (`Database::score_histogram_unless`),
 //!   so it is timed apart: the last column is the median time of that count (every feature
 //!   scored, no top k), which is not in the query's time.
 //!
@@ -137,7 +138,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     scored[d] += search.features_scanned;
                     if config.histogram {
                         let started = Instant::now();
-                        let counted = db.score_histogram(sketch, &QueryOptions::default());
+                        let counted =
+                            db.score_histogram_unless(sketch, &QueryOptions::default(), &|| false);
                         counts[d].push(started.elapsed().as_micros() as u64);
                         std::hint::black_box(counted);
                     }
