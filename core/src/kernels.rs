@@ -788,6 +788,38 @@ fn derive_portable(
     }
 }
 
+/// Each pose of `joints` with its views' slots of `lo` and `hi`, for as many poses as both
+/// hold.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn pose_slots<'a>(
+    joints: &'a [[glam::Vec3; JOINT_COUNT]],
+    views: usize,
+    lo: &'a mut [u64],
+    hi: &'a mut [u32],
+) -> impl Iterator<Item = (&'a [glam::Vec3; JOINT_COUNT], &'a mut [u64], &'a mut [u32])> {
+    joints
+        .iter()
+        .zip(
+            lo.chunks_exact_mut(views.max(1))
+                .zip(hi.chunks_exact_mut(views.max(1))),
+        )
+        .map(|(pose, (lo, hi))| (pose, lo, hi))
+}
+
+/// A pose's joints axis by axis (`axes[axis][joint]`), padded with zeros to 16 lanes.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn axes_of(pose: &[glam::Vec3; JOINT_COUNT]) -> [[f32; 16]; 3] {
+    let mut axes = [[0f32; 16]; 3];
+    for (j, point) in pose.iter().enumerate() {
+        axes[0][j] = point.x;
+        axes[1][j] = point.y;
+        axes[2][j] = point.z;
+    }
+    axes
+}
+
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn derive_avx2(
@@ -797,20 +829,8 @@ fn derive_avx2(
     hi: &mut [u32],
 ) {
     use std::arch::x86_64::*;
-    let views = cameras.len();
-    let mut out = lo
-        .chunks_exact_mut(views.max(1))
-        .zip(hi.chunks_exact_mut(views.max(1)));
-    for pose in joints {
-        let Some((lo, hi)) = out.next() else {
-            return;
-        };
-        let mut axes = [[0f32; 16]; 3];
-        for (j, point) in pose.iter().enumerate() {
-            axes[0][j] = point.x;
-            axes[1][j] = point.y;
-            axes[2][j] = point.z;
-        }
+    for (pose, lo, hi) in pose_slots(joints, cameras.len(), lo, hi) {
+        let axes = axes_of(pose);
         // SAFETY: 8 values from each half of these local arrays of 16.
         let half = |axis: &[f32; 16], h: usize| unsafe { _mm256_loadu_ps(axis[8 * h..].as_ptr()) };
         let p: [[__m256; 2]; 3] = std::array::from_fn(|a| [half(&axes[a], 0), half(&axes[a], 1)]);
@@ -871,20 +891,8 @@ fn derive_avx512(
     let lanes = |table: &[i32; 16]| unsafe { _mm512_loadu_si512(table.as_ptr().cast()) };
     let first: [__m512i; 6] = std::array::from_fn(|c| lanes(&FIRST_LANES[c]));
     let second: [__m512i; 6] = std::array::from_fn(|c| lanes(&SECOND_LANES[c]));
-    let views = cameras.len();
-    let mut out = lo
-        .chunks_exact_mut(views.max(1))
-        .zip(hi.chunks_exact_mut(views.max(1)));
-    for pose in joints {
-        let Some((lo, hi)) = out.next() else {
-            return;
-        };
-        let mut axes = [[0f32; 16]; 3];
-        for (j, point) in pose.iter().enumerate() {
-            axes[0][j] = point.x;
-            axes[1][j] = point.y;
-            axes[2][j] = point.z;
-        }
+    for (pose, lo, hi) in pose_slots(joints, cameras.len(), lo, hi) {
+        let axes = axes_of(pose);
         // SAFETY: 16 values from each of these local arrays of 16.
         let [px, py, pz] = axes.map(|axis| unsafe { _mm512_loadu_ps(axis.as_ptr()) });
         // `Vec3::dot` is `(x * x') + (y * y') + (z * z')`, left to right, and Rust never fuses
