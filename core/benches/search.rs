@@ -12,6 +12,9 @@
 //! * `histogram`: the cost of counting the score histogram.
 //! * `affine`: the affine candidate pool of the re-ranking on every kernel this CPU can run
 //!   (the benchmark behind that kernel's `unsafe`).
+//! * `derive` and `whiten`: a load's two halves, the features of every pose and view and the
+//!   whitened joint columns, on every feature kernel's build (the benchmark behind their
+//!   `unsafe`).
 //!
 //! Each run takes a few minutes on two cores; `-- <filter>` runs one group, e.g.
 //! `cargo bench -p kamae-core -- kernels`.
@@ -234,11 +237,28 @@ fn derive(c: &mut Criterion) {
     group.finish();
 }
 
+/// The whitening of a load's joint columns, every kernel's build, on the default library's
+/// pose count.
+fn whiten(c: &mut Criterion) {
+    let db = kamae_core::synthetic::random_database(49_401, 12);
+    let joints: Vec<_> = (0..db.pose_count() as u32)
+        .filter_map(|id| db.pose(id).map(|p| *p.joints))
+        .collect();
+    let mut group = c.benchmark_group("whiten");
+    group.throughput(Throughput::Elements(joints.len() as u64));
+    for kernel in kamae_core::FeatureKernel::available() {
+        group.bench_function(kernel.name(), |b| {
+            b.iter(|| kernel.joint_columns(black_box(&joints)))
+        });
+    }
+    group.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default()
         .warm_up_time(Duration::from_secs(1))
         .measurement_time(Duration::from_secs(3));
-    targets = search, bandwidth, kernels, threads, histogram, affine, derive
+    targets = search, bandwidth, kernels, threads, histogram, affine, derive, whiten
 }
 criterion_main!(benches);

@@ -20,6 +20,10 @@ pub const MILLIMETRES_PER_METRE: f32 = 1000.0;
 /// with fewer.
 pub const AFFINE_MIN_JOINTS: usize = 5;
 
+/// A whitening of runs: [`whiten_run`], or a build of it for wider vectors
+/// ([`crate::kernels::FeatureKernel::whiten_run`]), which must give its values to the bit.
+pub(crate) type WhitenRun = fn(&[[Vec3; JOINT_COUNT]], &[usize], &mut [i16]);
+
 /// A set of joints whose centred second moments `C` (3 × 3) have `det C` at most this times
 /// `(trace C)³` counts as coplanar: no affine camera is determined, and the pose ranks last.
 /// The whitening ([`JointColumns`]) and the general affine kernel ([`crate::kernels`]) apply
@@ -68,8 +72,9 @@ impl JointColumns {
     pub const LANES: usize = 16;
     /// The whitened joints' unit: a stored value `v` stands for `v / WHITENED_SCALE`.
     pub const WHITENED_SCALE: f32 = 32767.0;
-    /// The columns of every pose's joints (metres, as [`crate::db::PoseRef::joints`]).
-    pub(crate) fn of(joints: &[[Vec3; JOINT_COUNT]]) -> JointColumns {
+    /// The columns of every pose's joints (metres, as [`crate::db::PoseRef::joints`]), whitened
+    /// run by run with `whiten`.
+    pub(crate) fn of(joints: &[[Vec3; JOINT_COUNT]], whiten: WhitenRun) -> JointColumns {
         let poses = joints.len();
         let padded = poses.next_multiple_of(Self::LANES);
         let mut values = vec![0i16; 3 * JOINT_COUNT * padded];
@@ -106,7 +111,7 @@ impl JointColumns {
             .map(|count| {
                 let mut set: Vec<usize> = INPUT_ORDER[..count].iter().map(|j| j.index()).collect();
                 set.sort_unstable();
-                Self::whitened_set(joints, padded, set)
+                Self::whitened_set(joints, padded, set, whiten)
             })
             .collect();
         JointColumns {
@@ -117,7 +122,12 @@ impl JointColumns {
         }
     }
 
-    fn whitened_set(joints: &[[Vec3; JOINT_COUNT]], padded: usize, set: Vec<usize>) -> WhitenedSet {
+    fn whitened_set(
+        joints: &[[Vec3; JOINT_COUNT]],
+        padded: usize,
+        set: Vec<usize>,
+        whiten: WhitenRun,
+    ) -> WhitenedSet {
         use rayon::prelude::*;
         /// Runs of [`JointColumns::LANES`] poses per parallel task.
         const RUNS_PER_TASK: usize = 64;
@@ -133,7 +143,7 @@ impl JointColumns {
                     .chunks_exact_mut(run_len.max(1))
                     .zip(joints.chunks(Self::LANES))
                 {
-                    whiten_run(poses, &set, out);
+                    whiten(poses, &set, out);
                 }
             });
         WhitenedSet { joints: set, runs }
@@ -242,8 +252,10 @@ fn whiten(joints: &[Vec3; JOINT_COUNT], set: &[usize]) -> Option<[Vec3; JOINT_CO
 /// Every step is the scalar code's expression, in its order, lane by lane over the poses: the
 /// compiler turns those loops into vector arithmetic, which has no dependency chain through the
 /// divisions and square roots, and the values are the scalar code's to the bit (IEEE
-/// arithmetic, no fused or reordered operations).
-fn whiten_run(poses: &[[Vec3; JOINT_COUNT]], set: &[usize], out: &mut [i16]) {
+/// arithmetic, no fused or reordered operations). Builds of it for wider vectors inline it
+/// ([`crate::kernels::FeatureKernel::whiten_run`]).
+#[inline(always)]
+pub(crate) fn whiten_run(poses: &[[Vec3; JOINT_COUNT]], set: &[usize], out: &mut [i16]) {
     const L: usize = JointColumns::LANES;
     let n = set.len().min(JOINT_COUNT);
     if n == 0 || set.iter().any(|&j| j >= JOINT_COUNT) || out.len() < 3 * n * L {
@@ -396,7 +408,18 @@ mod tests {
         joints[18] = [Vec3::new(0.2, -0.1, 0.3); JOINT_COUNT];
         joints[40] = std::array::from_fn(|_| (Vec3::new(next(), next(), next()) - 0.5) * 1e-4);
         joints[41][4] = joints[41][2];
-        let columns = JointColumns::of(&joints);
+        for kernel in crate::kernels::FeatureKernel::available() {
+            let columns = JointColumns::of(&joints, kernel.whiten_run());
+            runs_match_poses(&columns, &joints, kernel);
+        }
+    }
+
+    /// Checks every whitened value of `columns` against [`whiten`] of `joints`.
+    fn runs_match_poses(
+        columns: &JointColumns,
+        joints: &[[Vec3; JOINT_COUNT]],
+        kernel: crate::kernels::FeatureKernel,
+    ) {
         for count in AFFINE_MIN_JOINTS..=JOINT_COUNT {
             let mut set: Vec<usize> = INPUT_ORDER[..count].iter().map(|j| j.index()).collect();
             set.sort_unstable();
@@ -413,7 +436,10 @@ mod tests {
                         let want = expected.map_or(0, |rows| {
                             round_to_i16(rows[k].to_array()[row] * JointColumns::WHITENED_SCALE)
                         });
-                        assert_eq!(got, want, "pose {p}, {count} joints, joint {k}, row {row}");
+                        assert_eq!(
+                            got, want,
+                            "{kernel:?}: pose {p}, {count} joints, joint {k}, row {row}"
+                        );
                     }
                 }
             }

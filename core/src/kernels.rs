@@ -921,7 +921,47 @@ fn derive_avx512(
     }
 }
 
+/// [`crate::columns::whiten_run`] built for AVX2: its lane loops (`f64`, IEEE operations in
+/// the same order lane by lane, none fused) four lanes wide instead of two, the same values.
+/// Safe to call anywhere: it checks the CPU (once detected) and otherwise runs the portable
+/// build.
+fn whiten_run_avx2(poses: &[[glam::Vec3; JOINT_COUNT]], set: &[usize], out: &mut [i16]) {
+    #[cfg(target_arch = "x86_64")]
+    if FeatureKernel::Avx2.is_available() {
+        #[target_feature(enable = "avx2")]
+        fn built(poses: &[[glam::Vec3; JOINT_COUNT]], set: &[usize], out: &mut [i16]) {
+            crate::columns::whiten_run(poses, set, out);
+        }
+        // SAFETY: AVX2 was detected (`FeatureKernel::Avx2` is available only then).
+        unsafe { built(poses, set, out) };
+        return;
+    }
+    crate::columns::whiten_run(poses, set, out);
+}
+
 impl FeatureKernel {
+    /// The whitening of the joint columns at load for this kernel's CPUs
+    /// ([`crate::columns::whiten_run`], built for AVX2 where it runs): the other half of a
+    /// load's work, with the same values on every kernel. AVX-512 CPUs take the AVX2 build
+    /// too: a build for AVX-512 F measured no faster than the portable one (`whiten` group,
+    /// one run: portable 23.7 ms, AVX2 17.3 ms, AVX-512 F 24.6 ms for 49,401 poses).
+    pub(crate) fn whiten_run(self) -> crate::columns::WhitenRun {
+        match self {
+            FeatureKernel::Portable => crate::columns::whiten_run,
+            FeatureKernel::Avx2 | FeatureKernel::Avx512 => whiten_run_avx2,
+        }
+    }
+
+    /// Every pose's joint columns, whitened with this kernel's build of the whitening (the
+    /// portable code, or built for AVX2 on CPUs that have it): what a load makes, for the
+    /// `whiten` benchmark group.
+    pub fn joint_columns(
+        self,
+        joints: &[[glam::Vec3; JOINT_COUNT]],
+    ) -> crate::columns::JointColumns {
+        crate::columns::JointColumns::of(joints, self.whiten_run())
+    }
+
     /// The widest feature kernel this CPU can run (detected once); the `derive` benchmark
     /// group measures each against the portable one.
     pub fn detect() -> FeatureKernel {

@@ -322,7 +322,11 @@ impl Database {
             .collect();
         let index = feature_index(&joints, &stored)?;
         // The search's group bounds are built beside the columns, off the first search's clock.
-        let (columns, ()) = rayon::join(|| JointColumns::of(&joints), || index.prepare_bounds());
+        let whiten = crate::kernels::FeatureKernel::detect().whiten_run();
+        let (columns, ()) = rayon::join(
+            || JointColumns::of(&joints, whiten),
+            || index.prepare_bounds(),
+        );
         Ok(Database {
             stored,
             joints,
