@@ -497,10 +497,7 @@ impl FeatureIndex {
             histogram: options.histogram,
             bounds,
             max_score,
-            pose_reciprocal: match self.uniform_pose_features {
-                n @ 1..=BLOCK_FEATURES => Some((1u64 << 32).div_ceil(n as u64)),
-                _ => None,
-            },
+            pose_reciprocal: self.pose_reciprocal(),
         };
         let threads = match options.threads {
             Threads::Auto if self.len() >= PARALLEL_MIN_FEATURES => {
@@ -586,10 +583,7 @@ impl FeatureIndex {
             histogram: true,
             bounds: None,
             max_score: query.max_score(),
-            pose_reciprocal: match self.uniform_pose_features {
-                n @ 1..=BLOCK_FEATURES => Some((1u64 << 32).div_ceil(n as u64)),
-                _ => None,
-            },
+            pose_reciprocal: self.pose_reciprocal(),
         };
         let parts = self.len().div_ceil(part_features.max(1)).max(1);
         for part in self.split_poses(parts) {
@@ -614,6 +608,15 @@ impl FeatureIndex {
             }
         }
         Some(histogram)
+    }
+
+    /// [`Scan::pose_reciprocal`] for this index: `ceil(2^32 / n)` when every pose has the same
+    /// `n` features, at most a block's.
+    fn pose_reciprocal(&self) -> Option<u64> {
+        match self.uniform_pose_features {
+            n @ 1..=BLOCK_FEATURES => Some((1u64 << 32).div_ceil(n as u64)),
+            _ => None,
+        }
     }
 
     /// Splits poses `range` into `parts` ranges of about equal feature counts.
