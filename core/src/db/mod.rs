@@ -585,23 +585,9 @@ impl Database {
 
     /// The histogram of every feature's score for a sketch, exactly, with no top k: what a
     /// search with the histogram counts, for a caller that ran the search without it (the
-    /// app's worker, after the results).
-    pub fn score_histogram(
-        &self,
-        sketch: &Sketch,
-        query_options: &QueryOptions,
-    ) -> [u32; crate::search::HISTOGRAM_BINS] {
-        let options = SearchOptions {
-            k: 0,
-            histogram: true,
-            ..SearchOptions::default()
-        };
-        self.search_sketch(sketch, query_options, &options)
-            .histogram
-    }
-
-    /// [`Database::score_histogram`], counted in parts and given up (`None`) as soon as `stop`
-    /// says so between two of them ([`crate::search::FeatureIndex::histogram_unless`]).
+    /// app's worker, after the results). It is counted in parts and given up (`None`) as soon
+    /// as `stop` says so between two of them
+    /// ([`crate::search::FeatureIndex::histogram_unless`]).
     pub fn score_histogram_unless(
         &self,
         sketch: &Sketch,
