@@ -105,7 +105,7 @@ impl Feature {
     }
 
     /// The feature of ten projected joints (indexed by [`Joint::index`](crate::Joint::index)).
-    #[inline(always)]
+    #[inline]
     pub fn from_points(points: &[Vec2; JOINT_COUNT]) -> Feature {
         // This runs for every (pose, view) when a database loads (7 million times for the
         // whole staged library), so it is written for speed: each joint is compared with all

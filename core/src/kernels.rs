@@ -762,7 +762,6 @@ const SECOND_LANES: [[i32; 16]; 6] = comparison_lanes(true);
 
 /// The features of ten joints seen from each camera, in view order, a feature at a time: what
 /// [`FeatureKernel::Portable`] computes, and every other kernel must agree with.
-#[inline(always)]
 pub fn joint_features(
     joints: &[glam::Vec3; JOINT_COUNT],
     cameras: &[crate::view::Camera],
@@ -774,7 +773,6 @@ pub fn joint_features(
     })
 }
 
-#[inline(always)]
 fn derive_portable(
     joints: &[[glam::Vec3; JOINT_COUNT]],
     cameras: &[crate::view::Camera],

@@ -77,7 +77,7 @@ impl View {
 
 impl Camera {
     /// Projects a world point to screen coordinates (x right, y down).
-    #[inline(always)]
+    #[inline]
     pub fn project(&self, point: Vec3) -> Vec2 {
         Vec2::new(point.dot(self.screen_x), point.dot(self.screen_y))
     }
