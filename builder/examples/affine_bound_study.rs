@@ -103,6 +103,22 @@ fn residual(basis: &Option<[[f64; JOINT_COUNT]; 3]>, s: &[[f64; JOINT_COUNT]; 2]
     (total - explained).max(0.0)
 }
 
+/// The radius of each of the first `count` runs of `size` poses: the largest distance of a
+/// pose's basis from the run's centre's (its middle pose), infinite where either is coplanar.
+fn radii(bases: &[Option<[[f64; JOINT_COUNT]; 3]>], size: usize, count: usize) -> Vec<f64> {
+    (0..count)
+        .map(|run| {
+            let centre = &bases[run * size + size / 2];
+            (run * size..(run + 1) * size)
+                .map(|p| match (centre, &bases[p]) {
+                    (Some(c), Some(b)) => distance(c, b),
+                    _ => f64::INFINITY,
+                })
+                .fold(0.0, f64::max)
+        })
+        .collect()
+}
+
 fn quantile(sorted: &[f64], q: f64) -> f64 {
     sorted
         .get(((q * sorted.len() as f64) as usize).min(sorted.len().saturating_sub(1)))
@@ -164,17 +180,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("|---|---|---|---|---|---|---|---|");
     for lanes in [16usize, 8, 4] {
         let runs = poses / lanes;
-        let radius: Vec<f64> = (0..runs)
-            .map(|run| {
-                let centre = &bases[run * lanes + lanes / 2];
-                (run * lanes..(run + 1) * lanes)
-                    .map(|p| match (centre, &bases[p]) {
-                        (Some(c), Some(b)) => distance(c, b),
-                        _ => f64::INFINITY,
-                    })
-                    .fold(0.0, f64::max)
-            })
-            .collect();
+        let radius = radii(bases.as_slice(), lanes, runs);
         let mut sorted = radius.clone();
         sorted.sort_by(f64::total_cmp);
         let (mut skipped, mut bars) = (Vec::new(), Vec::new());
@@ -227,17 +233,7 @@ fn sub_run_table(bases: &[Option<[[f64; JOINT_COUNT]; 3]>], drawn: &[[[f64; JOIN
     println!("|---|---|---|---|---|---|---|");
     for sub in [16usize, 8, 4] {
         let per_run = RUN / sub;
-        let radius: Vec<f64> = (0..runs * per_run)
-            .map(|s| {
-                let centre = &bases[s * sub + sub / 2];
-                (s * sub..(s + 1) * sub)
-                    .map(|p| match (centre, &bases[p]) {
-                        (Some(c), Some(b)) => distance(c, b),
-                        _ => f64::INFINITY,
-                    })
-                    .fold(0.0, f64::max)
-            })
-            .collect();
+        let radius = radii(bases, sub, runs * per_run);
         for depth in [100usize, 640, 3840] {
             let mut skipped = Vec::new();
             for s in drawn {
