@@ -157,6 +157,34 @@ impl JointRanges {
         skeleton.bones.iter().map(|b| self.get(&b.name)).collect()
     }
 
+    /// [`of_skeleton`](Self::of_skeleton) as places in [`bones`](Self::bones), for a caller
+    /// that looks the same skeleton up many times ([`of_places`](Self::of_places)).
+    pub fn places_of_skeleton(&self, skeleton: &Skeleton) -> Vec<Option<u32>> {
+        skeleton
+            .bones
+            .iter()
+            .map(|b| {
+                self.bones
+                    .binary_search_by(|r| r.name.as_str().cmp(&b.name))
+                    .ok()
+                    .and_then(|i| u32::try_from(i).ok())
+            })
+            .collect()
+    }
+
+    /// The ranges at `places` ([`places_of_skeleton`](Self::places_of_skeleton)), by bone
+    /// index.
+    pub fn of_places(&self, places: &[Option<u32>]) -> Vec<Option<&Range>> {
+        places
+            .iter()
+            .map(|place| {
+                place
+                    .and_then(|i| self.bones.get(i as usize))
+                    .map(|b| &b.range)
+            })
+            .collect()
+    }
+
     /// Checks the invariants the lookups rely on: names sorted and unique, cells sorted and
     /// unique and on the grid, bounds finite and ordered. The message names the first bone
     /// that breaks one.

@@ -36,7 +36,7 @@ use crate::columns::{JointColumns, MILLIMETRES_PER_METRE};
 use crate::joints::JOINT_COUNT;
 use crate::kernels::FeatureKernel;
 use crate::query::{Query, QueryOptions, Sketch};
-use crate::ranges::{JointRanges, RangeBuilder};
+use crate::ranges::{JointRanges, Range, RangeBuilder};
 use crate::search::{FeatureIndex, SearchOptions, SearchResult};
 use crate::skeleton::{Dof, PosedSkeleton, Skeleton, normalised_joints, unturn};
 use crate::view::{Camera, ViewSet};
@@ -94,6 +94,8 @@ pub struct Database {
     rotation_start: Vec<u32>,
     translation_start: Vec<u32>,
     index: FeatureIndex,
+    /// Each skeleton's bones' places in the joint ranges, looked up by name once.
+    range_places: Vec<Vec<Option<u32>>>,
 }
 
 /// The joint ranges of the stored (quantised) channels of every pose, so that every pose of
@@ -327,6 +329,11 @@ impl Database {
             || JointColumns::of(&joints, whiten),
             || index.prepare_bounds(),
         );
+        let range_places = stored
+            .skeletons
+            .iter()
+            .map(|s| stored.ranges.places_of_skeleton(s))
+            .collect();
         Ok(Database {
             stored,
             joints,
@@ -334,6 +341,7 @@ impl Database {
             rotation_start,
             translation_start,
             index,
+            range_places,
         })
     }
 
@@ -530,6 +538,14 @@ impl Database {
         &self.stored.ranges
     }
 
+    /// The range of every bone of pose `id`'s skeleton, by bone index (as
+    /// [`JointRanges::of_skeleton`] gives them, without looking the names up again).
+    pub fn bone_ranges(&self, id: u32) -> Option<Vec<Option<&Range>>> {
+        let pose = self.pose(id)?;
+        let places = self.range_places.get(pose.trial.skeleton as usize)?;
+        Some(self.stored.ranges.of_places(places))
+    }
+
     /// The skeleton of pose `id`.
     pub fn skeleton_of(&self, id: u32) -> Option<&Skeleton> {
         let pose = self.pose(id)?;
@@ -661,6 +677,20 @@ mod tests {
         let back = Database::from_bytes(&small.to_bytes()).unwrap();
         assert_eq!(back, small);
     }
+    /// The ranges looked up once per skeleton are the ones looked up by name.
+    #[test]
+    fn bone_ranges_are_the_lookups_by_name() {
+        let db = synthetic::random_database(6, 4);
+        for id in 0..db.pose_count() as u32 {
+            let skeleton = db.skeleton_of(id).unwrap();
+            let by_name = db.ranges().of_skeleton(skeleton);
+            assert_eq!(db.bone_ranges(id).unwrap(), by_name);
+            assert!(by_name.iter().any(Option::is_some));
+            assert!(by_name.iter().any(Option::is_none));
+        }
+        assert!(db.bone_ranges(db.pose_count() as u32).is_none());
+    }
+
     /// `feature_index` builds, on all cores and in place, exactly the index of pushing each
     /// pose's kept features one by one.
     #[test]

@@ -226,7 +226,7 @@ pub fn refine_stored(
     let skeleton = db.skeleton_of(id)?;
     let channels = db.channels(id)?;
     let yaw = db.pose(id)?.yaw;
-    let ranges = db.ranges().of_skeleton(skeleton);
+    let ranges = db.bone_ranges(id)?;
     let sketch = if mirrored {
         sides_swapped(sketch)
     } else {
