@@ -154,6 +154,13 @@ impl Bone {
     /// The bone's rotation in its parent's frame, `C · M · C⁻¹`, from its own channel values
     /// (in `dofs` order; translation and length values are skipped).
     pub fn local_rotation(&self, values: &[f32]) -> Mat3 {
+        self.local_rotation_in(self.axis_order.rotation(self.axis), values)
+    }
+
+    /// [`local_rotation`](Self::local_rotation) with the bone's axis frame `C`
+    /// (`axis_order.rotation(axis)`) already computed, for callers that pose one bone many
+    /// times.
+    pub(crate) fn local_rotation_in(&self, c: Mat3, values: &[f32]) -> Mat3 {
         let mut axes = [Axis::X; 3];
         let mut angles = [0.0f32; 3];
         let mut count = 0;
@@ -164,7 +171,6 @@ impl Bone {
                 count += 1;
             }
         }
-        let c = self.axis_order.rotation(self.axis);
         c * fixed_axis_rotation(&axes[..count], &angles[..count]) * c.transpose()
     }
 

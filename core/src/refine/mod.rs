@@ -29,7 +29,10 @@
 //! world (the parent's rotation, the bone's axis frame `C` and the channels applied after `j`,
 //! applied to the channel's own axis). A step that leaves a range is projected back: a hinge is
 //! clamped, a bone past the largest change is pulled back along its step, and a ball joint that
-//! leaves the seen cells keeps its previous value. Iterations are capped
+//! leaves the seen cells keeps its previous value. Each step's damped normal equations are
+//! solved by a Cholesky factorisation that keeps the skeleton's sparsity: two channels are
+//! coupled only when one bone lies on the other's path to a placed joint, so with children
+//! eliminated before parents only each row's envelope is factored. Iterations are capped
 //! ([`RefineOptions::max_iterations`]); the result is deterministic, never NaN, and never worse
 //! than the captured pose by the objective.
 //!
@@ -116,7 +119,8 @@ pub struct RefinedPose {
     pub max_change_deg: f32,
     /// The mean change over the solved bones and the root, degrees.
     pub mean_change_deg: f32,
-    /// The change of every solved bone (and the root), in the solver's order.
+    /// The change of every solved bone (and the root), in the solver's order: bones children
+    /// first, the root last.
     pub changes: Vec<BoneChange>,
     /// Solver iterations taken.
     pub iterations: u32,

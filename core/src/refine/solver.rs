@@ -116,6 +116,35 @@ fn rotation_with_axes(c: Mat3, axes: &[Axis], angles: &[f32]) -> (Mat3, [Vec3; 3
     (c * after * c.transpose(), world_axes)
 }
 
+/// The constant axis frames `C` of a skeleton's root and bones. Each costs three sines and
+/// cosines, and the solver poses the same bones dozens of times.
+struct Frames {
+    root: Mat3,
+    bones: Vec<Mat3>,
+}
+
+impl Frames {
+    /// The frames of the root and of the bones `needed` says (all when it is empty); the
+    /// others are left as the identity, which nothing reads.
+    fn of(skeleton: &Skeleton, needed: &[bool]) -> Frames {
+        Frames {
+            root: skeleton.root.axis.rotation(skeleton.root.orientation),
+            bones: skeleton
+                .bones
+                .iter()
+                .enumerate()
+                .map(|(b, bone)| {
+                    if needed.get(b).copied().unwrap_or(true) {
+                        bone.axis_order.rotation(bone.axis)
+                    } else {
+                        Mat3::IDENTITY
+                    }
+                })
+                .collect(),
+        }
+    }
+}
+
 /// The rotational channels of a list of channel kinds and values, at most three.
 fn rotations_of(
     dofs: impl Iterator<Item = crate::skeleton::Dof>,
@@ -137,17 +166,17 @@ fn rotations_of(
 }
 
 /// The root's rotation `C · M · C⁻¹` from its channel values.
-fn root_rotation(skeleton: &Skeleton, channels: &[f32]) -> Mat3 {
+fn root_rotation(skeleton: &Skeleton, frames: &Frames, channels: &[f32]) -> Mat3 {
     let values = channels.get(..skeleton.root.order.len()).unwrap_or(&[]);
     let (axes, angles, n) = rotations_of(skeleton.root.order.iter().copied(), values);
-    let c = skeleton.root.axis.rotation(skeleton.root.orientation);
-    rotation_with_axes(c, &axes[..n], &angles[..n]).0
+    rotation_with_axes(frames.root, &axes[..n], &angles[..n]).0
 }
 
 /// Forward kinematics by [`Skeleton::pose`]'s convention, with the channels' world axes, of the
 /// bones `needed` says (all when it is empty; the others keep their start as their end).
 fn kinematics(
     skeleton: &Skeleton,
+    frames: &Frames,
     starts: &[usize],
     needed: &[bool],
     channels: &[f32],
@@ -163,8 +192,7 @@ fn kinematics(
         }
     }
     let (axes, angles, n) = rotations_of(skeleton.root.order.iter().copied(), root_values);
-    let root_c = skeleton.root.axis.rotation(skeleton.root.orientation);
-    let (root_global, root_axes) = rotation_with_axes(root_c, &axes[..n], &angles[..n]);
+    let (root_global, root_axes) = rotation_with_axes(frames.root, &axes[..n], &angles[..n]);
     let root = skeleton.root.position + translation;
     let count = skeleton.bones.len();
     let mut kin = Kinematics {
@@ -199,7 +227,7 @@ fn kinematics(
             }
         }
         let (axes, angles, n) = rotations_of(bone.dofs.iter().copied(), values);
-        let c = bone.axis_order.rotation(bone.axis);
+        let c = frames.bones.get(i).copied().unwrap_or(Mat3::IDENTITY);
         let (local, local_axes) = rotation_with_axes(c, &axes[..n], &angles[..n]);
         let (parent_global, start) = match bone.parent {
             Some(p) if (p as usize) < i => (global[p as usize], kin.end[p as usize]),
@@ -214,6 +242,25 @@ fn kinematics(
     kin
 }
 
+/// For each bone, the major joints whose path from the root it lies on, a bit per joint index
+/// (as [`Skeleton::joint_path`] gives them one joint at a time).
+fn joint_paths(skeleton: &Skeleton) -> Vec<u16> {
+    const _: () = assert!(JOINT_COUNT <= 16);
+    let count = skeleton.bones.len();
+    let mut paths = vec![0u16; count];
+    for (j, site) in skeleton.major.iter().enumerate() {
+        let JointSite::BoneEnd(b) = site else {
+            continue;
+        };
+        let mut next = Some(usize::from(*b));
+        while let Some(b) = next.filter(|&b| b < count && paths[b] & (1 << j) == 0) {
+            paths[b] |= 1 << j;
+            next = skeleton.bones[b].parent.map(usize::from);
+        }
+    }
+    paths
+}
+
 /// The angle of a rotation matrix, degrees.
 fn rotation_angle_deg(m: Mat3) -> f32 {
     let q = Quat::from_mat3(&m);
@@ -225,6 +272,7 @@ struct Problem<'a> {
     pose: &'a CapturedPose<'a>,
     options: &'a RefineOptions,
     starts: Vec<usize>,
+    frames: Frames,
     camera: Camera,
     turn: Mat3,
     targets: Targets,
@@ -238,6 +286,15 @@ struct Problem<'a> {
     target_unknowns: Vec<Vec<usize>>,
     /// `cos` of the largest change.
     cos_max_change: f32,
+}
+
+/// The normal equations' matrix (`m × m`, row-major) and right-hand side, with the rows of one
+/// target's Jacobian: buffers kept from one iteration to the next.
+#[derive(Default)]
+struct NormalEquations {
+    h: Vec<f64>,
+    g: Vec<f64>,
+    rows: Vec<Vec3>,
 }
 
 /// The state at one set of channel values.
@@ -260,42 +317,32 @@ impl<'a> Problem<'a> {
         let skeleton = pose.skeleton;
         let targets = Targets::of(sketch)?;
         let starts = skeleton.bone_channel_starts();
-        // The bones on the path of each target's site.
-        let bone_count = skeleton.bones.len();
-        // Every joint's path, placed or not: the final state's kinematics gives all ten joints.
-        let all_chains: Vec<Vec<bool>> = (0..JOINT_COUNT).map(|j| skeleton.joint_path(j)).collect();
-        let chains: Vec<&Vec<bool>> = targets.joints.iter().map(|&j| &all_chains[j]).collect();
+        // Which joints' paths each bone lies on, a bit per joint. Every joint's path is posed,
+        // placed or not: the final state's kinematics gives all ten joints.
+        let paths = joint_paths(skeleton);
+        let needed: Vec<bool> = paths.iter().map(|&on| on != 0).collect();
+        // A bit per target (placed joint) instead.
+        let target_bits = |on: u16| {
+            targets
+                .joints
+                .iter()
+                .enumerate()
+                .fold(0u16, |bits, (k, &j)| bits | (((on >> j) & 1) << k))
+        };
+        let on_targets: Vec<u16> = paths.iter().map(|&on| target_bits(on)).collect();
+        let frames = Frames::of(skeleton, &needed);
+        // Children before parents, and the root last: the order in which `StepSolver`
+        // eliminates them without fill.
         let mut unknowns = Vec::new();
         let mut groups = Vec::new();
-        // The root's orientation.
-        let first = unknowns.len();
-        let mut slot = 0;
-        for (channel, dof) in skeleton.root.order.iter().enumerate() {
-            if dof.is_rotation() && slot < 3 {
-                unknowns.push(Unknown {
-                    channel,
-                    bone: None,
-                    slot,
-                });
-                slot += 1;
-            }
-        }
-        if unknowns.len() > first {
-            groups.push(Group {
-                bone: None,
-                unknowns: first..unknowns.len(),
-                range: None,
-                captured_inverse: root_rotation(skeleton, pose.channels).transpose(),
-            });
-        }
-        for (b, bone) in skeleton.bones.iter().enumerate() {
-            if !chains.iter().any(|chain| chain[b]) || bone.rotation_count() == 0 {
+        for (b, bone) in skeleton.bones.iter().enumerate().rev() {
+            if on_targets[b] == 0 || bone.rotation_count() == 0 {
                 continue;
             }
             let range = pose.ranges.get(b).copied().flatten();
             let start = starts[b];
             let values = pose.channels.get(start..start + bone.dofs.len())?;
-            let local = bone.local_rotation(values);
+            let local = bone.local_rotation_in(frames.bones[b], values);
             let inside = match range {
                 Some(Range::Fixed) => continue,
                 Some(r @ Range::Ball { .. }) => r.allows_rotation(local, bone.direction),
@@ -324,25 +371,41 @@ impl<'a> Problem<'a> {
                 captured_inverse: local.transpose(),
             });
         }
-        let needed: Vec<bool> = (0..bone_count)
-            .map(|b| all_chains.iter().any(|chain| chain[b]))
-            .collect();
-        let affects: Vec<Vec<bool>> = unknowns
-            .iter()
-            .map(|u| {
-                chains
-                    .iter()
-                    .map(|chain| u.bone.is_none_or(|b| chain[b]))
+        // The root's orientation, last: the root moves every target.
+        let first = unknowns.len();
+        let mut slot = 0;
+        for (channel, dof) in skeleton.root.order.iter().enumerate() {
+            if dof.is_rotation() && slot < 3 {
+                unknowns.push(Unknown {
+                    channel,
+                    bone: None,
+                    slot,
+                });
+                slot += 1;
+            }
+        }
+        if unknowns.len() > first {
+            groups.push(Group {
+                bone: None,
+                unknowns: first..unknowns.len(),
+                range: None,
+                captured_inverse: root_rotation(skeleton, &frames, pose.channels).transpose(),
+            });
+        }
+        // The root's orientation moves every target; a bone the targets below it.
+        let moves = |u: &Unknown| u.bone.map_or(u16::MAX, |b| on_targets[b]);
+        let target_unknowns = (0..targets.joints.len())
+            .map(|k| {
+                (0..unknowns.len())
+                    .filter(|&u| (moves(&unknowns[u]) >> k) & 1 == 1)
                     .collect()
             })
-            .collect();
-        let target_unknowns = (0..targets.joints.len())
-            .map(|k| (0..unknowns.len()).filter(|&u| affects[u][k]).collect())
             .collect();
         let mut problem = Problem {
             pose,
             options,
             starts,
+            frames,
             camera: view.camera(),
             turn: unturn(pose.yaw),
             targets,
@@ -353,9 +416,29 @@ impl<'a> Problem<'a> {
             target_unknowns,
             cos_max_change: options.max_change_deg.to_radians().cos(),
         };
-        let captured = kinematics(skeleton, &problem.starts, &problem.needed, pose.channels);
+        let captured = kinematics(
+            skeleton,
+            &problem.frames,
+            &problem.starts,
+            &problem.needed,
+            pose.channels,
+        );
         problem.captured_depths = problem.depths(&captured);
         Some((problem, captured))
+    }
+
+    /// For each unknown, the first unknown it is coupled with (itself at most): where its row
+    /// of the normal equations starts.
+    fn first_coupled(&self) -> Vec<usize> {
+        let mut first: Vec<usize> = (0..self.unknowns.len()).collect();
+        for list in &self.target_unknowns {
+            if let Some(&lowest) = list.first() {
+                for &u in list {
+                    first[u] = first[u].min(lowest);
+                }
+            }
+        }
+        first
     }
 
     fn site(&self, kin: &Kinematics, joint: usize) -> Vec3 {
@@ -388,7 +471,13 @@ impl<'a> Problem<'a> {
     }
 
     fn evaluate(&self, channels: &[f32]) -> Option<Evaluated> {
-        let kinematics = kinematics(self.pose.skeleton, &self.starts, &self.needed, channels);
+        let kinematics = kinematics(
+            self.pose.skeleton,
+            &self.frames,
+            &self.starts,
+            &self.needed,
+            channels,
+        );
         self.evaluate_kinematics(kinematics, channels)
     }
 
@@ -422,46 +511,50 @@ impl<'a> Problem<'a> {
 
     /// The normal equations `H = JᵀJ / n + w·I`, `g = Jᵀr / n + w·(θ − θ₀)` at `at`, summed
     /// target by target over the unknowns that move it (a wrist does not depend on a knee).
-    fn normal_equations(&self, channels: &[f32], at: &Evaluated) -> (Vec<f64>, Vec<f64>) {
+    fn normal_equations(&self, channels: &[f32], at: &Evaluated, out: &mut NormalEquations) {
         let m = self.unknowns.len();
         let n = self.targets.joints.len();
         let kin = &at.kinematics;
         let (c, s) = (at.similarity.c, at.similarity.s);
         let depth_factor = self.options.depth_weight.sqrt() * at.similarity.scale();
+        // A joint's motion `ω × (x − pivot)` to its three rows (the 2D residual through the
+        // turn, the camera and the similarity's rotation, and the weighted depth): one matrix.
+        let to_rows = Mat3::from_cols(
+            Vec3::new(c, s, 0.0),
+            Vec3::new(-s, c, 0.0),
+            Vec3::new(0.0, 0.0, depth_factor),
+        ) * self.camera.matrix()
+            * self.turn;
         let inv_n = 1.0 / n as f64;
-        let mut h = vec![0.0f64; m * m];
-        let mut g = vec![0.0f64; m];
-        // The target's three rows (2D residual and depth) for each unknown that moves it.
-        let mut rows: Vec<[f64; 3]> = Vec::with_capacity(m);
+        let NormalEquations { h, g, rows } = out;
+        h.clear();
+        h.resize(m * m, 0.0);
+        g.clear();
+        g.resize(m, 0.0);
         for (k, &joint) in self.targets.joints.iter().enumerate() {
             let site = self.site(kin, joint);
             let list = &self.target_unknowns[k];
             rows.clear();
-            for &u in list {
+            rows.extend(list.iter().map(|&u| {
                 let unknown = &self.unknowns[u];
                 let (axis, pivot) = match unknown.bone {
                     None => (kin.root_axes[unknown.slot], kin.root),
                     Some(b) => (kin.axes[b][unknown.slot], kin.start[b]),
                 };
-                let moved = self.turn * axis.cross(site - pivot);
-                let d = self.camera.project(moved);
-                rows.push([
-                    f64::from(c * d.x - s * d.y),
-                    f64::from(s * d.x + c * d.y),
-                    f64::from(depth_factor * self.camera.depth(moved)),
-                ]);
-            }
+                to_rows * axis.cross(site - pivot)
+            }));
             let r = at.residuals[k];
-            let residual = [
-                f64::from(r.x),
-                f64::from(r.y),
-                f64::from(at.depth_residuals[k]),
-            ];
-            for (i, &a) in list.iter().enumerate() {
-                let ja = rows[i];
-                g[a] += (ja[0] * residual[0] + ja[1] * residual[1] + ja[2] * residual[2]) * inv_n;
-                for (jb, &b) in rows[i..].iter().zip(&list[i..]) {
-                    h[a * m + b] += (ja[0] * jb[0] + ja[1] * jb[1] + ja[2] * jb[2]) * inv_n;
+            let residual = Vec3::new(r.x, r.y, at.depth_residuals[k]).as_dvec3();
+            for (i, (&a, ja)) in list.iter().zip(rows.iter()).enumerate() {
+                let ja = ja.as_dvec3();
+                g[a] += ja.dot(residual) * inv_n;
+                let Some(h_row) = h.get_mut(a * m..(a + 1) * m) else {
+                    continue;
+                };
+                for (&b, jb) in list[i..].iter().zip(&rows[i..]) {
+                    if let Some(v) = h_row.get_mut(b) {
+                        *v += ja.dot(jb.as_dvec3()) * inv_n;
+                    }
                 }
             }
         }
@@ -474,7 +567,6 @@ impl<'a> Problem<'a> {
             let u = self.unknowns[a].channel;
             g[a] += w * f64::from(channels[u] - self.pose.channels[u]);
         }
-        (h, g)
     }
 
     /// The change of a group's rotation from its captured one, degrees.
@@ -486,10 +578,13 @@ impl<'a> Problem<'a> {
     fn rotation_of(&self, group: &Group<'_>, channels: &[f32]) -> Mat3 {
         let skeleton = self.pose.skeleton;
         match group.bone {
-            None => root_rotation(skeleton, channels),
+            None => root_rotation(skeleton, &self.frames, channels),
             Some(b) => {
                 let bone = &skeleton.bones[b];
-                bone.local_rotation(&channels[self.starts[b]..self.starts[b] + bone.dofs.len()])
+                bone.local_rotation_in(
+                    self.frames.bones[b],
+                    &channels[self.starts[b]..self.starts[b] + bone.dofs.len()],
+                )
             }
         }
     }
@@ -552,47 +647,97 @@ impl<'a> Problem<'a> {
     }
 }
 
-/// Solves `(H + μ·(diag H + ε)) δ = −g` by Cholesky; `None` when not positive definite.
-fn damped_step(h: &[f64], g: &[f64], damping: f64) -> Option<Vec<f64>> {
-    let m = g.len();
-    let mut l = h.to_vec();
-    for a in 0..m {
-        l[a * m + a] += damping * (h[a * m + a] + 1e-9);
-    }
-    for j in 0..m {
-        let mut d = l[j * m + j];
-        for k in 0..j {
-            d -= l[j * m + k] * l[j * m + k];
+/// Solves the damped normal equations `(H + μ·(diag H + ε)) δ = −g` by Cholesky, factoring
+/// only each row's envelope: the columns from its first nonzero to the diagonal.
+///
+/// Two unknowns are coupled only when one bone lies on the other's path to a placed joint, so
+/// `H` has the shape of the skeleton's tree. With children before parents ([`Problem::new`]'s
+/// order), nothing fills in outside the envelopes, and a leg's rows never touch an arm's. The
+/// answer does not depend on the order; the work does.
+struct StepSolver {
+    /// The damped `H`, factored in place into `L` (row-major, lower triangle).
+    factor: Vec<f64>,
+    /// Each row's first nonzero column in `H` (so in `L`).
+    first: Vec<usize>,
+    /// `1 / L[j][j]`: a multiplication waits less than a division, and every entry of a row
+    /// waits on the one before it.
+    inverse_diagonal: Vec<f64>,
+    /// The right-hand side, then the step.
+    step: Vec<f64>,
+}
+
+impl StepSolver {
+    /// A solver for systems whose row `i` has no nonzero before column `first[i]` (at most
+    /// `i`); `first.len()` unknowns.
+    fn new(first: Vec<usize>) -> StepSolver {
+        let m = first.len();
+        let first = first
+            .into_iter()
+            .enumerate()
+            .map(|(i, f)| f.min(i))
+            .collect();
+        StepSolver {
+            factor: vec![0.0; m * m],
+            first,
+            inverse_diagonal: vec![0.0; m],
+            step: vec![0.0; m],
         }
-        if !(d > 0.0 && d.is_finite()) {
+    }
+
+    /// The step for `h` (`m × m`, row-major, symmetric, no nonzero before `first` in any row)
+    /// and `g` at `damping`; `None` when the damped matrix is not positive definite or the step
+    /// is not finite.
+    fn solve(&mut self, h: &[f64], g: &[f64], damping: f64) -> Option<&[f64]> {
+        let m = self.first.len();
+        if h.len() != m * m || g.len() != m {
             return None;
         }
-        let d = d.sqrt();
-        l[j * m + j] = d;
-        for i in j + 1..m {
-            let mut v = l[i * m + j];
-            for k in 0..j {
-                v -= l[i * m + k] * l[j * m + k];
+        // L·Lᵀ, row by row; a row's entries before its first nonzero are zero in L as well.
+        for i in 0..m {
+            let (done, rest) = self.factor.split_at_mut(i * m);
+            let row = &mut rest[..m];
+            let fi = self.first[i];
+            row[fi..=i].copy_from_slice(&h[i * m + fi..=i * m + i]);
+            row[i] += damping * (h[i * m + i] + 1e-9);
+            for j in fi..i {
+                let from = fi.max(self.first[j]);
+                let above = &done[j * m..(j + 1) * m];
+                let v = row[j] - dot(&row[from..j], &above[from..j]);
+                row[j] = v * self.inverse_diagonal[j];
             }
-            l[i * m + j] = v / d;
+            let d = row[i] - dot(&row[fi..i], &row[fi..i]);
+            if !(d > 0.0 && d.is_finite()) {
+                return None;
+            }
+            row[i] = d.sqrt();
+            self.inverse_diagonal[i] = 1.0 / row[i];
         }
-    }
-    let mut y = vec![0.0f64; m];
-    for i in 0..m {
-        let mut v = -g[i];
-        for k in 0..i {
-            v -= l[i * m + k] * y[k];
+        // L·y = −g, then Lᵀ·x = y, both in place.
+        for i in 0..m {
+            let row = &self.factor[i * m..(i + 1) * m];
+            let fi = self.first[i];
+            let v = -g[i] - dot(&row[fi..i], &self.step[fi..i]);
+            self.step[i] = v * self.inverse_diagonal[i];
         }
-        y[i] = v / l[i * m + i];
-    }
-    for i in (0..m).rev() {
-        let mut v = y[i];
-        for k in i + 1..m {
-            v -= l[k * m + i] * y[k];
+        for i in (0..m).rev() {
+            let row = &self.factor[i * m..(i + 1) * m];
+            let x = self.step[i] * self.inverse_diagonal[i];
+            self.step[i] = x;
+            let fi = self.first[i];
+            for (y, l) in self.step[fi..i].iter_mut().zip(&row[fi..i]) {
+                *y -= l * x;
+            }
         }
-        y[i] = v / l[i * m + i];
+        self.step
+            .iter()
+            .all(|v| v.is_finite())
+            .then_some(&self.step[..])
     }
-    y.iter().all(|v| v.is_finite()).then_some(y)
+}
+
+/// `Σ aᵢ·bᵢ`, in order.
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// The refined pose, or `None` when nothing the sketch places can move.
@@ -610,17 +755,19 @@ pub(super) fn solve(
     let mut state = problem.evaluate_kinematics(captured, &current)?;
     let mut damping = INITIAL_DAMPING;
     let mut iterations = 0;
+    let mut steps = StepSolver::new(problem.first_coupled());
+    let mut normal = NormalEquations::default();
     for _ in 0..options.max_iterations {
         iterations += 1;
-        let (h, g) = problem.normal_equations(&current, &state);
+        problem.normal_equations(&current, &state, &mut normal);
         let mut improvement = None;
         for _ in 0..MAX_DAMPING_TRIES {
-            let Some(delta) = damped_step(&h, &g, damping) else {
+            let Some(delta) = steps.solve(&normal.h, &normal.g, damping) else {
                 damping *= 10.0;
                 continue;
             };
             let mut trial = current.clone();
-            for (u, d) in problem.unknowns.iter().zip(&delta) {
+            for (u, d) in problem.unknowns.iter().zip(delta) {
                 trial[u.channel] += *d as f32;
             }
             problem.constrain(&current, &mut trial);
@@ -720,10 +867,11 @@ mod tests {
     fn channel_axes_match_finite_differences() {
         let skeleton = stick_skeleton();
         let starts = skeleton.bone_channel_starts();
+        let frames = Frames::of(&skeleton, &[]);
         let channels: Vec<f32> = (0..skeleton.channel_count())
             .map(|i| ((i * 37 % 11) as f32 - 5.0) * 0.09)
             .collect();
-        let kin = kinematics(&skeleton, &starts, &[], &channels);
+        let kin = kinematics(&skeleton, &frames, &starts, &[], &channels);
         let posed = skeleton.pose(&channels);
         for (a, b) in kin.end.iter().zip(&posed.bone_end) {
             assert!(a.abs_diff_eq(*b, 1e-5), "{a} {b}");
@@ -740,8 +888,8 @@ mod tests {
                 plus[ch] += h;
                 let mut minus = channels.clone();
                 minus[ch] -= h;
-                let p = kinematics(&skeleton, &starts, &[], &plus);
-                let m = kinematics(&skeleton, &starts, &[], &minus);
+                let p = kinematics(&skeleton, &frames, &starts, &[], &plus);
+                let m = kinematics(&skeleton, &frames, &starts, &[], &minus);
                 // Every bone below (and this one's end) moves by ω × (x − start).
                 for (e, end) in kin.end.iter().enumerate() {
                     let numeric = (p.end[e] - m.end[e]) / (2.0 * h);
@@ -773,14 +921,123 @@ mod tests {
         }
     }
 
+    /// The joints' paths as bits are `Skeleton::joint_path`, joint by joint.
+    #[test]
+    fn joint_paths_are_the_skeletons_own() {
+        let skeleton = stick_skeleton();
+        let paths = joint_paths(&skeleton);
+        for j in 0..JOINT_COUNT {
+            let on: Vec<bool> = paths.iter().map(|bits| (bits >> j) & 1 == 1).collect();
+            assert_eq!(on, skeleton.joint_path(j), "joint {j}");
+        }
+        assert!(paths.iter().any(|&bits| bits.count_ones() > 1));
+    }
+
+    /// Each row's first nonzero column, read off a matrix.
+    fn first_nonzeros(h: &[f64], m: usize) -> Vec<usize> {
+        (0..m)
+            .map(|i| (0..i).find(|&j| h[i * m + j] != 0.0).unwrap_or(i))
+            .collect()
+    }
+
     #[test]
     fn the_damped_step_solves_a_small_system() {
         let h = [4.0, 1.0, 1.0, 3.0];
         let g = [1.0, 2.0];
-        let x = damped_step(&h, &g, 0.0).unwrap();
+        let x = StepSolver::new(vec![0, 0])
+            .solve(&h, &g, 0.0)
+            .unwrap()
+            .to_vec();
         // H x = -g.
         assert!((4.0 * x[0] + x[1] + 1.0).abs() < 1e-12);
         assert!((x[0] + 3.0 * x[1] + 2.0).abs() < 1e-12);
-        assert!(damped_step(&[-1.0], &[1.0], 0.0).is_none());
+        assert!(
+            StepSolver::new(vec![0])
+                .solve(&[-1.0], &[1.0], 0.0)
+                .is_none()
+        );
+        assert!(
+            StepSolver::new(vec![0])
+                .solve(&[f64::NAN], &[1.0], 0.0)
+                .is_none()
+        );
+        assert!(StepSolver::new(vec![0]).solve(&h, &g, 0.0).is_none());
+    }
+
+    /// The envelope factorisation solves tree-shaped systems (as the skeleton couples its
+    /// unknowns), with the damping added, in any order of the unknowns: children first, as
+    /// the solver lists them, parents first, and mixed.
+    #[test]
+    fn the_sparse_step_solves_tree_shaped_systems_in_any_order() {
+        // Unknown 0 and 1 are a root and a spine, 2–3 and 4–5 two limbs on the spine, 6 a limb
+        // on the root; every coupling that a path from the root allows is filled.
+        let parent = [None, Some(0), Some(1), Some(2), Some(1), Some(4), Some(0)];
+        let m = parent.len();
+        let ancestors = |mut u: usize| {
+            let mut on = vec![false; m];
+            loop {
+                on[u] = true;
+                match parent[u] {
+                    Some(p) => u = p,
+                    None => return on,
+                }
+            }
+        };
+        let mut rng = crate::synthetic::SplitMix64::new(5);
+        let mut h = vec![0.0f64; m * m];
+        for a in 0..m {
+            for b in 0..a {
+                if ancestors(a)[b] {
+                    let v = f64::from(rng.range(-0.5, 0.5));
+                    h[a * m + b] = v;
+                    h[b * m + a] = v;
+                }
+            }
+            h[a * m + a] = 2.0 + f64::from(rng.next_f32());
+        }
+        let g: Vec<f64> = (0..m).map(|_| f64::from(rng.range(-0.5, 0.5))).collect();
+        let damping = 0.25;
+        let orders: [Vec<usize>; 3] = [
+            (0..m).rev().collect(),
+            (0..m).collect(),
+            vec![3, 0, 5, 1, 6, 2, 4],
+        ];
+        for order in orders {
+            // Unknown `order[p]` at place `p`.
+            let hp: Vec<f64> = (0..m * m)
+                .map(|k| h[order[k / m] * m + order[k % m]])
+                .collect();
+            let gp: Vec<f64> = order.iter().map(|&a| g[a]).collect();
+            let x = StepSolver::new(first_nonzeros(&hp, m))
+                .solve(&hp, &gp, damping)
+                .unwrap()
+                .to_vec();
+            for p in 0..m {
+                let lhs: f64 = (0..m)
+                    .map(|q| {
+                        let damped = if p == q {
+                            damping * (hp[p * m + p] + 1e-9)
+                        } else {
+                            0.0
+                        };
+                        (hp[p * m + q] + damped) * x[q]
+                    })
+                    .sum();
+                assert!(
+                    (lhs + gp[p]).abs() < 1e-12,
+                    "order {order:?} row {p}: {lhs}"
+                );
+            }
+            // A row's envelope that starts too late leaves out a coupling: the step is wrong.
+            let mut short = first_nonzeros(&hp, m);
+            if let Some(p) = (0..m).find(|&p| short[p] < p) {
+                short[p] += 1;
+                let y = StepSolver::new(short)
+                    .solve(&hp, &gp, damping)
+                    .unwrap()
+                    .to_vec();
+                assert!(x.iter().zip(&y).any(|(a, b)| (a - b).abs() > 1e-9));
+            }
+        }
     }
 }
