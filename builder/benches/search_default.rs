@@ -8,7 +8,9 @@
 //! (`search_and_rerank`: bit search, affine pool, view fits, diversity) for the evaluation's
 //! simulated artist's sketches (random camera, bones changed by up to 15 %, 5 % jitter).
 //! Group `default_db_refine`: the same query alone, and followed by the refinement of its
-//! first ten results (`kamae_core::refine::refine_hits`), side by side on the same sketches.
+//! first ten results (`kamae_core::refine::refine_hits`), side by side on the same sketches;
+//! the two interleaved sketch by sketch (the share is printed); and one refinement at a time
+//! on one thread (`refine_hit`).
 //!
 //! `cargo bench -p kamae-builder --bench search_default`
 
@@ -21,6 +23,7 @@ use kamae_core::search::Threads;
 use kamae_core::{Database, Joint, QueryOptions, SearchOptions};
 use std::hint::black_box;
 use std::path::PathBuf;
+use std::time::{Duration, Instant};
 
 fn database() -> Option<Database> {
     let path = std::env::var_os("KAMAE_DB")
@@ -163,7 +166,7 @@ fn rerank_bench(c: &mut Criterion, db: &Database) {
 /// The product's query alone against the query plus the refinement of its first ten results.
 fn refine_bench(c: &mut Criterion, db: &Database) {
     use kamae_core::fit::{RerankOptions, search_and_rerank};
-    use kamae_core::refine::{REFINED_RESULT_COUNT, RefineOptions, refine_hits};
+    use kamae_core::refine::{REFINED_RESULT_COUNT, RefineOptions, refine_hit, refine_hits};
     use kamae_core::synthetic::SplitMix64;
     let sketches = simulated_sketches(db, 10, &mut SplitMix64::new(11));
     let options = RerankOptions::default();
@@ -188,7 +191,61 @@ fn refine_bench(c: &mut Criterion, db: &Database) {
             })
         });
     }
+    // The same two, interleaved sketch by sketch: the machine's speed can drift between the
+    // two functions above by more than the refinement costs. Criterion times the refinement;
+    // the query beside it is summed, and the share printed.
+    let mut i = 0;
+    let (mut query_total, mut refine_total) = (Duration::ZERO, Duration::ZERO);
+    group.bench_function("joints-10/refine10-interleaved", |b| {
+        b.iter_custom(|iters| {
+            let mut refining = Duration::ZERO;
+            for _ in 0..iters {
+                let sketch = &sketches[i % sketches.len()];
+                i += 1;
+                let start = Instant::now();
+                let (_, hits) =
+                    search_and_rerank(db, sketch, &QueryOptions::default(), &options, false);
+                let searched = Instant::now();
+                let refined = refine_hits(db, &hits, sketch, &refine, REFINED_RESULT_COUNT);
+                let done = Instant::now();
+                black_box((hits, refined));
+                query_total += searched - start;
+                refining += done - searched;
+            }
+            refine_total += refining;
+            refining
+        })
+    });
+    // One refinement at a time on this thread: the solver's own cost, without the cores'
+    // sharing or the query's.
+    let work: Vec<(kamae_core::fit::FittedHit, &kamae_core::Sketch)> = sketches
+        .iter()
+        .flat_map(|sketch| {
+            let (_, hits) =
+                search_and_rerank(db, sketch, &QueryOptions::default(), &options, false);
+            hits.into_iter()
+                .take(REFINED_RESULT_COUNT)
+                .map(move |hit| (hit, sketch))
+        })
+        .collect();
+    let mut w = 0;
+    group.bench_function("joints-10/refine-one", |b| {
+        b.iter(|| {
+            let (hit, sketch) = &work[w % work.len()];
+            w += 1;
+            black_box(refine_hit(db, hit, sketch, &refine))
+        })
+    });
     group.finish();
+    if !query_total.is_zero() {
+        eprintln!(
+            "default_db_refine: interleaved over {i} sketches, refining ten added {:.1}% to the \
+             query ({:.0} µs against {:.0} µs a query)",
+            100.0 * refine_total.as_secs_f64() / query_total.as_secs_f64(),
+            refine_total.as_secs_f64() * 1e6 / i as f64,
+            query_total.as_secs_f64() * 1e6 / i as f64,
+        );
+    }
 }
 
 criterion_group!(benches, bench);
