@@ -933,6 +933,58 @@ mod tests {
         assert!(paths.iter().any(|&bits| bits.count_ones() > 1));
     }
 
+    /// On a real problem (a stored pose against a sketch of it bent), the normal equations
+    /// have no nonzero before the rows' envelopes, and the envelope solve is the dense one.
+    #[test]
+    fn the_envelopes_hold_every_coupling_of_a_real_problem() {
+        let db = crate::synthetic::random_database(50, 3);
+        let id = 7;
+        let skeleton = db.skeleton_of(id).unwrap();
+        let channels = db.channels(id).unwrap();
+        let ranges = db.bone_ranges(id).unwrap();
+        let yaw = db.pose(id).unwrap().yaw;
+        let pose = CapturedPose {
+            skeleton,
+            channels: &channels,
+            yaw,
+            ranges: &ranges,
+        };
+        let view = View::new(40.0, 15.0);
+        let mut bent = channels.clone();
+        for v in bent.iter_mut().skip(6).step_by(3) {
+            *v += 0.2;
+        }
+        let joints = normalised_joints(skeleton, &skeleton.pose(&bent), yaw);
+        let camera = view.camera();
+        let sketch: Sketch = joints.map(|j| Some(camera.project(j) * 240.0));
+        let options = RefineOptions::default();
+        let (problem, captured) = Problem::new(&pose, view, &sketch, &options).unwrap();
+        let state = problem.evaluate_kinematics(captured, &channels).unwrap();
+        let mut normal = NormalEquations::default();
+        problem.normal_equations(&channels, &state, &mut normal);
+        let m = problem.unknowns.len();
+        let first = problem.first_coupled();
+        assert!(first.iter().enumerate().any(|(i, &f)| f > 0 && f < i));
+        for (i, &f) in first.iter().enumerate() {
+            for j in 0..f {
+                assert_eq!(normal.h[i * m + j], 0.0, "row {i} column {j}");
+            }
+        }
+        let sparse = StepSolver::new(first)
+            .solve(&normal.h, &normal.g, 1e-3)
+            .unwrap()
+            .to_vec();
+        let dense = StepSolver::new(vec![0; m])
+            .solve(&normal.h, &normal.g, 1e-3)
+            .unwrap()
+            .to_vec();
+        let scale = dense.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        assert!(scale > 0.0);
+        for (a, b) in sparse.iter().zip(&dense) {
+            assert!((a - b).abs() <= 1e-9 * scale, "{a} against {b}");
+        }
+    }
+
     /// Each row's first nonzero column, read off a matrix.
     fn first_nonzeros(h: &[f64], m: usize) -> Vec<usize> {
         (0..m)
