@@ -8,7 +8,7 @@ use crate::query::{Sketch, sketch_scale};
 use crate::ranges::Range;
 use crate::skeleton::{Axis, JointSite, Skeleton, normalised_joints, unturn};
 use crate::view::{Camera, View};
-use glam::{Mat3, Quat, Vec2, Vec3};
+use glam::{DVec3, Mat3, Quat, Vec2, Vec3};
 
 /// Tries of a larger damping before an iteration gives up.
 const MAX_DAMPING_TRIES: u32 = 8;
@@ -294,7 +294,7 @@ struct Problem<'a> {
 struct NormalEquations {
     h: Vec<f64>,
     g: Vec<f64>,
-    rows: Vec<Vec3>,
+    rows: Vec<DVec3>,
 }
 
 /// The state at one set of channel values.
@@ -541,19 +541,18 @@ impl<'a> Problem<'a> {
                     None => (kin.root_axes[unknown.slot], kin.root),
                     Some(b) => (kin.axes[b][unknown.slot], kin.start[b]),
                 };
-                to_rows * axis.cross(site - pivot)
+                (to_rows * axis.cross(site - pivot)).as_dvec3()
             }));
             let r = at.residuals[k];
             let residual = Vec3::new(r.x, r.y, at.depth_residuals[k]).as_dvec3();
             for (i, (&a, ja)) in list.iter().zip(rows.iter()).enumerate() {
-                let ja = ja.as_dvec3();
                 g[a] += ja.dot(residual) * inv_n;
                 let Some(h_row) = h.get_mut(a * m..(a + 1) * m) else {
                     continue;
                 };
                 for (&b, jb) in list[i..].iter().zip(&rows[i..]) {
                     if let Some(v) = h_row.get_mut(b) {
-                        *v += ja.dot(jb.as_dvec3()) * inv_n;
+                        *v += ja.dot(*jb) * inv_n;
                     }
                 }
             }
