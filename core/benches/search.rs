@@ -8,6 +8,8 @@
 //!   bandwidth that bounds the 10,000,000 case (compare its bytes/s with 12 bytes per feature).
 //! * `kernels`: every scoring kernel this CPU can run, through the whole search (the benchmark
 //!   that justifies `kernels.rs`'s `unsafe`), in cache and out of it.
+//! * `scores`: every scoring kernel alone ([`Kernel::score`], no selection of the best), in
+//!   cache (16,384 features) and out of it (1,200,000): what the kernel itself costs.
 //! * `threads`: one against two threads at several sizes (picks `PARALLEL_MIN_FEATURES`).
 //! * `histogram`: the cost of counting the score histogram.
 //! * `affine`: the affine candidate pool of the re-ranking on every kernel this CPU can run
@@ -145,6 +147,28 @@ fn kernels(c: &mut Criterion) {
     }
 }
 
+fn scores(c: &mut Criterion) {
+    use kamae_core::kernels::KernelQuery;
+    let [(_, full), _] = queries();
+    let query = KernelQuery::new(full.code, full.mask);
+    for n in [16_384, DEFAULT_DB] {
+        let mut rng = SplitMix64::new(3);
+        let lo: Vec<u64> = (0..n).map(|_| rng.next_u64()).collect();
+        let hi: Vec<u32> = (0..n)
+            .map(|_| rng.next_u64() as u32 & kamae_core::feature::HI_MASK)
+            .collect();
+        let mut out = vec![0u8; n];
+        let mut group = c.benchmark_group("scores");
+        group.throughput(Throughput::Elements(n as u64));
+        for kernel in Kernel::available() {
+            group.bench_function(BenchmarkId::new(kernel.name(), n), |b| {
+                b.iter(|| kernel.score(black_box(&lo), black_box(&hi), query, &mut out))
+            });
+        }
+        group.finish();
+    }
+}
+
 fn threads(c: &mut Criterion) {
     let [(_, full), _] = queries();
     let mut group = c.benchmark_group("threads");
@@ -259,6 +283,6 @@ criterion_group! {
     config = Criterion::default()
         .warm_up_time(Duration::from_secs(1))
         .measurement_time(Duration::from_secs(3));
-    targets = search, bandwidth, kernels, threads, histogram, affine, derive, whiten
+    targets = search, bandwidth, kernels, scores, threads, histogram, affine, derive, whiten
 }
 criterion_main!(benches);
