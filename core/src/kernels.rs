@@ -9,8 +9,8 @@
 //!
 //! Four variants are the same loop, which the compiler vectorises for the features it may use:
 //! with AVX-512 VPOPCNTDQ it scores 32 features per iteration with vector popcounts. Without
-//! VPOPCNTDQ the compiler's AVX2 code measured slower than scalar POPCNT, so two more are written
-//! by hand with the nibble lookup of Muła, Kurz and Lemire ("Faster Population Counts Using AVX2
+//! VPOPCNTDQ the compiler's AVX2 code measured slower than scalar POPCNT on Skylake-SP (and
+//! faster on AMD Zen 3), so two more are written by hand with the nibble lookup of Muła, Kurz and Lemire ("Faster Population Counts Using AVX2
 //! Instructions"): `vpshufb` counts the bits of each byte, `vpsadbw` sums a feature's low eight
 //! bytes and `vpmaddubsw`/`vpmaddwd` its high four; once with AVX2 ([`Kernel::Avx2Nibble`]) and
 //! once with AVX-512 BW's 64-byte `vpshufb` ([`Kernel::Avx512Nibble`]). A query whose mask has no
@@ -49,7 +49,8 @@ pub enum Kernel {
     /// x86-64 with the POPCNT instruction.
     Popcnt,
     /// x86-64 with AVX2: the portable loop as the compiler vectorises it (kept to compare
-    /// with; it measured slower than [`Kernel::Popcnt`]).
+    /// with; it measured slower than [`Kernel::Popcnt`] on Skylake-SP, faster on Zen 3, and
+    /// slower than [`Kernel::Avx2Nibble`] wherever both were measured: Ice Lake and Zen 3).
     Avx2,
     /// x86-64 with AVX2, written by hand: per-byte popcounts by nibble lookup (`vpshufb`),
     /// summed per feature with `vpsadbw` (Muła, Kurz and Lemire, "Faster Population Counts
