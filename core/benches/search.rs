@@ -9,7 +9,7 @@
 //! * `kernels`: every scoring kernel this CPU can run, through the whole search (the benchmark
 //!   that justifies `kernels.rs`'s `unsafe`), in cache and out of it.
 //! * `scores`: every scoring kernel alone ([`Kernel::score`], no selection of the best), in
-//!   cache (16,384 features) and out of it (1,200,000): what the kernel itself costs.
+//!   L2 (16,384 features) and past it (1,200,000: 14 MB): what the kernel itself costs.
 //! * `threads`: one against two threads at several sizes (picks `PARALLEL_MIN_FEATURES`).
 //! * `histogram`: the cost of counting the score histogram.
 //! * `affine`: the affine candidate pool of the re-ranking on every kernel this CPU can run
