@@ -54,7 +54,7 @@ pub enum Kernel {
     Avx2,
     /// x86-64 with AVX2, written by hand: per-byte popcounts by nibble lookup (`vpshufb`),
     /// summed per feature with `vpsadbw` (Muła, Kurz and Lemire, "Faster Population Counts
-    /// Using AVX2 Instructions"), eight features an iteration.
+    /// Using AVX2 Instructions"), 32 features an iteration.
     Avx2Nibble,
     /// x86-64 with AVX-512 BW: the nibble lookup with 64-byte `vpshufb`, sixteen features an
     /// iteration; for AVX-512 CPUs without VPOPCNTDQ (Skylake-SP, Cascade Lake).
@@ -145,14 +145,16 @@ fn score_tail(lo: &[u64], hi: &[u32], q: KernelQuery, out: &mut [u8]) {
     score_body(lo, hi, q, out);
 }
 
-/// Hand-written AVX2 nibble-lookup kernel ([`Kernel::Avx2Nibble`]), eight features an
-/// iteration: the low words' per-byte counts summed per feature by `vpsadbw`, the high
-/// words' by `vpmaddubsw` and `vpmaddwd`.
+/// Hand-written AVX2 nibble-lookup kernel ([`Kernel::Avx2Nibble`]), 32 features an
+/// iteration: the low words' per-byte counts summed per feature by `vpsadbw`, the high words'
+/// by `vpmaddubsw` and `vpmaddwd`. The counts are put in order once per 32 features, by packs
+/// and 16-bit unpacks within the 128-bit halves; putting them in order every eight features
+/// with cross-lane permutes measured 5 to 13 % slower on Zen 3 (BENCHMARKS.md).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn score_avx2_nibble(lo: &[u64], hi: &[u32], q: KernelQuery, out: &mut [u8]) {
     use std::arch::x86_64::*;
-    const STEP: usize = 8;
+    const STEP: usize = 32;
     let n = out.len().min(lo.len()).min(hi.len());
     let (lo, hi, out) = (&lo[..n], &hi[..n], &mut out[..n]);
     let lookup = _mm256_setr_epi8(
@@ -160,7 +162,6 @@ fn score_avx2_nibble(lo: &[u64], hi: &[u32], q: KernelQuery, out: &mut [u8]) {
         3, 4,
     );
     let nibble = _mm256_set1_epi8(0x0f);
-    // Per-byte popcounts of a vector.
     let byte_counts = |v: __m256i| {
         let low = _mm256_and_si256(v, nibble);
         let high = _mm256_and_si256(_mm256_srli_epi16(v, 4), nibble);
@@ -176,16 +177,6 @@ fn score_avx2_nibble(lo: &[u64], hi: &[u32], q: KernelQuery, out: &mut [u8]) {
     let zero = _mm256_setzero_si256();
     let ones8 = _mm256_set1_epi8(1);
     let ones16 = _mm256_set1_epi16(1);
-    // `or(c0, c1 << 32)` holds features 0,4,1,5 | 2,6,3,7 as 32-bit lanes; this puts them in
-    // order.
-    let in_order = _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7);
-    // Byte 0 of each 32-bit lane to the low 4 bytes of each 128-bit half, then both halves'
-    // 4 bytes to the low 8 bytes.
-    let first_bytes = _mm256_setr_epi8(
-        0, 4, 8, 12, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, 0, 4, 8, 12, -1, -1, -1, -1,
-        -1, -1, -1, -1, -1, -1, -1, -1,
-    );
-    let gather = _mm256_setr_epi32(0, 4, 1, 1, 1, 1, 1, 1);
     let with_hi = q.mask_hi != 0;
     let mut chunks = out.chunks_exact_mut(STEP);
     let mut i = 0;
@@ -193,36 +184,61 @@ fn score_avx2_nibble(lo: &[u64], hi: &[u32], q: KernelQuery, out: &mut [u8]) {
         let (Some(l), Some(h)) = (lo.get(i..i + STEP), hi.get(i..i + STEP)) else {
             break;
         };
-        // SAFETY: `l` holds 8 u64 (64 bytes) and `h` 8 u32 (32 bytes): each unaligned load
-        // reads within its slice.
-        let (l0, l1, hv) = unsafe {
-            (
-                _mm256_loadu_si256(l.as_ptr().cast::<__m256i>()),
-                _mm256_loadu_si256(l.as_ptr().add(4).cast::<__m256i>()),
-                _mm256_loadu_si256(h.as_ptr().cast::<__m256i>()),
-            )
-        };
-        let agree = |v: __m256i| _mm256_and_si256(_mm256_xor_si256(v, negated_lo), mask_lo);
-        let c0 = _mm256_sad_epu8(byte_counts(agree(l0)), zero);
-        let c1 = _mm256_sad_epu8(byte_counts(agree(l1)), zero);
-        let mut counts =
-            _mm256_permutevar8x32_epi32(_mm256_or_si256(c0, _mm256_slli_epi64(c1, 32)), in_order);
-        if with_hi {
+        // The counts of features 8g..8g+8 as 32-bit lanes, in the order 0,1,4,5 | 2,3,6,7.
+        let group = |g: usize| {
+            // SAFETY: `l` holds 32 u64 and `h` 32 u32; for g < 4 each load of 32 bytes starts
+            // at most at u64 28 or u32 24 and so reads within its slice.
+            let (l0, l1, hv) = unsafe {
+                (
+                    _mm256_loadu_si256(l.as_ptr().add(8 * g).cast::<__m256i>()),
+                    _mm256_loadu_si256(l.as_ptr().add(8 * g + 4).cast::<__m256i>()),
+                    _mm256_loadu_si256(h.as_ptr().add(8 * g).cast::<__m256i>()),
+                )
+            };
+            let agree = |v: __m256i| _mm256_and_si256(_mm256_xor_si256(v, negated_lo), mask_lo);
+            // Each sum is a 64-bit lane under 65, so as 32-bit lanes the pack keeps features
+            // 0,1 (of `l0`) and 4,5 (of `l1`) in the low half, 2,3 and 6,7 in the high half.
+            let counts = _mm256_packus_epi32(
+                _mm256_sad_epu8(byte_counts(agree(l0)), zero),
+                _mm256_sad_epu8(byte_counts(agree(l1)), zero),
+            );
+            if !with_hi {
+                return counts;
+            }
+            // The high words' pairs of features to the same order: 0,1 4,5 | 2,3 6,7.
+            let hv = _mm256_permute4x64_epi64::<0b11_01_10_00>(hv);
             let agree_hi = _mm256_and_si256(_mm256_xor_si256(hv, negated_hi), mask_hi);
             let pairs = _mm256_maddubs_epi16(byte_counts(agree_hi), ones8);
-            counts = _mm256_add_epi32(counts, _mm256_madd_epi16(pairs, ones16));
+            _mm256_add_epi32(counts, _mm256_madd_epi16(pairs, ones16))
+        };
+        let (g0, g1, g2, g3) = (group(0), group(1), group(2), group(3));
+        // Bytes: the low half holds features 0,1 4,5 8,9 ... 28,29, the high half 2,3 6,7 ...
+        // 30,31: pairs that the 16-bit unpacks interleave into order.
+        let bytes = _mm256_packus_epi16(_mm256_packus_epi32(g0, g1), _mm256_packus_epi32(g2, g3));
+        let (low, high) = (
+            _mm256_castsi256_si128(bytes),
+            _mm256_extracti128_si256::<1>(bytes),
+        );
+        let (first, second) = chunk.split_at_mut(16);
+        // SAFETY: `chunk` is 32 bytes: each unaligned 16-byte store writes within its half.
+        unsafe {
+            _mm_storeu_si128(
+                first.as_mut_ptr().cast::<__m128i>(),
+                _mm_unpacklo_epi16(low, high),
+            );
+            _mm_storeu_si128(
+                second.as_mut_ptr().cast::<__m128i>(),
+                _mm_unpackhi_epi16(low, high),
+            );
         }
-        let bytes = _mm256_permutevar8x32_epi32(_mm256_shuffle_epi8(counts, first_bytes), gather);
-        let packed = _mm_cvtsi128_si64(_mm256_castsi256_si128(bytes)) as u64;
-        chunk.copy_from_slice(&packed.to_le_bytes());
         i += STEP;
     }
     score_tail(&lo[i..], &hi[i..], q, chunks.into_remainder());
 }
 
 /// Hand-written AVX-512 BW nibble-lookup kernel ([`Kernel::Avx512Nibble`]), sixteen features
-/// an iteration; the same steps as [`score_avx2_nibble`] at twice the width, and the sixteen
-/// counts narrowed to bytes by `vpmovdb`.
+/// an iteration; the counting steps of [`score_avx2_nibble`] at twice the width, and the
+/// sixteen counts put in order by one permute and narrowed to bytes by `vpmovdb`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,avx512f,avx512bw")]
 fn score_avx512_nibble(lo: &[u64], hi: &[u32], q: KernelQuery, out: &mut [u8]) {
