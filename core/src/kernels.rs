@@ -10,12 +10,13 @@
 //! Four variants are the same loop, which the compiler vectorises for the features it may use:
 //! with AVX-512 VPOPCNTDQ it scores 32 features per iteration with vector popcounts. Without
 //! VPOPCNTDQ the compiler's AVX2 code measured slower than scalar POPCNT on Skylake-SP (and
-//! faster on AMD Zen 3), so two more are written by hand with the nibble lookup of Muła, Kurz and Lemire ("Faster Population Counts Using AVX2
-//! Instructions"): `vpshufb` counts the bits of each byte, `vpsadbw` sums a feature's low eight
-//! bytes and `vpmaddubsw`/`vpmaddwd` its high four; once with AVX2 ([`Kernel::Avx2Nibble`]) and
-//! once with AVX-512 BW's 64-byte `vpshufb` ([`Kernel::Avx512Nibble`]). A query whose mask has no
-//! bit in the high word (every sketch of at most the first six joints in the app's input order:
-//! neck, pelvis and both arms) skips the high words entirely, a third less memory to read.
+//! faster on AMD Zen 3), so two more are written by hand with the nibble lookup of Muła, Kurz
+//! and Lemire ("Faster Population Counts Using AVX2 Instructions"): `vpshufb` counts the bits of
+//! each byte, `vpsadbw` sums a feature's low eight bytes and `vpmaddubsw`/`vpmaddwd` its high
+//! four; once with AVX2 ([`Kernel::Avx2Nibble`]) and once with AVX-512 BW's 64-byte `vpshufb`
+//! ([`Kernel::Avx512Nibble`]). A query whose mask has no bit in the high word (every sketch of at
+//! most the first six joints in the app's input order: neck, pelvis and both arms) skips the high
+//! words entirely, a third less memory to read.
 //!
 //! The affine residual loop ([`AffineKernel`]) is chosen apart: it needs only AVX2 or AVX-512 F
 //! for its width, whatever popcount instructions the CPU has. So is the derivation of the
@@ -162,6 +163,7 @@ fn score_avx2_nibble(lo: &[u64], hi: &[u32], q: KernelQuery, out: &mut [u8]) {
         3, 4,
     );
     let nibble = _mm256_set1_epi8(0x0f);
+    // Per-byte popcounts of a vector.
     let byte_counts = |v: __m256i| {
         let low = _mm256_and_si256(v, nibble);
         let high = _mm256_and_si256(_mm256_srli_epi16(v, 4), nibble);
