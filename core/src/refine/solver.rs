@@ -691,25 +691,37 @@ impl StepSolver {
         if h.len() != m * m || g.len() != m {
             return None;
         }
-        // L·Lᵀ, row by row; a row's entries before its first nonzero are zero in L as well.
+        // The damped lower envelope of H. A row's entries before its first nonzero are zero in
+        // L as well.
         for i in 0..m {
-            let (done, rest) = self.factor.split_at_mut(i * m);
-            let row = &mut rest[..m];
             let fi = self.first[i];
+            let row = &mut self.factor[i * m..(i + 1) * m];
             row[fi..=i].copy_from_slice(&h[i * m + fi..=i * m + i]);
             row[i] += damping * (h[i * m + i] + 1e-9);
-            for j in fi..i {
-                let from = fi.max(self.first[j]);
-                let above = &done[j * m..(j + 1) * m];
-                let v = row[j] - dot(&row[from..j], &above[from..j]);
-                row[j] = v * self.inverse_diagonal[j];
-            }
-            let d = row[i] - dot(&row[fi..i], &row[fi..i]);
+        }
+        // L·Lᵀ, column by column: the entries of one column are independent of each other, so
+        // their sums overlap, where along a row each entry waits on the one before it. Every
+        // entry is the same sum, in the same order, as row by row.
+        for j in 0..m {
+            let fj = self.first[j];
+            let (done, rest) = self.factor.split_at_mut((j + 1) * m);
+            let row_j = &mut done[j * m..];
+            let d = row_j[j] - dot(&row_j[fj..j], &row_j[fj..j]);
             if !(d > 0.0 && d.is_finite()) {
                 return None;
             }
-            row[i] = d.sqrt();
-            self.inverse_diagonal[i] = 1.0 / row[i];
+            row_j[j] = d.sqrt();
+            let inverse = 1.0 / row_j[j];
+            self.inverse_diagonal[j] = inverse;
+            let row_j = &done[j * m..];
+            for (below, row) in rest.chunks_exact_mut(m).enumerate() {
+                let fi = self.first[j + 1 + below];
+                if fi > j {
+                    continue;
+                }
+                let from = fi.max(fj);
+                row[j] = (row[j] - dot(&row[from..j], &row_j[from..j])) * inverse;
+            }
         }
         // L·y = −g, then Lᵀ·x = y, both in place.
         for i in 0..m {
