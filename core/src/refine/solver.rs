@@ -103,17 +103,105 @@ struct Kinematics {
     axes: Vec<[Vec3; 3]>,
 }
 
-/// `C · M · C⁻¹` of rotations `angles` about `axes` (first applied first) in the frame `c`, and
-/// each rotation's axis in the parent's frame: `C · R_n ⋯ R_{j+1} · e_j` for rotation `j`.
-fn rotation_with_axes(c: Mat3, axes: &[Axis], angles: &[f32]) -> (Mat3, [Vec3; 3]) {
-    let mut world_axes = [Vec3::ZERO; 3];
-    let mut after = Mat3::IDENTITY;
-    for j in (0..axes.len().min(3)).rev() {
-        world_axes[j] = c * (after * axes[j].unit());
-        after *= axes[j].rotation(angles[j]);
+/// A bone's (or the root's) rotation `C · M · C⁻¹` in its parent's frame, with each rotational
+/// channel's axis there: `C · R_n ⋯ R_{j+1} · e_j` for rotation `j` (first applied first).
+#[derive(Clone, Copy, Debug)]
+struct LocalRotation {
+    matrix: Mat3,
+    axes: [Vec3; 3],
+}
+
+impl LocalRotation {
+    const IDENTITY: LocalRotation = LocalRotation {
+        matrix: Mat3::IDENTITY,
+        axes: [Vec3::ZERO; 3],
+    };
+
+    /// The rotation of `angles` about `axes` in the frame `c`. `M` is built as
+    /// [`Bone::local_rotation_in`](crate::skeleton::Bone::local_rotation_in) builds it, product
+    /// by product, so that the ranges (measured with that one) judge the same matrix.
+    fn of(c: Mat3, axes: &[Axis], angles: &[f32]) -> LocalRotation {
+        let n = axes.len().min(angles.len()).min(3);
+        let mut rotations = [Mat3::IDENTITY; 3];
+        let mut m = Mat3::IDENTITY;
+        for j in 0..n {
+            rotations[j] = axes[j].rotation(angles[j]);
+            m = rotations[j] * m;
+        }
+        let mut world_axes = [Vec3::ZERO; 3];
+        for j in 0..n {
+            let mut axis = axes[j].unit();
+            for rotation in &rotations[j + 1..n] {
+                axis = *rotation * axis;
+            }
+            world_axes[j] = c * axis;
+        }
+        LocalRotation {
+            matrix: c * m * c.transpose(),
+            axes: world_axes,
+        }
     }
-    // `after` is now R_n ⋯ R_1 = M.
-    (c * after * c.transpose(), world_axes)
+}
+
+/// The local rotation of the root and of every bone at one set of channel values: what the
+/// kinematics composes. The solver keeps it beside the channels, so that a step computes only
+/// the rotations of the bones it moves ([`Problem::constrain`]), each once.
+#[derive(Clone, Debug)]
+struct LocalRotations {
+    root: LocalRotation,
+    /// By bone index; the identity for a bone no joint's path needs.
+    bones: Vec<LocalRotation>,
+}
+
+impl LocalRotations {
+    /// Every rotation at `channels`, of the bones `needed` says (all when it is empty).
+    fn of(
+        skeleton: &Skeleton,
+        frames: &Frames,
+        starts: &[usize],
+        needed: &[bool],
+        channels: &[f32],
+    ) -> LocalRotations {
+        LocalRotations {
+            root: root_local(skeleton, frames, channels),
+            bones: (0..skeleton.bones.len())
+                .map(|b| {
+                    if needed.get(b).copied().unwrap_or(true) {
+                        bone_local(skeleton, frames, starts, b, channels)
+                    } else {
+                        LocalRotation::IDENTITY
+                    }
+                })
+                .collect(),
+        }
+    }
+}
+
+/// Bone `b`'s local rotation at `channels`.
+fn bone_local(
+    skeleton: &Skeleton,
+    frames: &Frames,
+    starts: &[usize],
+    b: usize,
+    channels: &[f32],
+) -> LocalRotation {
+    let Some(bone) = skeleton.bones.get(b) else {
+        return LocalRotation::IDENTITY;
+    };
+    let values = starts
+        .get(b)
+        .and_then(|&s| channels.get(s..s + bone.dofs.len()))
+        .unwrap_or(&[]);
+    let (axes, angles, n) = rotations_of(bone.dofs.iter().copied(), values);
+    let c = frames.bones.get(b).copied().unwrap_or(Mat3::IDENTITY);
+    LocalRotation::of(c, &axes[..n], &angles[..n])
+}
+
+/// The root's local rotation at `channels`.
+fn root_local(skeleton: &Skeleton, frames: &Frames, channels: &[f32]) -> LocalRotation {
+    let values = channels.get(..skeleton.root.order.len()).unwrap_or(&[]);
+    let (axes, angles, n) = rotations_of(skeleton.root.order.iter().copied(), values);
+    LocalRotation::of(frames.root, &axes[..n], &angles[..n])
 }
 
 /// The constant axis frames `C` of a skeleton's root and bones. Each costs three sines and
@@ -165,21 +253,15 @@ fn rotations_of(
     (axes, angles, count)
 }
 
-/// The root's rotation `C · M · C⁻¹` from its channel values.
-fn root_rotation(skeleton: &Skeleton, frames: &Frames, channels: &[f32]) -> Mat3 {
-    let values = channels.get(..skeleton.root.order.len()).unwrap_or(&[]);
-    let (axes, angles, n) = rotations_of(skeleton.root.order.iter().copied(), values);
-    rotation_with_axes(frames.root, &axes[..n], &angles[..n]).0
-}
-
 /// Forward kinematics by [`Skeleton::pose`]'s convention, with the channels' world axes, of the
-/// bones `needed` says (all when it is empty; the others keep their start as their end).
+/// bones `needed` says (all when it is empty; the others keep their start as their end), from
+/// the local rotations at `channels` ([`LocalRotations::of`]).
 fn kinematics(
     skeleton: &Skeleton,
-    frames: &Frames,
     starts: &[usize],
     needed: &[bool],
     channels: &[f32],
+    locals: &LocalRotations,
 ) -> Kinematics {
     let root_values = channels.get(..skeleton.root.order.len()).unwrap_or(&[]);
     let mut translation = Vec3::ZERO;
@@ -191,13 +273,12 @@ fn kinematics(
             _ => {}
         }
     }
-    let (axes, angles, n) = rotations_of(skeleton.root.order.iter().copied(), root_values);
-    let (root_global, root_axes) = rotation_with_axes(frames.root, &axes[..n], &angles[..n]);
+    let root_global = locals.root.matrix;
     let root = skeleton.root.position + translation;
     let count = skeleton.bones.len();
     let mut kin = Kinematics {
         root,
-        root_axes,
+        root_axes: locals.root.axes,
         start: Vec::with_capacity(count),
         end: Vec::with_capacity(count),
         axes: Vec::with_capacity(count),
@@ -226,17 +307,15 @@ fn kinematics(
                 _ => {}
             }
         }
-        let (axes, angles, n) = rotations_of(bone.dofs.iter().copied(), values);
-        let c = frames.bones.get(i).copied().unwrap_or(Mat3::IDENTITY);
-        let (local, local_axes) = rotation_with_axes(c, &axes[..n], &angles[..n]);
+        let local = locals.bones.get(i).unwrap_or(&LocalRotation::IDENTITY);
         let (parent_global, start) = match bone.parent {
             Some(p) if (p as usize) < i => (global[p as usize], kin.end[p as usize]),
             _ => (root_global, root),
         };
-        let g = parent_global * local;
+        let g = parent_global * local.matrix;
         kin.end.push(start + g * (bone.direction * length + offset));
         kin.start.push(start);
-        kin.axes.push(local_axes.map(|a| parent_global * a));
+        kin.axes.push(local.axes.map(|a| parent_global * a));
         global.push(g);
     }
     kin
@@ -305,6 +384,7 @@ struct Evaluated {
     similarity: Similarity,
     cost: f32,
     kinematics: Kinematics,
+    locals: LocalRotations,
 }
 
 impl<'a> Problem<'a> {
@@ -313,7 +393,7 @@ impl<'a> Problem<'a> {
         view: View,
         sketch: &Sketch,
         options: &'a RefineOptions,
-    ) -> Option<(Problem<'a>, Kinematics)> {
+    ) -> Option<(Problem<'a>, LocalRotations)> {
         let skeleton = pose.skeleton;
         let targets = Targets::of(sketch)?;
         let starts = skeleton.bone_channel_starts();
@@ -389,7 +469,9 @@ impl<'a> Problem<'a> {
                 bone: None,
                 unknowns: first..unknowns.len(),
                 range: None,
-                captured_inverse: root_rotation(skeleton, &frames, pose.channels).transpose(),
+                captured_inverse: root_local(skeleton, &frames, pose.channels)
+                    .matrix
+                    .transpose(),
             });
         }
         // The root's orientation moves every target; a bone the targets below it.
@@ -416,15 +498,22 @@ impl<'a> Problem<'a> {
             target_unknowns,
             cos_max_change: options.max_change_deg.to_radians().cos(),
         };
-        let captured = kinematics(
+        let locals = LocalRotations::of(
             skeleton,
             &problem.frames,
             &problem.starts,
             &problem.needed,
             pose.channels,
         );
+        let captured = kinematics(
+            skeleton,
+            &problem.starts,
+            &problem.needed,
+            pose.channels,
+            &locals,
+        );
         problem.captured_depths = problem.depths(&captured);
-        Some((problem, captured))
+        Some((problem, locals))
     }
 
     /// For each unknown, the first unknown it is coupled with (itself at most): where its row
@@ -470,19 +559,15 @@ impl<'a> Problem<'a> {
                 .sum::<f32>()
     }
 
-    fn evaluate(&self, channels: &[f32]) -> Option<Evaluated> {
+    /// The state at `channels`, whose local rotations are `locals`.
+    fn evaluate(&self, channels: &[f32], locals: LocalRotations) -> Option<Evaluated> {
         let kinematics = kinematics(
             self.pose.skeleton,
-            &self.frames,
             &self.starts,
             &self.needed,
             channels,
+            &locals,
         );
-        self.evaluate_kinematics(kinematics, channels)
-    }
-
-    /// [`evaluate`](Self::evaluate) with the kinematics of `channels` already computed.
-    fn evaluate_kinematics(&self, kinematics: Kinematics, channels: &[f32]) -> Option<Evaluated> {
         let mut projected = [Vec2::ZERO; JOINT_COUNT];
         for &j in &self.targets.joints {
             let x = self.turn * (self.site(&kinematics, j) - kinematics.root);
@@ -506,6 +591,7 @@ impl<'a> Problem<'a> {
             similarity,
             cost,
             kinematics,
+            locals,
         })
     }
 
@@ -551,9 +637,7 @@ impl<'a> Problem<'a> {
                     continue;
                 };
                 for (&b, jb) in list[i..].iter().zip(&rows[i..]) {
-                    if let Some(v) = h_row.get_mut(b) {
-                        *v += ja.dot(*jb) * inv_n;
-                    }
+                    h_row[b] += ja.dot(*jb) * inv_n;
                 }
             }
         }
@@ -569,22 +653,25 @@ impl<'a> Problem<'a> {
     }
 
     /// The change of a group's rotation from its captured one, degrees.
-    fn change_deg(&self, group: &Group<'_>, channels: &[f32]) -> f32 {
-        rotation_angle_deg(group.captured_inverse * self.rotation_of(group, channels))
+    fn change_deg(&self, group: &Group<'_>, locals: &LocalRotations) -> f32 {
+        let rotation = match group.bone {
+            None => locals.root.matrix,
+            Some(b) => locals.bones.get(b).map_or(Mat3::IDENTITY, |l| l.matrix),
+        };
+        rotation_angle_deg(group.captured_inverse * rotation)
     }
 
     /// A group's rotation at `channels` (`C · M · C⁻¹` of its bone, or the root's).
     fn rotation_of(&self, group: &Group<'_>, channels: &[f32]) -> Mat3 {
+        self.local_of(group, channels).matrix
+    }
+
+    /// A group's local rotation at `channels`, with its channels' axes.
+    fn local_of(&self, group: &Group<'_>, channels: &[f32]) -> LocalRotation {
         let skeleton = self.pose.skeleton;
         match group.bone {
-            None => root_rotation(skeleton, &self.frames, channels),
-            Some(b) => {
-                let bone = &skeleton.bones[b];
-                bone.local_rotation_in(
-                    self.frames.bones[b],
-                    &channels[self.starts[b]..self.starts[b] + bone.dofs.len()],
-                )
-            }
+            None => root_local(skeleton, &self.frames, channels),
+            Some(b) => bone_local(skeleton, &self.frames, &self.starts, b, channels),
         }
     }
 
@@ -597,8 +684,9 @@ impl<'a> Problem<'a> {
     }
 
     /// Projects a step onto the ranges, group by group (see the module docs of
-    /// [`super`]): `previous` is the last accepted state, which lies inside them.
-    fn constrain(&self, previous: &[f32], next: &mut [f32]) {
+    /// [`super`]): `previous` is the last accepted state, which lies inside them. `locals`
+    /// holds the local rotations at `previous` and comes back with those at `next`.
+    fn constrain(&self, previous: &[f32], next: &mut [f32], locals: &mut LocalRotations) {
         let captured = self.pose.channels;
         for group in &self.groups {
             let channels = || {
@@ -611,8 +699,8 @@ impl<'a> Problem<'a> {
                     next[ch] = next[ch].clamp(*min, *max);
                 }
             }
-            let mut rotation = self.rotation_of(group, next);
-            if self.beyond_largest_change(group, rotation) {
+            let mut local = self.local_of(group, next);
+            if self.beyond_largest_change(group, local.matrix) {
                 let mut step = [(0usize, 0.0f32); 3];
                 let count = group.unknowns.len().min(3);
                 for (slot, ch) in step.iter_mut().zip(channels()) {
@@ -633,13 +721,23 @@ impl<'a> Problem<'a> {
                 for &(ch, d) in &step[..count] {
                     next[ch] = captured[ch] + inside * d;
                 }
-                rotation = self.rotation_of(group, next);
+                local = self.local_of(group, next);
             }
             if let (Some(range @ Range::Ball { .. }), Some(b)) = (group.range, group.bone)
-                && !range.allows_rotation(rotation, self.pose.skeleton.bones[b].direction)
+                && !range.allows_rotation(local.matrix, self.pose.skeleton.bones[b].direction)
             {
+                // Back to `previous`, whose rotation `locals` still holds.
                 for ch in channels() {
                     next[ch] = previous[ch];
+                }
+                continue;
+            }
+            match group.bone {
+                None => locals.root = local,
+                Some(b) => {
+                    if let Some(slot) = locals.bones.get_mut(b) {
+                        *slot = local;
+                    }
                 }
             }
         }
@@ -763,7 +861,7 @@ pub(super) fn solve(
         return None;
     }
     let mut current = pose.channels.to_vec();
-    let mut state = problem.evaluate_kinematics(captured, &current)?;
+    let mut state = problem.evaluate(&current, captured)?;
     let mut damping = INITIAL_DAMPING;
     let mut iterations = 0;
     let mut steps = StepSolver::new(problem.first_coupled());
@@ -781,8 +879,9 @@ pub(super) fn solve(
             for (u, d) in problem.unknowns.iter().zip(delta) {
                 trial[u.channel] += *d as f32;
             }
-            problem.constrain(&current, &mut trial);
-            if let Some(next) = problem.evaluate(&trial)
+            let mut locals = state.locals.clone();
+            problem.constrain(&current, &mut trial, &mut locals);
+            if let Some(next) = problem.evaluate(&trial, locals)
                 && next.cost < state.cost
             {
                 improvement = Some((state.cost - next.cost) / state.cost.max(f32::MIN_POSITIVE));
@@ -800,7 +899,7 @@ pub(super) fn solve(
     let changes: Vec<f32> = problem
         .groups
         .iter()
-        .map(|g| problem.change_deg(g, &current))
+        .map(|g| problem.change_deg(g, &state.locals))
         .collect();
     // The final state has every joint's path posed, and its fit to the sketch.
     let kin = &state.kinematics;
@@ -882,7 +981,11 @@ mod tests {
         let channels: Vec<f32> = (0..skeleton.channel_count())
             .map(|i| ((i * 37 % 11) as f32 - 5.0) * 0.09)
             .collect();
-        let kin = kinematics(&skeleton, &frames, &starts, &[], &channels);
+        let posed_at = |channels: &[f32]| {
+            let locals = LocalRotations::of(&skeleton, &frames, &starts, &[], channels);
+            kinematics(&skeleton, &starts, &[], channels, &locals)
+        };
+        let kin = posed_at(&channels);
         let posed = skeleton.pose(&channels);
         for (a, b) in kin.end.iter().zip(&posed.bone_end) {
             assert!(a.abs_diff_eq(*b, 1e-5), "{a} {b}");
@@ -899,8 +1002,8 @@ mod tests {
                 plus[ch] += h;
                 let mut minus = channels.clone();
                 minus[ch] -= h;
-                let p = kinematics(&skeleton, &frames, &starts, &[], &plus);
-                let m = kinematics(&skeleton, &frames, &starts, &[], &minus);
+                let p = posed_at(&plus);
+                let m = posed_at(&minus);
                 // Every bone below (and this one's end) moves by ω × (x − start).
                 for (e, end) in kin.end.iter().enumerate() {
                     let numeric = (p.end[e] - m.end[e]) / (2.0 * h);
@@ -930,6 +1033,27 @@ mod tests {
                 slot += 1;
             }
         }
+    }
+
+    /// Each bone's local rotation is the skeleton's own, bit for bit: the ranges were measured
+    /// with that one, and the solver judges its steps with this one.
+    #[test]
+    fn local_rotations_are_the_skeletons_own() {
+        let skeleton = stick_skeleton();
+        let starts = skeleton.bone_channel_starts();
+        let frames = Frames::of(&skeleton, &[]);
+        let channels: Vec<f32> = (0..skeleton.channel_count())
+            .map(|i| ((i * 53 % 17) as f32 - 8.0) * 0.13)
+            .collect();
+        let mut three = 0;
+        for (b, bone) in skeleton.bones.iter().enumerate() {
+            let values = &channels[starts[b]..starts[b] + bone.dofs.len()];
+            let own = bone.local_rotation_in(frames.bones[b], values);
+            let local = bone_local(&skeleton, &frames, &starts, b, &channels);
+            assert_eq!(local.matrix, own, "bone {}", bone.name);
+            three += usize::from(bone.rotation_count() == 3);
+        }
+        assert!(three > 0);
     }
 
     /// The joints' paths as bits are `Skeleton::joint_path`, joint by joint.
@@ -970,7 +1094,7 @@ mod tests {
         let sketch: Sketch = joints.map(|j| Some(camera.project(j) * 240.0));
         let options = RefineOptions::default();
         let (problem, captured) = Problem::new(&pose, view, &sketch, &options).unwrap();
-        let state = problem.evaluate_kinematics(captured, &channels).unwrap();
+        let state = problem.evaluate(&channels, captured).unwrap();
         let mut normal = NormalEquations::default();
         problem.normal_equations(&channels, &state, &mut normal);
         let m = problem.unknowns.len();
