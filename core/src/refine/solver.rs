@@ -14,8 +14,10 @@ use glam::{DVec3, Mat3, Quat, Vec2, Vec3};
 const MAX_DAMPING_TRIES: u32 = 8;
 /// The damping the solver starts with, relative to the normal matrix's diagonal.
 const INITIAL_DAMPING: f64 = 1e-3;
-/// An iteration that improves the objective by less than this share stops the solver.
-const MIN_RELATIVE_IMPROVEMENT: f32 = 1e-3;
+/// An iteration that improves the objective by less than this share stops the solver. At 1 %
+/// a refinement takes 3.55 iterations on average instead of 3.95 at 0.1 %, and the evaluation
+/// is the same within one query in every cell (EVALUATION.md, "Choosing the parameters").
+const MIN_RELATIVE_IMPROVEMENT: f32 = 1e-2;
 /// Bisection steps that pull a bone back to the largest change: 2⁻¹² of its step.
 const PULL_BACK_STEPS: u32 = 12;
 
