@@ -974,15 +974,26 @@ mod tests {
     use super::*;
     use crate::synthetic::stick_skeleton;
 
-    /// The analytic Jacobian agrees with central differences of the forward kinematics.
-    #[test]
-    fn channel_axes_match_finite_differences() {
+    /// The stick skeleton, its channel starts and axis frames, and channel values spread over
+    /// `±modulus / 2 · scale` by `i · step`.
+    fn stick_pose(
+        step: usize,
+        modulus: usize,
+        scale: f32,
+    ) -> (Skeleton, Vec<usize>, Frames, Vec<f32>) {
         let skeleton = stick_skeleton();
         let starts = skeleton.bone_channel_starts();
         let frames = Frames::of(&skeleton, &[]);
         let channels: Vec<f32> = (0..skeleton.channel_count())
-            .map(|i| ((i * 37 % 11) as f32 - 5.0) * 0.09)
+            .map(|i| ((i * step % modulus) as f32 - (modulus / 2) as f32) * scale)
             .collect();
+        (skeleton, starts, frames, channels)
+    }
+
+    /// The analytic Jacobian agrees with central differences of the forward kinematics.
+    #[test]
+    fn channel_axes_match_finite_differences() {
+        let (skeleton, starts, frames, channels) = stick_pose(37, 11, 0.09);
         let posed_at = |channels: &[f32]| {
             let locals = LocalRotations::of(&skeleton, &frames, &starts, &[], channels);
             kinematics(&skeleton, &starts, &[], channels, &locals)
@@ -1041,12 +1052,7 @@ mod tests {
     /// with that one, and the solver judges its steps with this one.
     #[test]
     fn local_rotations_are_the_skeletons_own() {
-        let skeleton = stick_skeleton();
-        let starts = skeleton.bone_channel_starts();
-        let frames = Frames::of(&skeleton, &[]);
-        let channels: Vec<f32> = (0..skeleton.channel_count())
-            .map(|i| ((i * 53 % 17) as f32 - 8.0) * 0.13)
-            .collect();
+        let (skeleton, starts, frames, channels) = stick_pose(53, 17, 0.13);
         let mut three = 0;
         for (b, bone) in skeleton.bones.iter().enumerate() {
             let values = &channels[starts[b]..starts[b] + bone.dofs.len()];
