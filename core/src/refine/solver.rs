@@ -413,6 +413,9 @@ impl<'a> Problem<'a> {
         };
         let on_targets: Vec<u16> = paths.iter().map(|&on| target_bits(on)).collect();
         let frames = Frames::of(skeleton, &needed);
+        // The captured rotations: the ranges judge them, the changes start from them, and the
+        // solve starts from their kinematics.
+        let locals = LocalRotations::of(skeleton, &frames, &starts, &needed, pose.channels);
         // Children before parents, and the root last: the order in which `StepSolver`
         // eliminates them without fill.
         let mut unknowns = Vec::new();
@@ -424,7 +427,7 @@ impl<'a> Problem<'a> {
             let range = pose.ranges.get(b).copied().flatten();
             let start = starts[b];
             let values = pose.channels.get(start..start + bone.dofs.len())?;
-            let local = bone.local_rotation_in(frames.bones[b], values);
+            let local = locals.bones.get(b).map_or(Mat3::IDENTITY, |l| l.matrix);
             let inside = match range {
                 Some(Range::Fixed) => continue,
                 Some(r @ Range::Ball { .. }) => r.allows_rotation(local, bone.direction),
@@ -471,9 +474,7 @@ impl<'a> Problem<'a> {
                 bone: None,
                 unknowns: first..unknowns.len(),
                 range: None,
-                captured_inverse: root_local(skeleton, &frames, pose.channels)
-                    .matrix
-                    .transpose(),
+                captured_inverse: locals.root.matrix.transpose(),
             });
         }
         // The root's orientation moves every target; a bone the targets below it.
@@ -500,13 +501,6 @@ impl<'a> Problem<'a> {
             target_unknowns,
             cos_max_change: options.max_change_deg.to_radians().cos(),
         };
-        let locals = LocalRotations::of(
-            skeleton,
-            &problem.frames,
-            &problem.starts,
-            &problem.needed,
-            pose.channels,
-        );
         let captured = kinematics(
             skeleton,
             &problem.starts,
