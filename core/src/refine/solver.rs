@@ -395,7 +395,7 @@ impl<'a> Problem<'a> {
         view: View,
         sketch: &Sketch,
         options: &'a RefineOptions,
-    ) -> Option<(Problem<'a>, LocalRotations)> {
+    ) -> Option<(Problem<'a>, Kinematics, LocalRotations)> {
         let skeleton = pose.skeleton;
         let targets = Targets::of(sketch)?;
         let starts = skeleton.bone_channel_starts();
@@ -509,7 +509,7 @@ impl<'a> Problem<'a> {
             &locals,
         );
         problem.captured_depths = problem.depths(&captured);
-        Some((problem, locals))
+        Some((problem, captured, locals))
     }
 
     /// For each unknown, the first unknown it is coupled with (itself at most): where its row
@@ -564,6 +564,16 @@ impl<'a> Problem<'a> {
             channels,
             &locals,
         );
+        self.evaluate_kinematics(kinematics, locals, channels)
+    }
+
+    /// [`evaluate`](Self::evaluate) with the kinematics of `channels` already computed.
+    fn evaluate_kinematics(
+        &self,
+        kinematics: Kinematics,
+        locals: LocalRotations,
+        channels: &[f32],
+    ) -> Option<Evaluated> {
         let mut projected = [Vec2::ZERO; JOINT_COUNT];
         for &j in &self.targets.joints {
             let x = self.turn * (self.site(&kinematics, j) - kinematics.root);
@@ -852,12 +862,12 @@ pub(super) fn solve(
     sketch: &Sketch,
     options: &RefineOptions,
 ) -> Option<RefinedPose> {
-    let (problem, captured) = Problem::new(pose, view, sketch, options)?;
+    let (problem, captured, locals) = Problem::new(pose, view, sketch, options)?;
     if problem.unknowns.is_empty() {
         return None;
     }
     let mut current = pose.channels.to_vec();
-    let mut state = problem.evaluate(&current, captured)?;
+    let mut state = problem.evaluate_kinematics(captured, locals, &current)?;
     let mut damping = INITIAL_DAMPING;
     let mut iterations = 0;
     let mut steps = StepSolver::new(problem.first_coupled());
@@ -1095,8 +1105,10 @@ mod tests {
         let camera = view.camera();
         let sketch: Sketch = joints.map(|j| Some(camera.project(j) * 240.0));
         let options = RefineOptions::default();
-        let (problem, captured) = Problem::new(&pose, view, &sketch, &options).unwrap();
-        let state = problem.evaluate(&channels, captured).unwrap();
+        let (problem, captured, locals) = Problem::new(&pose, view, &sketch, &options).unwrap();
+        let state = problem
+            .evaluate_kinematics(captured, locals, &channels)
+            .unwrap();
         let mut normal = NormalEquations::default();
         problem.normal_equations(&channels, &state, &mut normal);
         let m = problem.unknowns.len();
