@@ -156,6 +156,22 @@ struct LocalRotations {
 }
 
 impl LocalRotations {
+    /// The rotation of `bone`, or the root's for `None`.
+    fn of_group(&self, bone: Option<usize>) -> Option<&LocalRotation> {
+        match bone {
+            None => Some(&self.root),
+            Some(b) => self.bones.get(b),
+        }
+    }
+
+    /// [`of_group`](Self::of_group), to write a new rotation into.
+    fn of_group_mut(&mut self, bone: Option<usize>) -> Option<&mut LocalRotation> {
+        match bone {
+            None => Some(&mut self.root),
+            Some(b) => self.bones.get_mut(b),
+        }
+    }
+
     /// Every rotation at `channels`, of the bones `needed` says (all when it is empty).
     fn of(
         skeleton: &Skeleton,
@@ -427,7 +443,9 @@ impl<'a> Problem<'a> {
             let range = pose.ranges.get(b).copied().flatten();
             let start = starts[b];
             let values = pose.channels.get(start..start + bone.dofs.len())?;
-            let local = locals.bones.get(b).map_or(Mat3::IDENTITY, |l| l.matrix);
+            let local = locals
+                .of_group(Some(b))
+                .map_or(Mat3::IDENTITY, |l| l.matrix);
             let inside = match range {
                 Some(Range::Fixed) => continue,
                 Some(r @ Range::Ball { .. }) => r.allows_rotation(local, bone.direction),
@@ -660,10 +678,9 @@ impl<'a> Problem<'a> {
 
     /// The change of a group's rotation from its captured one, degrees.
     fn change_deg(&self, group: &Group<'_>, locals: &LocalRotations) -> f32 {
-        let rotation = match group.bone {
-            None => locals.root.matrix,
-            Some(b) => locals.bones.get(b).map_or(Mat3::IDENTITY, |l| l.matrix),
-        };
+        let rotation = locals
+            .of_group(group.bone)
+            .map_or(Mat3::IDENTITY, |l| l.matrix);
         rotation_angle_deg(group.captured_inverse * rotation)
     }
 
@@ -738,13 +755,8 @@ impl<'a> Problem<'a> {
                 }
                 continue;
             }
-            match group.bone {
-                None => locals.root = local,
-                Some(b) => {
-                    if let Some(slot) = locals.bones.get_mut(b) {
-                        *slot = local;
-                    }
-                }
+            if let Some(slot) = locals.of_group_mut(group.bone) {
+                *slot = local;
             }
         }
     }
