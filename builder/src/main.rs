@@ -102,7 +102,7 @@ struct EvalArgs {
     /// Also evaluate a denser view set (80 views).
     #[arg(long)]
     dense_views: bool,
-    /// Also sweep the refinement's pull weight and largest change (24 more methods).
+    /// Also sweep the refinement's settings, one at a time (17 more methods).
     #[arg(long)]
     refine_sweep: bool,
     /// Score only the methods whose label contains this text.

@@ -302,10 +302,12 @@ pub fn methods() -> Vec<(Method, bool)> {
         (
             refined(
                 &format!(
-                    "default, refined (pull {}, change {}°, depth {}, iterations {}) (default)",
+                    "default, refined (pull {}, change {}°, depth {}, direction {}, iterations {}) \
+                     (default)",
                     shipped.pull_weight,
                     shipped.max_change_deg,
                     shipped.depth_weight,
+                    shipped.direction_weight,
                     shipped.max_iterations
                 ),
                 shipped,
@@ -338,6 +340,12 @@ pub fn refine_sweep() -> Vec<(Method, bool)> {
             ..shipped
         });
     }
+    for direction_weight in [0.0f32, 0.3, 3.0] {
+        variants.push(RefineOptions {
+            direction_weight,
+            ..shipped
+        });
+    }
     for max_iterations in [2u32, 8] {
         variants.push(RefineOptions {
             max_iterations,
@@ -348,10 +356,11 @@ pub fn refine_sweep() -> Vec<(Method, bool)> {
         .into_iter()
         .map(|refine| {
             let name = format!(
-                "refined, sweep (pull {}, change {}°, depth {}, iterations {})",
+                "refined, sweep (pull {}, change {}°, depth {}, direction {}, iterations {})",
                 refine.pull_weight,
                 refine.max_change_deg,
                 refine.depth_weight,
+                refine.direction_weight,
                 refine.max_iterations
             );
             (

@@ -85,7 +85,7 @@ pub struct EvalConfig {
     pub held_out_every: usize,
     /// Also evaluate a denser view set (slower).
     pub dense_views: bool,
-    /// Add the refinement's sweep of its pull and largest change ([`refine_sweep`]).
+    /// Add the refinement's sweep of its settings, one at a time ([`refine_sweep`]).
     pub refine_sweep: bool,
     /// Score only the methods whose label contains this text (all when empty).
     pub only_methods: String,

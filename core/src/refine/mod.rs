@@ -13,7 +13,11 @@
 //!   this is forward kinematics, not moving points.
 //! * **Objective**: the mean squared 2D distance of the placed joints to the sketch (in units of
 //!   the sketch's scale, [`sketch_scale`]), after the best similarity (the camera's in-plane
-//!   turn, scale and shift, refitted in closed form at every step), plus
+//!   turn, scale and shift, refitted in closed form at every step); plus, for every drawn stick
+//!   bone whose two joints are placed, [`RefineOptions::direction_weight`] times the squared
+//!   distance from the drawn bone to the drawn bone turned onto the pose's direction (a drawn
+//!   bone's direction survives its wrong length, which its end's position does not); plus
+//!   [`RefineOptions::depth_weight`] times the placed joints' squared change of depth; plus
 //!   [`RefineOptions::pull_weight`] times the squared change of every solved channel (radians)
 //!   from its captured value.
 //! * **Ranges** ([`crate::ranges`]): a hinge stays within its range, a ball joint's bone stays
@@ -64,6 +68,10 @@ pub struct RefineOptions {
     /// pose has it, against its 2D error (both in units of the sketch's scale): the drawing
     /// says nothing about depth, so the captured reading of it should stay.
     pub depth_weight: f32,
+    /// Weight of turning each drawn stick bone whose two joints are placed onto its drawn
+    /// direction, against the 2D error of its joints: a drawn bone's direction survives the
+    /// drawing's errors of length, which its joints' positions do not.
+    pub direction_weight: f32,
     /// Solver iterations at most.
     pub max_iterations: u32,
 }
@@ -74,6 +82,7 @@ impl Default for RefineOptions {
             pull_weight: 0.02,
             max_change_deg: 45.0,
             depth_weight: 1.0,
+            direction_weight: 1.0,
             max_iterations: 4,
         }
     }

@@ -3,12 +3,12 @@
 
 use super::{BoneChange, CapturedPose, RefineOptions, RefinedPose};
 use crate::align::{Similarity, fit_similarity};
-use crate::joints::JOINT_COUNT;
+use crate::joints::{JOINT_COUNT, STICK_BONES};
 use crate::query::{Sketch, sketch_scale};
 use crate::ranges::Range;
 use crate::skeleton::{Axis, JointSite, Skeleton, normalised_joints, unturn};
 use crate::view::{Camera, View};
-use glam::{DVec3, Mat3, Quat, Vec2, Vec3};
+use glam::{DVec2, DVec3, Mat3, Quat, Vec2, Vec3};
 
 /// Tries of a larger damping before an iteration gives up.
 const MAX_DAMPING_TRIES: u32 = 8;
@@ -74,6 +74,22 @@ impl Targets {
             t: s.t * self.scale + self.origin,
         }
     }
+}
+
+/// A drawn stick bone whose two joints are placed: the direction term turns the pose's bone
+/// onto the drawn one's direction.
+struct BoneTerm {
+    /// The targets (indices into [`Targets::joints`]) at its two ends.
+    parent: usize,
+    child: usize,
+    /// The drawn direction, a unit vector in normalised units.
+    drawn: Vec2,
+    /// `√direction_weight · |drawn bone|`: the residual is the drawn bone turned onto the
+    /// pose's direction, less the drawn bone, so it is in the units of the 2D error.
+    weight: f32,
+    /// The unknowns that move either end, in increasing order, with whether each moves the
+    /// parent's and the child's end.
+    unknowns: Vec<(usize, bool, bool)>,
 }
 
 /// One solved channel.
@@ -358,6 +374,46 @@ fn joint_paths(skeleton: &Skeleton) -> Vec<u16> {
     paths
 }
 
+/// The direction terms of the drawn stick bones whose two joints are placed; none when
+/// `direction_weight` is not positive.
+fn bone_terms(
+    targets: &Targets,
+    target_unknowns: &[Vec<usize>],
+    direction_weight: f32,
+) -> Vec<BoneTerm> {
+    if !(direction_weight > 0.0 && direction_weight.is_finite()) {
+        return Vec::new();
+    }
+    let target_of =
+        |joint: crate::joints::Joint| targets.joints.iter().position(|&j| j == joint.index());
+    STICK_BONES
+        .iter()
+        .filter_map(|&(p, c)| {
+            let (parent, child) = (target_of(p)?, target_of(c)?);
+            let drawn = targets.points[child] - targets.points[parent];
+            let length = drawn.length();
+            if length.is_nan() || length <= 1e-6 {
+                return None;
+            }
+            let (of_parent, of_child) = (&target_unknowns[parent], &target_unknowns[child]);
+            let mut unknowns: Vec<(usize, bool, bool)> = of_parent
+                .iter()
+                .chain(of_child)
+                .map(|&u| (u, of_parent.contains(&u), of_child.contains(&u)))
+                .collect();
+            unknowns.sort_unstable_by_key(|&(u, _, _)| u);
+            unknowns.dedup_by_key(|&mut (u, _, _)| u);
+            Some(BoneTerm {
+                parent,
+                child,
+                drawn: drawn / length,
+                weight: direction_weight.sqrt() * length,
+                unknowns,
+            })
+        })
+        .collect()
+}
+
 /// The angle of a rotation matrix, degrees.
 fn rotation_angle_deg(m: Mat3) -> f32 {
     let q = Quat::from_mat3(&m);
@@ -381,6 +437,8 @@ struct Problem<'a> {
     needed: Vec<bool>,
     /// The unknowns that move each target, in increasing order.
     target_unknowns: Vec<Vec<usize>>,
+    /// The drawn bones the direction term turns the pose's onto (none at weight 0).
+    bone_terms: Vec<BoneTerm>,
     /// `cos` of the largest change.
     cos_max_change: f32,
 }
@@ -392,6 +450,8 @@ struct NormalEquations {
     h: Vec<f64>,
     g: Vec<f64>,
     rows: Vec<DVec3>,
+    /// The rows of one bone term's Jacobian.
+    directions: Vec<DVec2>,
 }
 
 /// The state at one set of channel values.
@@ -399,6 +459,9 @@ struct Evaluated {
     residuals: Vec<Vec2>,
     /// `√depth_weight · scale · (depth − captured depth)` of each target.
     depth_residuals: Vec<f32>,
+    /// Each bone term's residual, and the pose's bone through the similarity (whose direction
+    /// the residual compares).
+    direction_residuals: Vec<(Vec2, Vec2)>,
     similarity: Similarity,
     cost: f32,
     kinematics: Kinematics,
@@ -503,7 +566,8 @@ impl<'a> Problem<'a> {
                     .filter(|&u| (moves(&unknowns[u]) >> k) & 1 == 1)
                     .collect()
             })
-            .collect();
+            .collect::<Vec<Vec<usize>>>();
+        let bone_terms = bone_terms(&targets, &target_unknowns, options.direction_weight);
         let mut problem = Problem {
             pose,
             options,
@@ -517,6 +581,7 @@ impl<'a> Problem<'a> {
             captured_depths: Vec::new(),
             needed,
             target_unknowns,
+            bone_terms,
             cos_max_change: options.max_change_deg.to_radians().cos(),
         };
         let captured = kinematics(
@@ -534,7 +599,13 @@ impl<'a> Problem<'a> {
     /// of the normal equations starts.
     fn first_coupled(&self) -> Vec<usize> {
         let mut first: Vec<usize> = (0..self.unknowns.len()).collect();
-        for list in &self.target_unknowns {
+        let lists = self.target_unknowns.iter().map(|list| list.as_slice());
+        let bone_lists: Vec<Vec<usize>> = self
+            .bone_terms
+            .iter()
+            .map(|t| t.unknowns.iter().map(|&(u, _, _)| u).collect())
+            .collect();
+        for list in lists.chain(bone_lists.iter().map(|l| l.as_slice())) {
             if let Some(&lowest) = list.first() {
                 for &u in list {
                     first[u] = first[u].min(lowest);
@@ -605,13 +676,33 @@ impl<'a> Problem<'a> {
             .zip(&self.captured_depths)
             .map(|(d, d0)| depth_factor * (d - d0))
             .collect();
+        let direction_residuals: Vec<(Vec2, Vec2)> = self
+            .bone_terms
+            .iter()
+            .map(|t| {
+                let end = |k: usize| residuals[k] + self.targets.points[k];
+                let bone = end(t.child) - end(t.parent);
+                let length = bone.length();
+                let residual = if length > 1e-6 {
+                    t.weight * (bone / length - t.drawn)
+                } else {
+                    Vec2::ZERO
+                };
+                (residual, bone)
+            })
+            .collect();
         let data = (residuals.iter().map(|r| r.length_squared()).sum::<f32>()
-            + depth_residuals.iter().map(|r| r * r).sum::<f32>())
+            + depth_residuals.iter().map(|r| r * r).sum::<f32>()
+            + direction_residuals
+                .iter()
+                .map(|(r, _)| r.length_squared())
+                .sum::<f32>())
             / residuals.len() as f32;
         let cost = data + self.pull(channels);
         cost.is_finite().then_some(Evaluated {
             residuals,
             depth_residuals,
+            direction_residuals,
             similarity,
             cost,
             kinematics,
@@ -636,7 +727,7 @@ impl<'a> Problem<'a> {
         ) * self.camera.matrix()
             * self.turn;
         let inv_n = 1.0 / n as f64;
-        let NormalEquations { h, g, rows } = out;
+        let NormalEquations { h, g, rows, .. } = out;
         h.clear();
         h.resize(m * m, 0.0);
         g.clear();
@@ -665,6 +756,8 @@ impl<'a> Problem<'a> {
                 }
             }
         }
+        self.add_bone_terms(at, to_rows, inv_n, out);
+        let NormalEquations { h, g, .. } = out;
         let w = f64::from(self.options.pull_weight);
         for a in 0..m {
             for b in 0..a {
@@ -673,6 +766,55 @@ impl<'a> Problem<'a> {
             h[a * m + a] += w;
             let u = self.unknowns[a].channel;
             g[a] += w * f64::from(channels[u] - self.pose.channels[u]);
+        }
+    }
+
+    /// Adds the direction terms' rows to the normal equations (before the pull, whose diagonal
+    /// makes `h` symmetric): each unknown moves a drawn bone's ends by `ω × (x − pivot)`, and
+    /// the bone's direction `b̂` by `(I − b̂b̂ᵀ)·δb / |b|`.
+    fn add_bone_terms(&self, at: &Evaluated, to_rows: Mat3, inv_n: f64, out: &mut NormalEquations) {
+        let m = self.unknowns.len();
+        let kin = &at.kinematics;
+        let NormalEquations {
+            h, g, directions, ..
+        } = out;
+        for (term, &(residual, bone)) in self.bone_terms.iter().zip(&at.direction_residuals) {
+            let length = bone.length();
+            if length <= 1e-6 {
+                continue;
+            }
+            let unit = (bone / length).as_dvec2();
+            let factor = f64::from(term.weight / length);
+            let parent = self.site(kin, self.targets.joints[term.parent]);
+            let child = self.site(kin, self.targets.joints[term.child]);
+            directions.clear();
+            directions.extend(term.unknowns.iter().map(|&(u, moves_parent, moves_child)| {
+                let unknown = &self.unknowns[u];
+                let (axis, pivot) = match unknown.bone {
+                    None => (kin.root_axes[unknown.slot], kin.root),
+                    Some(b) => (kin.axes[b][unknown.slot], kin.start[b]),
+                };
+                let end = |moves: bool, x: Vec3| {
+                    if moves {
+                        axis.cross(x - pivot)
+                    } else {
+                        Vec3::ZERO
+                    }
+                };
+                let motion = to_rows * (end(moves_child, child) - end(moves_parent, parent));
+                let d = DVec2::new(f64::from(motion.x), f64::from(motion.y));
+                (d - unit * unit.dot(d)) * factor
+            }));
+            let r = residual.as_dvec2();
+            for (i, (&(a, _, _), ja)) in term.unknowns.iter().zip(directions.iter()).enumerate() {
+                g[a] += ja.dot(r) * inv_n;
+                let Some(h_row) = h.get_mut(a * m..(a + 1) * m) else {
+                    continue;
+                };
+                for (&(b, _, _), jb) in term.unknowns[i..].iter().zip(&directions[i..]) {
+                    h_row[b] += ja.dot(*jb) * inv_n;
+                }
+            }
         }
     }
 
@@ -1092,58 +1234,177 @@ mod tests {
         assert!(paths.iter().any(|&bits| bits.count_ones() > 1));
     }
 
+    /// Calls `f` with pose `id` of a small synthetic database, as the refinement takes it.
+    fn with_stored_pose<T>(id: u32, f: impl FnOnce(&CapturedPose<'_>) -> T) -> T {
+        let db = crate::synthetic::random_database(50, 3);
+        let skeleton = db.skeleton_of(id).unwrap();
+        let channels = db.channels(id).unwrap();
+        let ranges = db.bone_ranges(id).unwrap();
+        let pose = CapturedPose {
+            skeleton,
+            channels: &channels,
+            yaw: db.pose(id).unwrap().yaw,
+            ranges: &ranges,
+        };
+        f(&pose)
+    }
+
     /// On a real problem (a stored pose against a sketch of it bent), the normal equations
     /// have no nonzero before the rows' envelopes, and the envelope solve is the dense one.
     #[test]
     fn the_envelopes_hold_every_coupling_of_a_real_problem() {
-        let db = crate::synthetic::random_database(50, 3);
-        let id = 7;
-        let skeleton = db.skeleton_of(id).unwrap();
-        let channels = db.channels(id).unwrap();
-        let ranges = db.bone_ranges(id).unwrap();
-        let yaw = db.pose(id).unwrap().yaw;
-        let pose = CapturedPose {
-            skeleton,
-            channels: &channels,
-            yaw,
-            ranges: &ranges,
-        };
-        let view = View::new(40.0, 15.0);
-        let mut bent = channels.clone();
-        for v in bent.iter_mut().skip(6).step_by(3) {
-            *v += 0.2;
-        }
-        let joints = normalised_joints(skeleton, &skeleton.pose(&bent), yaw);
-        let camera = view.camera();
-        let sketch: Sketch = joints.map(|j| Some(camera.project(j) * 240.0));
-        let options = RefineOptions::default();
-        let (problem, captured, locals) = Problem::new(&pose, view, &sketch, &options).unwrap();
-        let state = problem
-            .evaluate_kinematics(captured, locals, &channels)
-            .unwrap();
-        let mut normal = NormalEquations::default();
-        problem.normal_equations(&channels, &state, &mut normal);
-        let m = problem.unknowns.len();
-        let first = problem.first_coupled();
-        assert!(first.iter().enumerate().any(|(i, &f)| f > 0 && f < i));
-        for (i, &f) in first.iter().enumerate() {
-            for j in 0..f {
-                assert_eq!(normal.h[i * m + j], 0.0, "row {i} column {j}");
+        with_stored_pose(7, |pose| {
+            let (skeleton, channels, yaw) = (pose.skeleton, pose.channels.to_vec(), pose.yaw);
+            let view = View::new(40.0, 15.0);
+            let mut bent = channels.clone();
+            for v in bent.iter_mut().skip(6).step_by(3) {
+                *v += 0.2;
             }
-        }
-        let sparse = StepSolver::new(first)
-            .solve(&normal.h, &normal.g, 1e-3)
-            .unwrap()
-            .to_vec();
-        let dense = StepSolver::new(vec![0; m])
-            .solve(&normal.h, &normal.g, 1e-3)
-            .unwrap()
-            .to_vec();
-        let scale = dense.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        assert!(scale > 0.0);
-        for (a, b) in sparse.iter().zip(&dense) {
-            assert!((a - b).abs() <= 1e-9 * scale, "{a} against {b}");
-        }
+            let joints = normalised_joints(skeleton, &skeleton.pose(&bent), yaw);
+            let camera = view.camera();
+            let sketch: Sketch = joints.map(|j| Some(camera.project(j) * 240.0));
+            let options = RefineOptions::default();
+            let (problem, captured, locals) = Problem::new(pose, view, &sketch, &options).unwrap();
+            let state = problem
+                .evaluate_kinematics(captured, locals, &channels)
+                .unwrap();
+            let mut normal = NormalEquations::default();
+            problem.normal_equations(&channels, &state, &mut normal);
+            let m = problem.unknowns.len();
+            let first = problem.first_coupled();
+            assert!(first.iter().enumerate().any(|(i, &f)| f > 0 && f < i));
+            for (i, &f) in first.iter().enumerate() {
+                for j in 0..f {
+                    assert_eq!(normal.h[i * m + j], 0.0, "row {i} column {j}");
+                }
+            }
+            let sparse = StepSolver::new(first)
+                .solve(&normal.h, &normal.g, 1e-3)
+                .unwrap()
+                .to_vec();
+            let dense = StepSolver::new(vec![0; m])
+                .solve(&normal.h, &normal.g, 1e-3)
+                .unwrap()
+                .to_vec();
+            let scale = dense.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            assert!(scale > 0.0);
+            for (a, b) in sparse.iter().zip(&dense) {
+                assert!((a - b).abs() <= 1e-9 * scale, "{a} against {b}");
+            }
+        });
+    }
+
+    /// The normal equations' right-hand side is half the cost's gradient with the similarity
+    /// held: the cost is summed here from its definition (the 2D error of the placed joints,
+    /// their depths, the drawn bones' directions and the pull), on a sketch whose bones are
+    /// drawn too long and too short, so that every term has a residual.
+    #[test]
+    fn the_gradient_is_the_costs_own() {
+        with_stored_pose(11, |pose| {
+            let (skeleton, channels, yaw) = (pose.skeleton, pose.channels.to_vec(), pose.yaw);
+            let view = View::new(-70.0, 20.0);
+            let mut bent = channels.clone();
+            for v in bent.iter_mut().skip(6).step_by(2) {
+                *v -= 0.15;
+            }
+            let mut joints = normalised_joints(skeleton, &skeleton.pose(&bent), yaw);
+            for (k, &(parent, child)) in STICK_BONES.iter().enumerate() {
+                // Bones drawn from 20 % short to 20 % long.
+                let factor = 0.8 + 0.05 * k as f32;
+                joints[child.index()] = joints[parent.index()]
+                    + (joints[child.index()] - joints[parent.index()]) * factor;
+            }
+            let camera = view.camera();
+            let sketch: Sketch = joints.map(|j| Some(camera.project(j) * 240.0));
+            let options = RefineOptions {
+                pull_weight: 0.05,
+                depth_weight: 0.7,
+                direction_weight: 1.3,
+                ..RefineOptions::default()
+            };
+            let (problem, _, _) = Problem::new(pose, view, &sketch, &options).unwrap();
+            assert_eq!(problem.bone_terms.len(), STICK_BONES.len());
+            // Move away from the captured pose, so that the pull has a gradient as well.
+            let mut start = channels.clone();
+            for u in &problem.unknowns {
+                start[u.channel] += 0.03;
+            }
+            let locals = LocalRotations::of(
+                skeleton,
+                &problem.frames,
+                &problem.starts,
+                &problem.needed,
+                &start,
+            );
+            let state = problem.evaluate(&start, locals).unwrap();
+            let similarity = state.similarity;
+            let cost_with_similarity = |channels: &[f32]| -> f64 {
+                let locals = LocalRotations::of(
+                    skeleton,
+                    &problem.frames,
+                    &problem.starts,
+                    &problem.needed,
+                    channels,
+                );
+                let kin = kinematics(
+                    skeleton,
+                    &problem.starts,
+                    &problem.needed,
+                    channels,
+                    &locals,
+                );
+                let targets = &problem.targets;
+                let at =
+                    |k: usize| problem.turn * (problem.site(&kin, targets.joints[k]) - kin.root);
+                let on_sketch =
+                    |k: usize| similarity.apply(problem.camera.project(at(k))).as_dvec2();
+                let n = targets.joints.len();
+                let mut data = 0.0f64;
+                for k in 0..n {
+                    data += (on_sketch(k) - targets.points[k].as_dvec2()).length_squared();
+                    let depth = f64::from(problem.camera.depth(at(k)) - problem.captured_depths[k]);
+                    data += f64::from(options.depth_weight)
+                        * (f64::from(similarity.scale()) * depth).powi(2);
+                }
+                for term in &problem.bone_terms {
+                    let bone = on_sketch(term.child) - on_sketch(term.parent);
+                    let drawn =
+                        (targets.points[term.child] - targets.points[term.parent]).as_dvec2();
+                    let turned = bone.normalize() * drawn.length() - drawn;
+                    data += f64::from(options.direction_weight) * turned.length_squared();
+                }
+                let pull: f64 = problem
+                    .unknowns
+                    .iter()
+                    .map(|u| f64::from(channels[u.channel] - pose.channels[u.channel]).powi(2))
+                    .sum();
+                data / n as f64 + f64::from(options.pull_weight) * pull
+            };
+            assert!(
+                (cost_with_similarity(&start) - f64::from(state.cost)).abs()
+                    <= 1e-4 * f64::from(state.cost),
+                "the cost summed here is the solver's"
+            );
+            let mut normal = NormalEquations::default();
+            problem.normal_equations(&start, &state, &mut normal);
+            let largest = normal.g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            assert!(largest > 1e-3, "{largest}");
+            let h = 2e-3f32;
+            for (a, u) in problem.unknowns.iter().enumerate() {
+                let mut plus = start.clone();
+                plus[u.channel] += h;
+                let mut minus = start.clone();
+                minus[u.channel] -= h;
+                let numeric = (cost_with_similarity(&plus) - cost_with_similarity(&minus))
+                    / (4.0 * f64::from(h));
+                assert!(
+                    (numeric - normal.g[a]).abs() <= 0.01 * largest,
+                    "unknown {a} (channel {}): {numeric} against {}",
+                    u.channel,
+                    normal.g[a]
+                );
+            }
+        });
     }
 
     /// Each row's first nonzero column, read off a matrix.
