@@ -8,7 +8,7 @@ use crate::query::{Sketch, sketch_scale};
 use crate::ranges::Range;
 use crate::skeleton::{Axis, JointSite, Skeleton, normalised_joints, unturn};
 use crate::view::{Camera, View};
-use glam::{DVec2, DVec3, Mat3, Quat, Vec2, Vec3};
+use glam::{DVec2, DVec3, DVec4, Mat3, Quat, Vec2, Vec3};
 
 /// Tries of a larger damping before an iteration gives up.
 const MAX_DAMPING_TRIES: u32 = 8;
@@ -87,9 +87,11 @@ struct BoneTerm {
     /// `√direction_weight · |drawn bone|`: the residual is the drawn bone turned onto the
     /// pose's direction, less the drawn bone, so it is in the units of the 2D error.
     weight: f32,
-    /// The unknowns that move either end, in increasing order, with whether each moves the
-    /// parent's and the child's end.
-    unknowns: Vec<(usize, bool, bool)>,
+    /// The unknowns that move either end, in increasing order, each with its place among
+    /// the unknowns that move the parent's end and the child's end, where it moves them.
+    unknowns: Vec<(usize, Option<u16>, Option<u16>)>,
+    /// Whether a target hosts it ([`Problem::hosted_terms`]).
+    hosted: bool,
 }
 
 /// One solved channel.
@@ -396,10 +398,15 @@ fn bone_terms(
                 return None;
             }
             let (of_parent, of_child) = (&target_unknowns[parent], &target_unknowns[child]);
-            let mut unknowns: Vec<(usize, bool, bool)> = of_parent
+            let place = |list: &[usize], u: usize| {
+                list.binary_search(&u)
+                    .ok()
+                    .and_then(|i| u16::try_from(i).ok())
+            };
+            let mut unknowns: Vec<(usize, Option<u16>, Option<u16>)> = of_parent
                 .iter()
                 .chain(of_child)
-                .map(|&u| (u, of_parent.contains(&u), of_child.contains(&u)))
+                .map(|&u| (u, place(of_parent, u), place(of_child, u)))
                 .collect();
             unknowns.sort_unstable_by_key(|&(u, _, _)| u);
             unknowns.dedup_by_key(|&mut (u, _, _)| u);
@@ -409,9 +416,34 @@ fn bone_terms(
                 drawn: drawn / length,
                 weight: direction_weight.sqrt() * length,
                 unknowns,
+                hosted: false,
             })
         })
         .collect()
+}
+
+/// For each target, the bone term it hosts: one whose unknowns are exactly the target's (the
+/// child's, or the parent's where the parent's path holds the child's), at most one a target.
+/// Marks the hosted terms.
+fn host_bone_terms(terms: &mut [BoneTerm], target_unknowns: &[Vec<usize>]) -> Vec<Option<usize>> {
+    let mut hosted = vec![None; target_unknowns.len()];
+    for (t, term) in terms.iter_mut().enumerate() {
+        let same = |k: usize| {
+            target_unknowns[k].len() == term.unknowns.len()
+                && target_unknowns[k]
+                    .iter()
+                    .zip(&term.unknowns)
+                    .all(|(&a, &(b, _, _))| a == b)
+        };
+        let host = [term.child, term.parent]
+            .into_iter()
+            .find(|&k| same(k) && hosted[k].is_none());
+        if let Some(k) = host {
+            hosted[k] = Some(t);
+            term.hosted = true;
+        }
+    }
+    hosted
 }
 
 /// The angle of a rotation matrix, degrees.
@@ -439,6 +471,8 @@ struct Problem<'a> {
     target_unknowns: Vec<Vec<usize>>,
     /// The drawn bones the direction term turns the pose's onto (none at weight 0).
     bone_terms: Vec<BoneTerm>,
+    /// For each target, the bone term whose rows go with its own (same unknowns).
+    hosted_terms: Vec<Option<usize>>,
     /// `cos` of the largest change.
     cos_max_change: f32,
 }
@@ -449,9 +483,15 @@ struct Problem<'a> {
 struct NormalEquations {
     h: Vec<f64>,
     g: Vec<f64>,
+    /// Every target's Jacobian rows (the 2D residual and the weighted depth), one after the
+    /// other, over the unknowns that move it.
     rows: Vec<DVec3>,
-    /// The rows of one bone term's Jacobian.
-    directions: Vec<DVec2>,
+    /// Where each target's rows start in `rows`.
+    row_starts: Vec<usize>,
+    /// The scalar rows of one bone term's Jacobian.
+    directions: Vec<f64>,
+    /// One target's rows with its hosted bone term's scalar row as the fourth component.
+    rows4: Vec<DVec4>,
 }
 
 /// The state at one set of channel values.
@@ -567,7 +607,8 @@ impl<'a> Problem<'a> {
                     .collect()
             })
             .collect::<Vec<Vec<usize>>>();
-        let bone_terms = bone_terms(&targets, &target_unknowns, options.direction_weight);
+        let mut bone_terms = bone_terms(&targets, &target_unknowns, options.direction_weight);
+        let hosted_terms = host_bone_terms(&mut bone_terms, &target_unknowns);
         let mut problem = Problem {
             pose,
             options,
@@ -582,6 +623,7 @@ impl<'a> Problem<'a> {
             needed,
             target_unknowns,
             bone_terms,
+            hosted_terms,
             cos_max_change: options.max_change_deg.to_radians().cos(),
         };
         let captured = kinematics(
@@ -727,16 +769,24 @@ impl<'a> Problem<'a> {
         ) * self.camera.matrix()
             * self.turn;
         let inv_n = 1.0 / n as f64;
-        let NormalEquations { h, g, rows, .. } = out;
+        let NormalEquations {
+            h,
+            g,
+            rows,
+            row_starts,
+            directions,
+            rows4,
+        } = out;
         h.clear();
         h.resize(m * m, 0.0);
         g.clear();
         g.resize(m, 0.0);
+        rows.clear();
+        row_starts.clear();
         for (k, &joint) in self.targets.joints.iter().enumerate() {
             let site = self.site(kin, joint);
-            let list = &self.target_unknowns[k];
-            rows.clear();
-            rows.extend(list.iter().map(|&u| {
+            row_starts.push(rows.len());
+            rows.extend(self.target_unknowns[k].iter().map(|&u| {
                 let unknown = &self.unknowns[u];
                 let (axis, pivot) = match unknown.bone {
                     None => (kin.root_axes[unknown.slot], kin.root),
@@ -744,19 +794,46 @@ impl<'a> Problem<'a> {
                 };
                 (to_rows * axis.cross(site - pivot)).as_dvec3()
             }));
+        }
+        // Each target's rows, with the scalar row of the bone term it hosts (if any) as a
+        // fourth component: the term's unknowns are the target's, so its products come with
+        // the target's own.
+        for (k, list) in self.target_unknowns.iter().enumerate() {
+            let start = row_starts[k];
+            let target_rows = &rows[start..start + list.len()];
             let r = at.residuals[k];
-            let residual = Vec3::new(r.x, r.y, at.depth_residuals[k]).as_dvec3();
-            for (i, (&a, ja)) in list.iter().zip(rows.iter()).enumerate() {
+            let mut residual = DVec4::new(
+                f64::from(r.x),
+                f64::from(r.y),
+                f64::from(at.depth_residuals[k]),
+                0.0,
+            );
+            directions.clear();
+            if let Some(t) = self.hosted_terms[k]
+                && let Some(across) = self.direction_rows(t, at, rows, row_starts, directions)
+            {
+                residual.w = across;
+            } else {
+                directions.resize(list.len(), 0.0);
+            }
+            rows4.clear();
+            rows4.extend(
+                target_rows
+                    .iter()
+                    .zip(directions.iter())
+                    .map(|(j, &d)| j.extend(d)),
+            );
+            for (i, (&a, ja)) in list.iter().zip(rows4.iter()).enumerate() {
                 g[a] += ja.dot(residual) * inv_n;
                 let Some(h_row) = h.get_mut(a * m..(a + 1) * m) else {
                     continue;
                 };
-                for (&b, jb) in list[i..].iter().zip(&rows[i..]) {
+                for (&b, jb) in list[i..].iter().zip(&rows4[i..]) {
                     h_row[b] += ja.dot(*jb) * inv_n;
                 }
             }
         }
-        self.add_bone_terms(at, to_rows, inv_n, out);
+        self.add_unhosted_bone_terms(at, inv_n, out);
         let NormalEquations { h, g, .. } = out;
         let w = f64::from(self.options.pull_weight);
         for a in 0..m {
@@ -769,50 +846,72 @@ impl<'a> Problem<'a> {
         }
     }
 
-    /// Adds the direction terms' rows to the normal equations (before the pull, whose diagonal
-    /// makes `h` symmetric): each unknown moves a drawn bone's ends by `ω × (x − pivot)`, and
-    /// the bone's direction `b̂` by `(I − b̂b̂ᵀ)·δb / |b|`.
-    fn add_bone_terms(&self, at: &Evaluated, to_rows: Mat3, inv_n: f64, out: &mut NormalEquations) {
+    /// The scalar rows of bone term `t`'s Jacobian, one per unknown of the term in its order,
+    /// into `out`, and its residual across the bone; `None` (and `out` empty) where the pose's
+    /// bone has no direction. `rows` holds every target's rows ([`normal_equations`]).
+    ///
+    /// A drawn bone's direction `b̂` moves by `(I − b̂b̂ᵀ)·δb / |b|`, and in the plane
+    /// `I − b̂b̂ᵀ = n̂n̂ᵀ` with `n̂` across the bone: the term's Jacobian has rank one, so one
+    /// scalar row per unknown does, `|drawn| · √w / |b| · n̂ · (δ child − δ parent)`, with the
+    /// residual `n̂ · r`.
+    ///
+    /// [`normal_equations`]: Self::normal_equations
+    fn direction_rows(
+        &self,
+        t: usize,
+        at: &Evaluated,
+        rows: &[DVec3],
+        row_starts: &[usize],
+        out: &mut Vec<f64>,
+    ) -> Option<f64> {
+        out.clear();
+        let term = self.bone_terms.get(t)?;
+        let &(residual, bone) = at.direction_residuals.get(t)?;
+        let length = bone.length();
+        if length.is_nan() || length <= 1e-6 {
+            return None;
+        }
+        let across = (bone.perp() / length).as_dvec2();
+        let factor = f64::from(term.weight / length);
+        let row_of = |target: usize, index: Option<u16>| {
+            index
+                .and_then(|i| rows.get(row_starts[target] + usize::from(i)))
+                .map_or(DVec2::ZERO, |r| DVec2::new(r.x, r.y))
+        };
+        out.extend(term.unknowns.iter().map(|&(_, in_parent, in_child)| {
+            let motion = row_of(term.child, in_child) - row_of(term.parent, in_parent);
+            factor * across.dot(motion)
+        }));
+        Some(across.dot(residual.as_dvec2()))
+    }
+
+    /// Adds the bone terms that no target hosts to the normal equations, each on its own
+    /// (a skeleton whose stick bone's ends are moved by different unknowns than either end's
+    /// target; CMU's never are).
+    fn add_unhosted_bone_terms(&self, at: &Evaluated, inv_n: f64, out: &mut NormalEquations) {
         let m = self.unknowns.len();
-        let kin = &at.kinematics;
         let NormalEquations {
-            h, g, directions, ..
+            h,
+            g,
+            rows,
+            row_starts,
+            directions,
+            ..
         } = out;
-        for (term, &(residual, bone)) in self.bone_terms.iter().zip(&at.direction_residuals) {
-            let length = bone.length();
-            if length <= 1e-6 {
+        for (t, term) in self.bone_terms.iter().enumerate() {
+            if term.hosted {
                 continue;
             }
-            let unit = (bone / length).as_dvec2();
-            let factor = f64::from(term.weight / length);
-            let parent = self.site(kin, self.targets.joints[term.parent]);
-            let child = self.site(kin, self.targets.joints[term.child]);
-            directions.clear();
-            directions.extend(term.unknowns.iter().map(|&(u, moves_parent, moves_child)| {
-                let unknown = &self.unknowns[u];
-                let (axis, pivot) = match unknown.bone {
-                    None => (kin.root_axes[unknown.slot], kin.root),
-                    Some(b) => (kin.axes[b][unknown.slot], kin.start[b]),
-                };
-                let end = |moves: bool, x: Vec3| {
-                    if moves {
-                        axis.cross(x - pivot)
-                    } else {
-                        Vec3::ZERO
-                    }
-                };
-                let motion = to_rows * (end(moves_child, child) - end(moves_parent, parent));
-                let d = DVec2::new(f64::from(motion.x), f64::from(motion.y));
-                (d - unit * unit.dot(d)) * factor
-            }));
-            let r = residual.as_dvec2();
-            for (i, (&(a, _, _), ja)) in term.unknowns.iter().zip(directions.iter()).enumerate() {
-                g[a] += ja.dot(r) * inv_n;
+            let Some(r) = self.direction_rows(t, at, rows, row_starts, directions) else {
+                continue;
+            };
+            for (i, (&(a, _, _), &ja)) in term.unknowns.iter().zip(directions.iter()).enumerate() {
+                g[a] += ja * r * inv_n;
                 let Some(h_row) = h.get_mut(a * m..(a + 1) * m) else {
                     continue;
                 };
-                for (&(b, _, _), jb) in term.unknowns[i..].iter().zip(&directions[i..]) {
-                    h_row[b] += ja.dot(*jb) * inv_n;
+                for (&(b, _, _), &jb) in term.unknowns[i..].iter().zip(&directions[i..]) {
+                    h_row[b] += ja * jb * inv_n;
                 }
             }
         }
@@ -1322,7 +1421,7 @@ mod tests {
                 direction_weight: 1.3,
                 ..RefineOptions::default()
             };
-            let (problem, _, _) = Problem::new(pose, view, &sketch, &options).unwrap();
+            let (mut problem, _, _) = Problem::new(pose, view, &sketch, &options).unwrap();
             assert_eq!(problem.bone_terms.len(), STICK_BONES.len());
             // Move away from the captured pose, so that the pull has a gradient as well.
             let mut start = channels.clone();
@@ -1338,6 +1437,23 @@ mod tests {
             );
             let state = problem.evaluate(&start, locals).unwrap();
             let similarity = state.similarity;
+            let mut normal = NormalEquations::default();
+            problem.normal_equations(&start, &state, &mut normal);
+            // Every term rides with a target here; each on its own gives the same equations.
+            assert!(problem.bone_terms.iter().all(|t| t.hosted));
+            let mut unhosted = NormalEquations::default();
+            problem.hosted_terms.iter_mut().for_each(|t| *t = None);
+            problem.bone_terms.iter_mut().for_each(|t| t.hosted = false);
+            problem.normal_equations(&start, &state, &mut unhosted);
+            let scale = normal.h.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            for (a, b) in normal
+                .h
+                .iter()
+                .zip(&unhosted.h)
+                .chain(normal.g.iter().zip(&unhosted.g))
+            {
+                assert!((a - b).abs() <= 1e-9 * scale, "{a} against {b}");
+            }
             let cost_with_similarity = |channels: &[f32]| -> f64 {
                 let locals = LocalRotations::of(
                     skeleton,
@@ -1385,8 +1501,6 @@ mod tests {
                     <= 1e-4 * f64::from(state.cost),
                 "the cost summed here is the solver's"
             );
-            let mut normal = NormalEquations::default();
-            problem.normal_equations(&start, &state, &mut normal);
             let largest = normal.g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
             assert!(largest > 1e-3, "{largest}");
             let h = 2e-3f32;
