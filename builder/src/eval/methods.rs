@@ -346,7 +346,7 @@ pub fn refine_sweep() -> Vec<(Method, bool)> {
             ..shipped
         });
     }
-    for max_iterations in [2u32, 8] {
+    for max_iterations in [2u32, 4, 8] {
         variants.push(RefineOptions {
             max_iterations,
             ..shipped

@@ -83,7 +83,7 @@ impl Default for RefineOptions {
             max_change_deg: 45.0,
             depth_weight: 1.0,
             direction_weight: 1.0,
-            max_iterations: 4,
+            max_iterations: 3,
         }
     }
 }
