@@ -392,11 +392,8 @@ fn bone_terms(
         .iter()
         .filter_map(|&(p, c)| {
             let (parent, child) = (target_of(p)?, target_of(c)?);
-            let drawn = targets.points[child] - targets.points[parent];
-            let length = drawn.length();
-            if length.is_nan() || length <= 1e-6 {
-                return None;
-            }
+            let (drawn, length) =
+                direction_and_length(targets.points[child] - targets.points[parent])?;
             let (of_parent, of_child) = (&target_unknowns[parent], &target_unknowns[child]);
             let place = |list: &[usize], u: usize| {
                 list.binary_search(&u)
@@ -413,13 +410,21 @@ fn bone_terms(
             Some(BoneTerm {
                 parent,
                 child,
-                drawn: drawn / length,
+                drawn,
                 weight: direction_weight.sqrt() * length,
                 unknowns,
                 hosted: false,
             })
         })
         .collect()
+}
+
+/// A bone's unit direction and its length, or `None` when it is too short (or NaN) to
+/// have a direction: the drawn bones, the residuals and the rows all judge by this one test, so
+/// a bone without a residual never has rows.
+fn direction_and_length(bone: Vec2) -> Option<(Vec2, f32)> {
+    let length = bone.length();
+    (length > 1e-6).then(|| (bone / length, length))
 }
 
 /// For each target, the bone term it hosts: one whose unknowns are exactly the target's (the
@@ -724,12 +729,9 @@ impl<'a> Problem<'a> {
             .map(|t| {
                 let end = |k: usize| residuals[k] + self.targets.points[k];
                 let bone = end(t.child) - end(t.parent);
-                let length = bone.length();
-                let residual = if length > 1e-6 {
-                    t.weight * (bone / length - t.drawn)
-                } else {
-                    Vec2::ZERO
-                };
+                let residual = direction_and_length(bone).map_or(Vec2::ZERO, |(direction, _)| {
+                    t.weight * (direction - t.drawn)
+                });
                 (residual, bone)
             })
             .collect();
@@ -867,11 +869,8 @@ impl<'a> Problem<'a> {
         out.clear();
         let term = self.bone_terms.get(t)?;
         let &(residual, bone) = at.direction_residuals.get(t)?;
-        let length = bone.length();
-        if length.is_nan() || length <= 1e-6 {
-            return None;
-        }
-        let across = (bone.perp() / length).as_dvec2();
+        let (direction, length) = direction_and_length(bone)?;
+        let across = direction.perp().as_dvec2();
         let factor = f64::from(term.weight / length);
         let row_of = |target: usize, index: Option<u16>| {
             index
