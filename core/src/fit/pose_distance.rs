@@ -149,7 +149,17 @@ struct NearSet {
     bars: Vec<f32>,
     /// The bounds of the pose being asked about, one per pose (kept to reuse its room).
     bounds: Vec<f32>,
+    /// The set's poses (by their place in it) found near the poses asked about last, the
+    /// latest first, at most [`RECENT_NEAR`]: asked first, pair by pair.
+    recent: Vec<usize>,
 }
+
+/// How many of the poses found near the last ones [`NearSet::near`] asks first. The fill asks
+/// in residual order, where a pose is mostly near-identical to a result because the pose before
+/// it was: on the stride-1 library, with the app's 60 results (300 ten-joint sketches of
+/// `query_latency`, seed 1), the last eight found decided 92 % of the poses found near one (the
+/// last one alone 51 %), each by one pair instead of the bound over every kept pose.
+const RECENT_NEAR: usize = 8;
 
 impl NearSet {
     fn new(distance: f32) -> NearSet {
@@ -160,6 +170,7 @@ impl NearSet {
             radii: Default::default(),
             bars: Vec::new(),
             bounds: Vec::new(),
+            recent: Vec::new(),
         }
     }
 
@@ -185,6 +196,22 @@ impl NearSet {
         if self.rules_nothing_out() {
             return false;
         }
+        let own_margin = ROUNDING_PER_METRE * reach(joints);
+        // The same bound and the same distance as below, pair by pair: only the order in which
+        // the pairs are asked changes, not the answer.
+        for slot in 0..self.recent.len() {
+            let i = self.recent[slot];
+            let (Some(other), Some(&bar)) = (self.joints.get(i), self.bars.get(i)) else {
+                continue;
+            };
+            let bound = self.bound_of(i, joints);
+            if (bound <= bar + own_margin || bound.is_nan())
+                && pose_distance_below(other, joints, self.distance)
+            {
+                self.recent[..=slot].rotate_right(1);
+                return true;
+            }
+        }
         self.bounds.clear();
         self.bounds.resize(self.joints.len(), 0.0);
         for ((heights, radii), joint) in self.heights.iter().zip(&self.radii).zip(joints) {
@@ -193,17 +220,35 @@ impl NearSet {
                 *bound += (height - y).abs().max((other - r).abs());
             }
         }
-        let own_margin = ROUNDING_PER_METRE * reach(joints);
-        self.bounds
+        let found = self
+            .bounds
             .iter()
             .zip(&self.bars)
             .zip(&self.joints)
-            .any(|((&bound, &bar), other)| {
+            .position(|((&bound, &bar), other)| {
                 // Past the limit by more than the rounding of either sum: the distance the
                 // pair would compute is past it too. (A NaN bound is not ruled out.)
                 (bound <= bar + own_margin || bound.is_nan())
                     && pose_distance_below(other, joints, self.distance)
-            })
+            });
+        if let Some(i) = found {
+            self.recent.insert(0, i);
+            self.recent.truncate(RECENT_NEAR);
+        }
+        found.is_some()
+    }
+
+    /// The bound of [`near`](Self::near) for the set's pose `i` alone: the same sum, joint by
+    /// joint in the same order, so the same `f32`.
+    fn bound_of(&self, i: usize, joints: &[Vec3; JOINT_COUNT]) -> f32 {
+        let mut bound = 0.0f32;
+        for ((heights, radii), joint) in self.heights.iter().zip(&self.radii).zip(joints) {
+            let (Some(&height), Some(&other)) = (heights.get(i), radii.get(i)) else {
+                return f32::NAN;
+            };
+            bound += (height - joint.y).abs().max((other - radius(*joint)).abs());
+        }
+        bound
     }
 }
 
@@ -308,6 +353,24 @@ mod tests {
             .collect()
     }
 
+    /// `count` poses of joints anywhere in the cube of side 2 about the pelvis.
+    fn random_poses(
+        rng: &mut crate::synthetic::SplitMix64,
+        count: usize,
+    ) -> Vec<[Vec3; JOINT_COUNT]> {
+        (0..count)
+            .map(|_| {
+                std::array::from_fn(|_| {
+                    Vec3::new(
+                        rng.range(-1.0, 1.0),
+                        rng.range(-1.0, 1.0),
+                        rng.range(-1.0, 1.0),
+                    )
+                })
+            })
+            .collect()
+    }
+
     #[test]
     fn the_near_set_answers_as_the_distance_does_at_the_limit() {
         // Pairs whose bound is their distance (all joints raised alike, or moved out from the
@@ -315,17 +378,8 @@ mod tests {
         // turned and random ones, where the bound is loose.
         use crate::synthetic::SplitMix64;
         let mut rng = SplitMix64::new(23);
-        let mut random_pose = || -> [Vec3; JOINT_COUNT] {
-            std::array::from_fn(|_| {
-                Vec3::new(
-                    rng.range(-1.0, 1.0),
-                    rng.range(-1.0, 1.0),
-                    rng.range(-1.0, 1.0),
-                )
-            })
-        };
-        let bases: Vec<[Vec3; JOINT_COUNT]> = (0..12).map(|_| random_pose()).collect();
-        let others: Vec<[Vec3; JOINT_COUNT]> = (0..12).map(|_| random_pose()).collect();
+        let bases = random_poses(&mut rng, 12);
+        let others = random_poses(&mut rng, 12);
         let mut near_limit = 0;
         for (b, base) in bases.iter().enumerate() {
             let raised = base.map(|j| j + Vec3::Y * 0.05);
@@ -367,6 +421,62 @@ mod tests {
             set.push(&bases[0]);
             assert!(!set.near(&bases[0]));
         }
+    }
+
+    #[test]
+    fn the_near_set_asked_in_a_row_answers_as_the_distance_does() {
+        // One set asked again and again, as the fill asks it: each pose near one of the set
+        // comes before poses a hair nearer to and farther from the same one than the limit,
+        // so the poses found near last are asked first, and must answer what every pair
+        // would: a hit among them is a hit, and a miss among them is a miss unless another
+        // pose of the set is near.
+        use crate::synthetic::SplitMix64;
+        let mut rng = SplitMix64::new(41);
+        let distance = 0.05;
+        let kept = random_poses(&mut rng, 20);
+        let mut set = NearSet::new(distance);
+        for pose in &kept {
+            set.push(pose);
+        }
+        // A pose raised by `share` of the height that puts it at the limit from `base` (a
+        // uniform raise has the bound as its distance, so these are the tightest pairs).
+        let raised = |base: &[Vec3; JOINT_COUNT], share: f32| {
+            let at_limit = 0.05 * distance / pose_distance(base, &base.map(|j| j + Vec3::Y * 0.05));
+            base.map(|j| j + Vec3::Y * at_limit * share)
+        };
+        let (mut asked, mut near, mut far) = (0, 0, 0);
+        for round in 0..3 {
+            for (b, base) in kept.iter().enumerate() {
+                // Back to an earlier pose now and then, so that the recent list holds several.
+                let base = if round > 0 && b % 3 == 0 {
+                    &kept[b / 2]
+                } else {
+                    base
+                };
+                for share in [0.5, 1.0 - 1e-5, 1.0 + 1e-5, 0.999, 1.001, 2.0, 0.0] {
+                    let candidate = raised(base, share);
+                    let expected = kept
+                        .iter()
+                        .any(|pose| pose_distance_below(pose, &candidate, distance));
+                    assert_eq!(
+                        set.near(&candidate),
+                        expected,
+                        "round {round}, pose {b}, {share} of the limit"
+                    );
+                    asked += 1;
+                    if expected {
+                        near += 1;
+                    } else {
+                        far += 1;
+                    }
+                }
+            }
+        }
+        assert!(
+            near > 100 && far > 100,
+            "{near} near and {far} far of {asked}"
+        );
+        assert_eq!(set.recent.len(), RECENT_NEAR);
     }
 
     #[test]
