@@ -254,8 +254,9 @@ pub fn refine_stored(
     Some(refine(&pose, view, &sketch, options))
 }
 
-/// How many of a query's first results the product refines (the app's first ten thumbnails,
-/// and `query`'s results): more would cost more than the query itself.
+/// How many of a query's first results the app refines (its first ten thumbnails): more would
+/// cost more than the query itself. (`kamae-builder query` with `"refine": true` bends every
+/// result it returns, as it is asked to.)
 pub const REFINED_RESULT_COUNT: usize = 10;
 
 /// [`refine_hit`] for each of the first `count` hits, on the calling thread's rayon pool (two
