@@ -90,8 +90,6 @@ struct BoneTerm {
     /// The unknowns that move either end, in increasing order, each with its place among
     /// the unknowns that move the parent's end and the child's end, where it moves them.
     unknowns: Vec<(usize, Option<u16>, Option<u16>)>,
-    /// Whether a target hosts it ([`Problem::hosted_terms`]).
-    hosted: bool,
 }
 
 /// One solved channel.
@@ -413,7 +411,6 @@ fn bone_terms(
                 drawn,
                 weight: direction_weight.sqrt() * length,
                 unknowns,
-                hosted: false,
             })
         })
         .collect()
@@ -429,10 +426,9 @@ fn direction_and_length(bone: Vec2) -> Option<(Vec2, f32)> {
 
 /// For each target, the bone term it hosts: one whose unknowns are exactly the target's (the
 /// child's, or the parent's where the parent's path holds the child's), at most one a target.
-/// Marks the hosted terms.
-fn host_bone_terms(terms: &mut [BoneTerm], target_unknowns: &[Vec<usize>]) -> Vec<Option<usize>> {
+fn host_bone_terms(terms: &[BoneTerm], target_unknowns: &[Vec<usize>]) -> Vec<Option<usize>> {
     let mut hosted = vec![None; target_unknowns.len()];
-    for (t, term) in terms.iter_mut().enumerate() {
+    for (t, term) in terms.iter().enumerate() {
         let same = |k: usize| {
             target_unknowns[k].len() == term.unknowns.len()
                 && target_unknowns[k]
@@ -445,7 +441,6 @@ fn host_bone_terms(terms: &mut [BoneTerm], target_unknowns: &[Vec<usize>]) -> Ve
             .find(|&k| same(k) && hosted[k].is_none());
         if let Some(k) = host {
             hosted[k] = Some(t);
-            term.hosted = true;
         }
     }
     hosted
@@ -612,8 +607,8 @@ impl<'a> Problem<'a> {
                     .collect()
             })
             .collect::<Vec<Vec<usize>>>();
-        let mut bone_terms = bone_terms(&targets, &target_unknowns, options.direction_weight);
-        let hosted_terms = host_bone_terms(&mut bone_terms, &target_unknowns);
+        let bone_terms = bone_terms(&targets, &target_unknowns, options.direction_weight);
+        let hosted_terms = host_bone_terms(&bone_terms, &target_unknowns);
         let mut problem = Problem {
             pose,
             options,
@@ -898,7 +893,7 @@ impl<'a> Problem<'a> {
             ..
         } = out;
         for (t, term) in self.bone_terms.iter().enumerate() {
-            if term.hosted {
+            if self.hosted_terms.contains(&Some(t)) {
                 continue;
             }
             let Some(r) = self.direction_rows(t, at, rows, row_starts, directions) else {
@@ -1439,10 +1434,9 @@ mod tests {
             let mut normal = NormalEquations::default();
             problem.normal_equations(&start, &state, &mut normal);
             // Every term rides with a target here; each on its own gives the same equations.
-            assert!(problem.bone_terms.iter().all(|t| t.hosted));
+            assert!((0..problem.bone_terms.len()).all(|t| problem.hosted_terms.contains(&Some(t))));
             let mut unhosted = NormalEquations::default();
             problem.hosted_terms.iter_mut().for_each(|t| *t = None);
-            problem.bone_terms.iter_mut().for_each(|t| t.hosted = false);
             problem.normal_equations(&start, &state, &mut unhosted);
             let scale = normal.h.iter().fold(0.0f64, |a, v| a.max(v.abs()));
             for (a, b) in normal
