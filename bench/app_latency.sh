@@ -17,6 +17,12 @@
 #                               compare old and new code in the same hour) instead of the e2e one
 #        BENCH_DISPLAY=98       X display number
 #        BENCH_OUT=DIR          where the frame logs are kept (default target/bench)
+#        BENCH_RENICE=N         renice the app's worker threads (search, thumbnails, the
+#                               thread pool) to N after the taps, to measure what lower
+#                               priorities would give
+#
+# Besides the table it prints the CPU each kind of thread took during the drags, and keeps it
+# in $BENCH_OUT/threads-NAME.txt.
 set -euo pipefail
 
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -72,6 +78,17 @@ trap cleanup EXIT
 source "$repo/app/tests/xvfb_session.sh"
 start_xvfb "$display_number" 1280x800 "$work"
 
+# Prints "name run_ns" per thread name of process $1 (threads of one name summed; the main
+# thread, whose name is the binary's, is "main"), from the kernel's schedstat.
+thread_cpu() {
+    local pid="$1" task comm
+    for task in /proc/"$pid"/task/*; do
+        comm=$(tr ' ' '_' <"$task/comm" 2>/dev/null) || continue
+        [ "$(basename "$task")" = "$pid" ] && comm=main
+        echo "$comm $(cut -d' ' -f1 "$task/schedstat" 2>/dev/null || echo 0)"
+    done | awk '{ sum[$1] += $2 } END { for (c in sum) print c, sum[c] }'
+}
+
 # Runs the gestures against the app with database arguments "$2..." and keeps the frame log
 # in $out_dir/frames-$1.tsv.
 run_one() {
@@ -122,8 +139,20 @@ run_one() {
         sleep 0.12
     done
     sleep 1
+    if [ -n "${BENCH_RENICE:-}" ]; then
+        local tid comm
+        for tid in $(ls "/proc/$app_pid/task"); do
+            comm=$(cat "/proc/$app_pid/task/$tid/comm" 2>/dev/null || true)
+            case "$comm" in
+                kamae-search | kamae-thumbnails) renice -n "$BENCH_RENICE" -p "$tid" >/dev/null ;;
+                kamae) [ "$tid" != "$app_pid" ] && renice -n "$BENCH_RENICE" -p "$tid" >/dev/null ;;
+            esac
+        done
+        log "$name: worker threads reniced to $BENCH_RENICE"
+    fi
     [ "$(field joints_placed)" = 10 ] || log "$name: WARNING: $(field joints_placed) joints placed, not 10"
     sleep 2
+    thread_cpu "$app_pid" >"$work/threads-before-$name"
     # Drag the right wrist to a new place each time (so its thumbnails are not cached), in 60
     # steps about 16 ms apart, wiggling sideways so every step moves.
     local targets=("-30 40" "20 60" "-50 -10" "10 -40" "-20 20" "30 10" "-40 50" "0 0")
@@ -151,6 +180,12 @@ run_one() {
         sleep 2.5
     done
     kill -0 "$app_pid" 2>/dev/null || { cat "$work/app-$name.log" >&2; die "the app died"; }
+    thread_cpu "$app_pid" >"$work/threads-after-$name"
+    # CPU each kind of thread took during the drags (from the first mousedown to 2.5 s after
+    # the last release), by thread name; rayon's unnamed pool threads carry the binary's name.
+    join -a 1 -a 2 -e 0 -o 0,1.2,2.2 <(sort "$work/threads-before-$name") \
+        <(sort "$work/threads-after-$name") |
+        awk '{ printf "%s %.0f\n", $1, ($3 - $2) / 1e6 }' >"$out_dir/threads-$name.txt"
     # The log flushes after 200 ms without frames.
     sleep 0.5
     kill "$app_pid" 2>/dev/null || true
@@ -199,6 +234,15 @@ def analyse(path):
     # prev_cpu_ms of frame i+1 is frame i's eframe CPU time (UI, tessellation and painting).
     cpu = [num(fr[i + 1], "prev_cpu_ms") for i in gesture if i + 1 < len(fr)]
     cpu = [c for c in cpu if c is not None]
+    # The UI thread's own scheduler times (empty columns on systems without schedstat): on a
+    # core, and ready but waiting for one, over the same frames as `cpu` (prev_* of frame i+1
+    # spans frame i's start to frame i+1's), and over the UI code alone.
+    sched = lambda key, idx: [v for v in (num(fr[j], key) for j in idx if j < len(fr))
+                              if v is not None]
+    on_core = sched("prev_run_ms", [i + 1 for i in gesture])
+    wait = sched("prev_wait_ms", [i + 1 for i in gesture])
+    ui_run = sched("ui_run_ms", gesture)
+    ui_wait = sched("ui_wait_ms", gesture)
     # Wall time from one gesture frame's start to the next's: the frame rate the hand sees.
     interval = [num(fr[i + 1], "t_ms") - num(fr[i], "t_ms") for i in gesture
                 if i + 1 < len(fr) and fr[i + 1]["gesture"] == "1"]
@@ -224,7 +268,12 @@ def analyse(path):
         search_us.append(int(fr[shown]["search_us"]))
         ready = next((j for j in range(shown, len(fr)) if fr[j]["thumbs_ready"] == "1"), None)
         thumb_lat.append(done(fr[ready]) if ready is not None else float("inf"))
+    counts = lambda key: [int(fr[i][key]) for i in gesture if fr[i].get(key, "") != ""]
+    mean = lambda v: sum(v) / len(v) if v else float("nan")
+    uploaded = counts("thumbs_uploaded")
     return dict(frames=len(fr), gesture=len(gesture), ui=ui, cpu=cpu, interval=interval,
+                uploaded_mean=mean(uploaded), missing_mean=mean(counts("thumbs_missing")),
+                on_core=on_core, wait=wait, ui_run=ui_run, ui_wait=ui_wait,
                 releases=len(releases),
                 res=res_lat, thumb=thumb_lat, search=search_us)
 
@@ -242,10 +291,18 @@ row = lambda label, f: print(f"| {label} | {f(a[0])} | {f(a[1])} |")
 row("frames logged (during gestures)", lambda x: f"{x['frames']} ({x['gesture']})")
 for label, key in (("frame CPU, eframe (UI + tessellation + software paint), ms", "cpu"),
                    ("frame CPU, app UI code only (`app_ui`), ms", "ui"),
+                   ("UI thread on a core, frame start to next frame start, ms", "on_core"),
+                   ("UI thread waiting for a core, same span, ms", "wait"),
+                   ("UI thread on a core during the UI code, ms", "ui_run"),
+                   ("UI thread waiting for a core during the UI code, ms", "ui_wait"),
                    ("wall time between gesture frames, ms", "interval")):
     row(f"{label}: p50 / p99 / max", lambda x, k=key: " / ".join(
         fmt(f(x[k])) for f in (lambda v: pct(v, 50), lambda v: pct(v, 99),
                                lambda v: max(v) if v else float("nan"))))
+row("result cards drawn without their own thumbnail during gestures, per frame: mean",
+    lambda x: f"{x['missing_mean']:.1f}")
+row("thumbnail textures uploaded during gestures, per frame: mean",
+    lambda x: f"{x['uploaded_mean']:.1f}" if x['uploaded_mean'] == x['uploaded_mean'] else "n/a")
 row("drag releases found", lambda x: str(x["releases"]))
 row("release → results + overlay painted, ms: median (max)",
     lambda x: f"{fmt(pct(x['res'], 50))} ({fmt(max(x['res']) if x['res'] else float('nan'))})")
@@ -257,5 +314,13 @@ row("search time of the final result, ms: median (max)",
 print()
 for name, x in zip(("default", "stride 1"), a):
     print(f"{name}: release → results, each drag (ms): {lst(x['res'])}")
+    threads = paths[0 if name == "default" else 1].replace("frames-", "threads-").replace(".tsv", ".txt")
+    try:
+        with open(threads) as f:
+            cpu = sorted((line.split() for line in f if line.strip()), key=lambda p: -int(p[1]))
+        print(f"{name}: CPU during the drags by thread, ms: "
+              + ", ".join(f"{c} {ms}" for c, ms in cpu if int(ms) > 0))
+    except OSError:
+        pass
     print(f"{name}: release → thumbnails, each drag (ms): {lst(x['thumb'])}")
 PY

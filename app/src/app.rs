@@ -573,7 +573,9 @@ impl KamaeApp {
                 )
             })
         });
+        let thread_at_start = crate::frame_log::ThreadTimes::of_current_thread();
         self.app_ui(ui);
+        let thread_at_end = crate::frame_log::ThreadTimes::of_current_thread();
         let record = FrameRecord {
             t_ms,
             ui_ms: started.elapsed().as_secs_f64() * 1000.0,
@@ -583,8 +585,11 @@ impl KamaeApp {
             painted_results_rev: self.painted.results,
             sketch_rev_end: self.search.revision(),
             thumbs_missing: self.results.thumbnails_missing_drawn(),
+            thumbs_uploaded: self.results.thumbnails_uploaded(),
             release_seen,
             search_us: self.search.elapsed().as_micros() as u64,
+            thread_at_start,
+            thread_at_end,
         };
         self.frame_log.record(&record);
     }

@@ -27,6 +27,15 @@
 //!   release (egui's `PointerButton { pressed: false }`), empty before the first.
 //! * `release_seen`: 1 if this frame's input held a release.
 //! * `search_us`: the duration of the last search shown, microseconds.
+//! * `thumbs_uploaded`: thumbnail textures uploaded at the start of the frame.
+//! * `ui_run_ms`, `ui_wait_ms`: while [`crate::KamaeApp::app_ui`] ran, the time the UI thread
+//!   was on a core, and the time it was ready to run but waited for one (the kernel's
+//!   `/proc/thread-self/schedstat`; empty where there is none). So `ui_ms` is about their sum
+//!   plus any time the thread slept.
+//! * `prev_run_ms`, `prev_wait_ms`: the same two, from the start of the previous frame to the
+//!   start of this one: the previous frame's UI code, tessellation, painting and buffer swap,
+//!   and the wait for events. They are what eframe's `prev_cpu_ms` splits into: the thread's own
+//!   work, and the time other threads held both cores.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -42,7 +51,7 @@ pub const FLUSH_AFTER_IDLE: Duration = Duration::from_millis(200);
 /// The header line (the column names, see the module docs).
 pub const HEADER: &str = "frame\tt_ms\tui_ms\tprev_cpu_ms\tgesture\tpainted_sketch_rev\t\
 painted_results_rev\tsketch_rev_end\tthumbs_ready\tthumbs_missing\trelease_ms\trelease_seen\t\
-search_us";
+search_us\tthumbs_uploaded\tui_run_ms\tui_wait_ms\tprev_run_ms\tprev_wait_ms";
 
 /// One frame's measurements.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -63,10 +72,51 @@ pub struct FrameRecord {
     pub sketch_rev_end: u64,
     /// Result cards drawn without their thumbnail.
     pub thumbs_missing: usize,
+    /// Thumbnail textures uploaded at the start of the frame.
+    pub thumbs_uploaded: usize,
     /// Whether this frame's input held a primary pointer release.
     pub release_seen: bool,
     /// The duration of the last search shown, microseconds.
     pub search_us: u64,
+    /// The UI thread's scheduler times when the UI code started.
+    pub thread_at_start: Option<ThreadTimes>,
+    /// The UI thread's scheduler times when the UI code ended.
+    pub thread_at_end: Option<ThreadTimes>,
+}
+
+/// The scheduler's running totals for one thread, nanoseconds.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ThreadTimes {
+    /// Time spent on a core.
+    pub run_ns: u64,
+    /// Time spent ready to run, waiting for a core.
+    pub wait_ns: u64,
+}
+
+impl ThreadTimes {
+    /// The calling thread's totals, from `/proc/thread-self/schedstat` (Linux); `None` where
+    /// the file is missing or not as expected.
+    pub fn of_current_thread() -> Option<ThreadTimes> {
+        let text = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+        ThreadTimes::parse(&text)
+    }
+
+    /// Parses a `schedstat` line: run time, wait time (nanoseconds) and time slices.
+    fn parse(text: &str) -> Option<ThreadTimes> {
+        let mut fields = text.split_ascii_whitespace();
+        let run_ns = fields.next()?.parse().ok()?;
+        let wait_ns = fields.next()?.parse().ok()?;
+        Some(ThreadTimes { run_ns, wait_ns })
+    }
+
+    /// `(run, wait)` from `earlier` to `self`, milliseconds.
+    fn since_ms(self, earlier: ThreadTimes) -> (f64, f64) {
+        let ms = |later: u64, before: u64| later.saturating_sub(before) as f64 / 1e6;
+        (
+            ms(self.run_ns, earlier.run_ns),
+            ms(self.wait_ns, earlier.wait_ns),
+        )
+    }
 }
 
 /// The frame log: a clock, a frame counter and the channel to the writer thread.
@@ -74,6 +124,7 @@ pub struct FrameLog {
     start: Instant,
     frame: u64,
     last_release_ms: Option<f64>,
+    last_thread_at_start: Option<ThreadTimes>,
     sender: Option<Sender<String>>,
     worker: Option<std::thread::JoinHandle<()>>,
 }
@@ -85,6 +136,7 @@ impl FrameLog {
             start: Instant::now(),
             frame: 0,
             last_release_ms: None,
+            last_thread_at_start: None,
             sender: None,
             worker: None,
         };
@@ -133,7 +185,13 @@ impl FrameLog {
         if record.release_seen {
             self.last_release_ms = Some(record.t_ms);
         }
-        let line = format_line(self.frame, record, self.last_release_ms);
+        let line = format_line(
+            self.frame,
+            record,
+            self.last_release_ms,
+            self.last_thread_at_start,
+        );
+        self.last_thread_at_start = record.thread_at_start;
         self.frame += 1;
         let _ = sender.send(line);
     }
@@ -150,10 +208,25 @@ impl Drop for FrameLog {
 }
 
 /// One line of the log (no newline).
-fn format_line(frame: u64, r: &FrameRecord, last_release_ms: Option<f64>) -> String {
+fn format_line(
+    frame: u64,
+    r: &FrameRecord,
+    last_release_ms: Option<f64>,
+    last_thread_at_start: Option<ThreadTimes>,
+) -> String {
     let opt = |v: Option<String>| v.unwrap_or_default();
+    let pair = |later: Option<ThreadTimes>, earlier: Option<ThreadTimes>| match (later, earlier) {
+        (Some(later), Some(earlier)) => {
+            let (run_ms, wait_ms) = later.since_ms(earlier);
+            (format!("{run_ms:.3}"), format!("{wait_ms:.3}"))
+        }
+        _ => (String::new(), String::new()),
+    };
+    let (ui_run, ui_wait) = pair(r.thread_at_end, r.thread_at_start);
+    let (prev_run, prev_wait) = pair(r.thread_at_start, last_thread_at_start);
     format!(
-        "{frame}\t{:.3}\t{:.3}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}",
+        "{frame}\t{:.3}\t{:.3}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{ui_run}\t{ui_wait}\t\
+         {prev_run}\t{prev_wait}",
         r.t_ms,
         r.ui_ms,
         opt(r.prev_cpu_ms.map(|ms| format!("{ms:.3}"))),
@@ -166,6 +239,7 @@ fn format_line(frame: u64, r: &FrameRecord, last_release_ms: Option<f64>) -> Str
         opt(last_release_ms.map(|ms| format!("{ms:.3}"))),
         u8::from(r.release_seen),
         r.search_us,
+        r.thumbs_uploaded,
     )
 }
 
@@ -219,6 +293,14 @@ mod tests {
             t_ms: 2.5,
             release_seen: true,
             prev_cpu_ms: Some(3.0),
+            thread_at_start: Some(ThreadTimes {
+                run_ns: 5_000_000,
+                wait_ns: 1_000_000,
+            }),
+            thread_at_end: Some(ThreadTimes {
+                run_ns: 6_500_000,
+                wait_ns: 1_250_000,
+            }),
             ..FrameRecord::default()
         });
         drop(log);
@@ -235,6 +317,26 @@ mod tests {
         assert_eq!(lines[2][column("release_ms")], "2.500");
         assert_eq!(lines[2][column("prev_cpu_ms")], "3.000");
         assert_eq!(lines[2][column("frame")], "1");
+        assert_eq!(lines[2][column("ui_run_ms")], "1.500");
+        assert_eq!(lines[2][column("ui_wait_ms")], "0.250");
+        // The first frame had no thread times, so there is no interval to the second.
+        assert_eq!(lines[2][column("prev_run_ms")], "");
+        assert_eq!(lines[1][column("ui_run_ms")], "");
+    }
+
+    #[test]
+    fn schedstat_lines_parse_and_bad_ones_do_not() {
+        assert_eq!(
+            ThreadTimes::parse("375825418 1443527 74\n"),
+            Some(ThreadTimes {
+                run_ns: 375_825_418,
+                wait_ns: 1_443_527
+            })
+        );
+        assert_eq!(ThreadTimes::parse("12"), None);
+        assert_eq!(ThreadTimes::parse("a b c"), None);
+        #[cfg(target_os = "linux")]
+        assert!(ThreadTimes::of_current_thread().is_some());
     }
 
     #[test]

@@ -87,6 +87,8 @@ pub struct Thumbnails {
     frame: u64,
     /// Cards drawn this frame whose thumbnail was not ready (for the frame log).
     missing_drawn: usize,
+    /// Textures uploaded at the start of this frame (for the frame log).
+    uploaded: usize,
     worker: Option<std::thread::JoinHandle<()>>,
 }
 
@@ -112,6 +114,7 @@ impl Thumbnails {
             last_sent: Vec::new(),
             frame: 0,
             missing_drawn: 0,
+            uploaded: 0,
             worker,
         }
     }
@@ -120,6 +123,7 @@ impl Thumbnails {
     pub fn begin_frame(&mut self, ctx: &egui::Context) {
         self.frame += 1;
         self.missing_drawn = 0;
+        self.uploaded = 0;
         self.wanted.clear();
         while let Ok((key, image)) = self.results.try_recv() {
             match image {
@@ -127,6 +131,7 @@ impl Thumbnails {
                     let name = format!("thumb-{}-{}-{}", key.pose, key.view, key.side_px);
                     let texture = ctx.load_texture(name, image, TextureOptions::LINEAR);
                     self.textures.insert(key, (texture, self.frame));
+                    self.uploaded += 1;
                 }
                 Err(e) => {
                     self.failed.insert(key, e);
@@ -228,6 +233,11 @@ impl Thumbnails {
     /// Thumbnails asked for with [`get`](Self::get) in this frame that were not ready.
     pub fn missing_drawn(&self) -> usize {
         self.missing_drawn
+    }
+
+    /// Textures uploaded at the start of this frame.
+    pub fn uploaded(&self) -> usize {
+        self.uploaded
     }
 
     /// Number of textures in the cache.

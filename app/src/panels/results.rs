@@ -75,6 +75,11 @@ impl ResultsPanel {
             .map_or(0, Thumbnails::missing_drawn)
     }
 
+    /// Thumbnail textures uploaded at the start of this frame.
+    pub fn thumbnails_uploaded(&self) -> usize {
+        self.thumbnails.as_ref().map_or(0, Thumbnails::uploaded)
+    }
+
     /// The panel; returns the result tapped.
     pub fn ui(&mut self, ui: &mut egui::Ui, params: ResultsParams<'_>) -> Option<Action> {
         let ResultsParams {

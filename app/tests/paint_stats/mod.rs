@@ -99,6 +99,24 @@ fn report(label: &str, harness: &Harness<'_, KamaeApp>) {
         largest.push((shape_fragments, kind));
     }
     let window_px = f64::from(screen.area());
+    // The renderer draws one mesh per run of shapes with the same clip rect and texture.
+    let meshes: Vec<_> = harness
+        .ctx
+        .tessellate(shapes.to_vec(), ppp)
+        .into_iter()
+        .filter_map(|p| match p.primitive {
+            Primitive::Mesh(mesh) => Some(mesh.texture_id),
+            Primitive::Callback(_) => None,
+        })
+        .collect();
+    let mut textures = meshes.clone();
+    textures.sort_by_key(|id| format!("{id:?}"));
+    textures.dedup();
+    println!(
+        "{label}: {} meshes (draw calls) with {} textures",
+        meshes.len(),
+        textures.len()
+    );
     println!(
         "{label}: {} shapes, {vertices} vertices, {triangles} triangles, {fragments:.0} fragments \
          ({:.2} × the window), textures set {} freed {}",
