@@ -270,8 +270,9 @@ def analyse(path):
         thumb_lat.append(done(fr[ready]) if ready is not None else float("inf"))
     counts = lambda key: [int(fr[i][key]) for i in gesture if fr[i].get(key, "") != ""]
     mean = lambda v: sum(v) / len(v) if v else float("nan")
-    uploaded = counts("thumbs_uploaded")
+    blank, uploaded = counts("thumbs_blank"), counts("thumbs_uploaded")
     return dict(frames=len(fr), gesture=len(gesture), ui=ui, cpu=cpu, interval=interval,
+                blank_mean=mean(blank), blank_frames=sum(b > 0 for b in blank),
                 uploaded_mean=mean(uploaded), missing_mean=mean(counts("thumbs_missing")),
                 on_core=on_core, wait=wait, ui_run=ui_run, ui_wait=ui_wait,
                 releases=len(releases),
@@ -299,6 +300,8 @@ for label, key in (("frame CPU, eframe (UI + tessellation + software paint), ms"
     row(f"{label}: p50 / p99 / max", lambda x, k=key: " / ".join(
         fmt(f(x[k])) for f in (lambda v: pct(v, 50), lambda v: pct(v, 99),
                                lambda v: max(v) if v else float("nan"))))
+row("result cards drawn without any image during gestures, per frame: mean (frames with any)",
+    lambda x: f"{x['blank_mean']:.1f} ({x['blank_frames']})" if x['blank_mean'] == x['blank_mean'] else "n/a")
 row("result cards drawn without their own thumbnail during gestures, per frame: mean",
     lambda x: f"{x['missing_mean']:.1f}")
 row("thumbnail textures uploaded during gestures, per frame: mean",

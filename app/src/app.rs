@@ -461,7 +461,12 @@ impl KamaeApp {
         if !self.results.has_database() {
             self.results.show_database(self.library.database(), ctx);
         }
-        self.results.begin_frame(ctx);
+        let pace = if self.sketch.model.in_gesture() || self.sketch.canvas.dragging_joint() {
+            crate::thumbs::Pace::Gesture
+        } else {
+            crate::thumbs::Pace::Settled
+        };
+        self.results.begin_frame(ctx, pace);
         self.poll_loads(ctx);
         // The canvas takes the keyboard focus on a press, and leaves Ctrl+Z to the app.
         let keys_free = !ctx.egui_wants_keyboard_input() || self.sketch.canvas.has_focus(ctx);
@@ -538,7 +543,7 @@ impl KamaeApp {
             ctx.request_repaint();
         }
         self.refresh_search(ctx);
-        self.results.end_frame();
+        self.results.end_frame(ctx);
         self.write_status(ctx, self.answered);
         // Save a while after the last change, never mid-gesture.
         if self.persistence.is_enabled() && !self.sketch.model.in_gesture() {
@@ -586,6 +591,7 @@ impl KamaeApp {
             sketch_rev_end: self.search.revision(),
             thumbs_missing: self.results.thumbnails_missing_drawn(),
             thumbs_uploaded: self.results.thumbnails_uploaded(),
+            thumbs_blank: self.results.thumbnails_blank_drawn(),
             release_seen,
             search_us: self.search.elapsed().as_micros() as u64,
             thread_at_start,

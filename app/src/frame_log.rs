@@ -22,12 +22,14 @@
 //! * `sketch_rev_end`: the sketch revision at the end of the frame (after the canvas took its
 //!   input), the revision the screen has to catch up with.
 //! * `thumbs_ready`: 1 if every result card drawn in this frame had its thumbnail.
-//! * `thumbs_missing`: how many drawn cards were waiting for a thumbnail.
+//! * `thumbs_missing`: how many drawn cards were waiting for their thumbnail (a card may show
+//!   the last thumbnail of the same pose meanwhile, see [`crate::thumbs`]).
 //! * `release_ms`: the start time of the last frame whose input held a primary pointer
 //!   release (egui's `PointerButton { pressed: false }`), empty before the first.
 //! * `release_seen`: 1 if this frame's input held a release.
 //! * `search_us`: the duration of the last search shown, microseconds.
 //! * `thumbs_uploaded`: thumbnail textures uploaded at the start of the frame.
+//! * `thumbs_blank`: drawn cards with no image at all (neither their thumbnail nor a stand-in).
 //! * `ui_run_ms`, `ui_wait_ms`: while [`crate::KamaeApp::app_ui`] ran, the time the UI thread
 //!   was on a core, and the time it was ready to run but waited for one (the kernel's
 //!   `/proc/thread-self/schedstat`; empty where there is none). So `ui_ms` is about their sum
@@ -51,7 +53,7 @@ pub const FLUSH_AFTER_IDLE: Duration = Duration::from_millis(200);
 /// The header line (the column names, see the module docs).
 pub const HEADER: &str = "frame\tt_ms\tui_ms\tprev_cpu_ms\tgesture\tpainted_sketch_rev\t\
 painted_results_rev\tsketch_rev_end\tthumbs_ready\tthumbs_missing\trelease_ms\trelease_seen\t\
-search_us\tthumbs_uploaded\tui_run_ms\tui_wait_ms\tprev_run_ms\tprev_wait_ms";
+search_us\tthumbs_uploaded\tthumbs_blank\tui_run_ms\tui_wait_ms\tprev_run_ms\tprev_wait_ms";
 
 /// One frame's measurements.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -74,6 +76,8 @@ pub struct FrameRecord {
     pub thumbs_missing: usize,
     /// Thumbnail textures uploaded at the start of the frame.
     pub thumbs_uploaded: usize,
+    /// Drawn cards with no image at all.
+    pub thumbs_blank: usize,
     /// Whether this frame's input held a primary pointer release.
     pub release_seen: bool,
     /// The duration of the last search shown, microseconds.
@@ -225,7 +229,7 @@ fn format_line(
     let (ui_run, ui_wait) = pair(r.thread_at_end, r.thread_at_start);
     let (prev_run, prev_wait) = pair(r.thread_at_start, last_thread_at_start);
     format!(
-        "{frame}\t{:.3}\t{:.3}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{ui_run}\t{ui_wait}\t\
+        "{frame}\t{:.3}\t{:.3}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{ui_run}\t{ui_wait}\t\
          {prev_run}\t{prev_wait}",
         r.t_ms,
         r.ui_ms,
@@ -240,6 +244,7 @@ fn format_line(
         u8::from(r.release_seen),
         r.search_us,
         r.thumbs_uploaded,
+        r.thumbs_blank,
     )
 }
 

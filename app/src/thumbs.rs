@@ -7,6 +7,14 @@
 //! Every frame the UI asks for the thumbnails it shows ([`Thumbnails::get`]); whatever is
 //! missing becomes the worker's to-do list, replacing the previous one, so results that
 //! scrolled away or were replaced by a new search are never rendered.
+//!
+//! While a joint is dragged every pointer position refits every result's camera and bends the
+//! first ten anew, so every thumbnail's key changes at every step. Rendering them all again
+//! kept a core busy with images that were replaced before they were seen, and left the cards
+//! blank in between. So a card whose exact thumbnail is missing shows the last thumbnail
+//! rendered of the same pose (a *stand-in*), and during a gesture ([`Pace::Gesture`]) a card
+//! whose stand-in is younger than [`GESTURE_REFRESH`] asks for nothing, and nothing is
+//! prefetched. When the gesture ends every card asks for its exact thumbnail again.
 
 use egui::{ColorImage, TextureHandle, TextureOptions};
 use kamae_core::Database;
@@ -14,9 +22,24 @@ use kamae_core::render::{Figure, RenderStyle, render_figure};
 use std::collections::HashMap;
 use std::sync::mpsc::{Receiver, Sender, channel};
 use std::sync::{Arc, Condvar, Mutex};
+use std::time::{Duration, Instant};
 
 /// Most textures kept; the least recently shown are dropped first.
 pub const MAX_CACHED_TEXTURES: usize = 400;
+
+/// During a gesture, how old a card's stand-in may grow before the card asks for its exact
+/// thumbnail: the thumbnails follow a drag some six times a second.
+pub const GESTURE_REFRESH: Duration = Duration::from_millis(150);
+
+/// How eagerly thumbnails are rendered.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Pace {
+    /// Every card asks for its exact thumbnail, and the rest of the results are prefetched.
+    Settled,
+    /// A joint is being moved: cards make do with their stand-ins, refreshed every
+    /// [`GESTURE_REFRESH`], and nothing is prefetched.
+    Gesture,
+}
 
 /// Which thumbnail: a pose from a view of the database's view set, at a pixel size.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -89,6 +112,16 @@ pub struct Thumbnails {
     missing_drawn: usize,
     /// Textures uploaded at the start of this frame (for the frame log).
     uploaded: usize,
+    /// The key of the texture last uploaded for each (pose, side), and when.
+    latest_of_pose: HashMap<(u32, u32), (ThumbKey, Instant)>,
+    /// This frame's pace.
+    pace: Pace,
+    /// When this frame started.
+    now: Instant,
+    /// Cards drawn this frame with a stand-in whose exact thumbnail was not asked for.
+    deferred: usize,
+    /// Cards drawn this frame with neither their thumbnail nor a stand-in.
+    blank_drawn: usize,
     worker: Option<std::thread::JoinHandle<()>>,
 }
 
@@ -115,15 +148,25 @@ impl Thumbnails {
             frame: 0,
             missing_drawn: 0,
             uploaded: 0,
+            latest_of_pose: HashMap::new(),
+            pace: Pace::Settled,
+            now: Instant::now(),
+            deferred: 0,
+            blank_drawn: 0,
             worker,
         }
     }
 
-    /// Takes finished renderings and uploads them. Call once at the start of a frame.
-    pub fn begin_frame(&mut self, ctx: &egui::Context) {
+    /// Takes finished renderings and uploads them. Call once at the start of a frame, with
+    /// the frame's pace and its start time.
+    pub fn begin_frame(&mut self, ctx: &egui::Context, pace: Pace, now: Instant) {
         self.frame += 1;
         self.missing_drawn = 0;
         self.uploaded = 0;
+        self.deferred = 0;
+        self.blank_drawn = 0;
+        self.pace = pace;
+        self.now = now;
         self.wanted.clear();
         while let Ok((key, image)) = self.results.try_recv() {
             match image {
@@ -131,6 +174,8 @@ impl Thumbnails {
                     let name = format!("thumb-{}-{}-{}", key.pose, key.view, key.side_px);
                     let texture = ctx.load_texture(name, image, TextureOptions::LINEAR);
                     self.textures.insert(key, (texture, self.frame));
+                    self.latest_of_pose
+                        .insert((key.pose, key.side_px), (key, now));
                     self.uploaded += 1;
                 }
                 Err(e) => {
@@ -140,34 +185,57 @@ impl Thumbnails {
         }
     }
 
-    /// The thumbnail for `key` if it is ready; otherwise asks for it (in call order: ask for the
-    /// visible ones first), rendered from `channels` when given (a refined pose's).
+    /// The thumbnail for `key` if it is ready, or else the last one rendered of the same pose
+    /// at the same size (a stand-in), or `None`. A missing thumbnail is asked for (in call
+    /// order: ask for the visible ones first), rendered from `channels` when given (a refined
+    /// pose's); during a [`Pace::Gesture`] only when its stand-in is older than
+    /// [`GESTURE_REFRESH`] or there is none.
     pub fn get(&mut self, key: ThumbKey, channels: Option<&[f32]>) -> Option<&TextureHandle> {
         if self.failed.contains_key(&key) {
             return None;
         }
-        match self.textures.get_mut(&key) {
-            Some((texture, used)) => {
-                *used = self.frame;
-                Some(texture)
-            }
-            None => {
-                self.missing_drawn += 1;
-                if !self.wanted.iter().any(|w| w.key == key) {
-                    self.wanted.push(Wanted {
-                        key,
-                        channels: channels.map(<[f32]>::to_vec),
-                    });
-                }
-                None
-            }
+        let frame = self.frame;
+        if self.textures.contains_key(&key) {
+            let (texture, used) = self.textures.get_mut(&key)?;
+            *used = frame;
+            return Some(texture);
         }
+        self.missing_drawn += 1;
+        let stand_in = self
+            .latest_of_pose
+            .get(&(key.pose, key.side_px))
+            .copied()
+            .filter(|(stand_in, _)| self.textures.contains_key(stand_in));
+        let ask = match (self.pace, stand_in) {
+            (Pace::Gesture, Some((_, rendered))) => {
+                self.now.saturating_duration_since(rendered) >= GESTURE_REFRESH
+            }
+            _ => true,
+        };
+        if ask {
+            if !self.is_wanted(key) {
+                self.wanted.push(Wanted {
+                    key,
+                    channels: channels.map(<[f32]>::to_vec),
+                });
+            }
+        } else {
+            self.deferred += 1;
+        }
+        let Some((stand_in, _)) = stand_in else {
+            self.blank_drawn += 1;
+            return None;
+        };
+        let (texture, used) = self.textures.get_mut(&stand_in)?;
+        *used = frame;
+        Some(texture)
     }
 
     /// Asks for `key` at low priority without marking anything shown; from `channels` as
-    /// [`get`](Self::get).
+    /// [`get`](Self::get). Nothing is prefetched during a [`Pace::Gesture`].
     pub fn prefetch(&mut self, key: ThumbKey, channels: Option<&[f32]>) {
-        if !self.textures.contains_key(&key)
+        if self.pace == Pace::Settled
+            && !self.textures.contains_key(&key)
             && !self.failed.contains_key(&key)
             && !self.is_wanted(key)
         {
@@ -188,8 +256,13 @@ impl Thumbnails {
     }
 
     /// Hands this frame's missing thumbnails to the worker and trims the cache. Call once at the
-    /// end of a frame.
-    pub fn end_frame(&mut self) {
+    /// end of a frame. When cards made do with stand-ins, asks `ctx` for a frame once they are
+    /// due for a refresh, so that a gesture that ends, or a pen held still, gets its exact
+    /// thumbnails without further input.
+    pub fn end_frame(&mut self, ctx: &egui::Context) {
+        if self.deferred > 0 {
+            ctx.request_repaint_after(GESTURE_REFRESH);
+        }
         let wanted_keys: Vec<ThumbKey> = self.wanted.iter().map(|w| w.key).collect();
         if wanted_keys != self.last_sent {
             if let Ok(mut queue) = self.shared.queue.lock() {
@@ -216,6 +289,9 @@ impl Thumbnails {
             for (_, key) in by_age.into_iter().take(excess) {
                 self.textures.remove(&key);
             }
+            let textures = &self.textures;
+            self.latest_of_pose
+                .retain(|_, (key, _)| textures.contains_key(key));
         }
     }
 
@@ -230,7 +306,18 @@ impl Thumbnails {
         self.wanted.len() + usize::from(busy)
     }
 
-    /// Thumbnails asked for with [`get`](Self::get) in this frame that were not ready.
+    /// Cards drawn this frame with neither their thumbnail nor a stand-in.
+    pub fn blank_drawn(&self) -> usize {
+        self.blank_drawn
+    }
+
+    /// Cards drawn this frame with a stand-in whose exact thumbnail was not asked for yet.
+    pub fn deferred(&self) -> usize {
+        self.deferred
+    }
+
+    /// Thumbnails asked for with [`get`](Self::get) in this frame whose exact image was not
+    /// ready (a stand-in may have been drawn).
     pub fn missing_drawn(&self) -> usize {
         self.missing_drawn
     }
@@ -321,4 +408,96 @@ pub fn render_thumbnail(
         [pixmap.width() as usize, pixmap.height() as usize],
         pixmap.data(),
     ))
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+mod tests {
+    use super::*;
+
+    fn key(pose: u32, view: u16) -> ThumbKey {
+        ThumbKey {
+            pose,
+            view,
+            fitted_cdeg: None,
+            refined: None,
+            side_px: 24,
+        }
+    }
+
+    /// Frames (settled) until `key`'s exact thumbnail is uploaded; returns its texture id.
+    fn rendered(thumbs: &mut Thumbnails, ctx: &egui::Context, key: ThumbKey) -> egui::TextureId {
+        let deadline = Instant::now() + Duration::from_secs(20);
+        loop {
+            thumbs.begin_frame(ctx, Pace::Settled, Instant::now());
+            let id = thumbs.get(key, None).map(TextureHandle::id);
+            thumbs.end_frame(ctx);
+            if thumbs.textures.contains_key(&key) {
+                return id.expect("an uploaded thumbnail is returned");
+            }
+            assert!(Instant::now() < deadline, "the thumbnail was not rendered");
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+
+    #[test]
+    fn a_missing_thumbnail_shows_its_pose_and_a_gesture_asks_for_it_only_when_due() {
+        let db = Arc::new(crate::default_database().unwrap());
+        let ctx = egui::Context::default();
+        let mut thumbs = Thumbnails::new(db, ctx.clone());
+
+        // Nothing of pose 5 yet: nothing to show, and it is asked for.
+        thumbs.begin_frame(&ctx, Pace::Settled, Instant::now());
+        assert!(thumbs.get(key(5, 0), None).is_none());
+        assert!(thumbs.is_wanted(key(5, 0)));
+        thumbs.end_frame(&ctx);
+        let first = rendered(&mut thumbs, &ctx, key(5, 0));
+        let (_, at) = thumbs.latest_of_pose[&(5, 24)];
+
+        // The same pose from another view, mid-gesture: the stand-in, and no new rendering.
+        thumbs.begin_frame(&ctx, Pace::Gesture, at + Duration::from_millis(10));
+        let shown = thumbs.get(key(5, 1), None).map(TextureHandle::id);
+        assert_eq!(shown, Some(first));
+        assert!(!thumbs.is_wanted(key(5, 1)));
+        assert_eq!((thumbs.missing_drawn(), thumbs.deferred()), (1, 1));
+        assert_eq!(thumbs.blank_drawn(), 0);
+        // Another size of the pose is no stand-in; a pose never rendered is asked for; and
+        // nothing is prefetched.
+        let other_size = ThumbKey {
+            side_px: 48,
+            ..key(5, 0)
+        };
+        assert!(thumbs.get(other_size, None).is_none());
+        assert!(thumbs.is_wanted(other_size));
+        assert!(thumbs.get(key(7, 0), None).is_none());
+        assert!(thumbs.is_wanted(key(7, 0)));
+        assert_eq!(thumbs.blank_drawn(), 2);
+        thumbs.prefetch(key(9, 0), None);
+        assert!(!thumbs.is_wanted(key(9, 0)));
+
+        // Once the stand-in is due for a refresh, the exact thumbnail is asked for.
+        thumbs.begin_frame(&ctx, Pace::Gesture, at + GESTURE_REFRESH);
+        assert_eq!(
+            thumbs.get(key(5, 1), None).map(TextureHandle::id),
+            Some(first)
+        );
+        assert!(thumbs.is_wanted(key(5, 1)));
+        assert_eq!(thumbs.deferred(), 0);
+
+        // Settled, it is asked for at once, and the rest is prefetched again.
+        thumbs.begin_frame(&ctx, Pace::Settled, at + Duration::from_millis(10));
+        assert_eq!(
+            thumbs.get(key(5, 1), None).map(TextureHandle::id),
+            Some(first)
+        );
+        assert!(thumbs.is_wanted(key(5, 1)));
+        thumbs.prefetch(key(9, 0), None);
+        assert!(thumbs.is_wanted(key(9, 0)));
+        thumbs.end_frame(&ctx);
+
+        // The exact one, once rendered, replaces the stand-in.
+        let second = rendered(&mut thumbs, &ctx, key(5, 1));
+        assert_ne!(second, first);
+        assert_eq!(thumbs.latest_of_pose[&(5, 24)].0, key(5, 1));
+    }
 }

@@ -227,6 +227,44 @@ fn placing_all_ten_joints_shows_results() {
 }
 
 #[test]
+fn result_cards_keep_an_image_while_a_joint_is_dragged_and_get_their_own_after() {
+    let mut harness = harness();
+    harness.run_ok();
+    place_figure(&mut harness);
+    settle(&mut harness);
+    assert_eq!(harness.state().results.thumbnails_missing_drawn(), 0);
+    // Every step refits every result's camera, so every card's thumbnail changes; the cards
+    // show the last thumbnail of their pose meanwhile, not a blank.
+    let from = screen(&harness, FIGURE[3]);
+    press(&mut harness, from, true);
+    harness.step();
+    let (mut missing, mut blank) = (0, 0);
+    for i in 1..=8 {
+        harness.event(Event::PointerMoved(from + vec2(4.0, 2.0) * i as f32));
+        harness.step();
+        let results = &harness.state().results;
+        missing += results.thumbnails_missing_drawn();
+        blank += results.thumbnails_blank_drawn();
+    }
+    assert!(
+        missing >= 8,
+        "the drag changed no thumbnail ({missing} missing)"
+    );
+    assert!(
+        blank * 4 <= missing,
+        "{blank} blank cards of {missing} without their own"
+    );
+    // Released, every card gets its own thumbnail without further input.
+    press(&mut harness, from + vec2(32.0, 16.0), false);
+    harness.step();
+    harness.event(Event::PointerGone);
+    settle(&mut harness);
+    let results = &harness.state().results;
+    assert_eq!(results.thumbnails_missing_drawn(), 0);
+    assert_eq!(results.thumbnails_blank_drawn(), 0);
+}
+
+#[test]
 fn dragging_a_joint_changes_the_results_and_is_one_undo_step() {
     let mut harness = harness();
     harness.run_ok();

@@ -5,7 +5,7 @@ use super::result_card::{AS_CAPTURED, ResultCard, refinement_note};
 use super::{Action, toggle_button};
 use crate::persist::SearchSettings;
 use crate::search::SearchState;
-use crate::thumbs::{ThumbKey, Thumbnails};
+use crate::thumbs::{Pace, ThumbKey, Thumbnails};
 use crate::tokens;
 use egui::{Align, Layout, RichText, Stroke, vec2};
 use kamae_core::Database;
@@ -49,17 +49,18 @@ impl ResultsPanel {
         self.thumbnails.is_some()
     }
 
-    /// Takes in the thumbnails rendered since the last frame.
-    pub fn begin_frame(&mut self, ctx: &egui::Context) {
+    /// Takes in the thumbnails rendered since the last frame; `pace` says whether a joint is
+    /// being moved.
+    pub fn begin_frame(&mut self, ctx: &egui::Context, pace: Pace) {
         if let Some(thumbnails) = &mut self.thumbnails {
-            thumbnails.begin_frame(ctx);
+            thumbnails.begin_frame(ctx, pace, std::time::Instant::now());
         }
     }
 
     /// Lets go of the thumbnails not drawn this frame.
-    pub fn end_frame(&mut self) {
+    pub fn end_frame(&mut self, ctx: &egui::Context) {
         if let Some(thumbnails) = &mut self.thumbnails {
-            thumbnails.end_frame();
+            thumbnails.end_frame(ctx);
         }
     }
 
@@ -73,6 +74,12 @@ impl ResultsPanel {
         self.thumbnails
             .as_ref()
             .map_or(0, Thumbnails::missing_drawn)
+    }
+
+    /// Result cards drawn this frame with no image at all (neither their thumbnail nor the
+    /// last one of the same pose).
+    pub fn thumbnails_blank_drawn(&self) -> usize {
+        self.thumbnails.as_ref().map_or(0, Thumbnails::blank_drawn)
     }
 
     /// Thumbnail textures uploaded at the start of this frame.
