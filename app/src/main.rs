@@ -114,6 +114,7 @@ fn parse_args(mut args: impl Iterator<Item = std::ffi::OsString>) -> Result<Opti
 }
 
 fn main() -> anyhow::Result<()> {
+    keep_freed_blocks_in_the_heap();
     let args = match parse_args(std::env::args_os().skip(1)) {
         Ok(Some(args)) => args,
         Ok(None) => return Ok(()),
@@ -172,10 +173,71 @@ fn main() -> anyhow::Result<()> {
     .map_err(|e| anyhow::anyhow!("could not start the window: {e}"))
 }
 
+/// The size of the block [`keep_freed_blocks_in_the_heap`] allocates and frees: glibc then
+/// serves blocks up to this size from its heap and keeps up to twice this size of freed memory.
+const HEAP_BLOCK_BYTES: usize = 8 << 20;
+
+/// Makes glibc's `malloc` keep the memory that each frame frees, instead of returning it to the
+/// system and faulting it in again in the next frame.
+///
+/// glibc starts with a threshold of 128 KiB: larger blocks get a mapping of their own, and
+/// when the top of its heap holds more than that freed, it shrinks the heap. A frame allocates
+/// and frees that much, so with the built-in database the heap shrank and grew some seven times
+/// a frame and the UI thread faulted in some 2 MB of fresh zeroed pages a frame (BENCHMARKS.md,
+/// "Keeping glibc's freed blocks in its heap"; a library opened with `--db` hid it, because
+/// freeing the built-in one raised the thresholds).
+/// glibc raises both thresholds when a mapped block above the first is freed (mallopt(3),
+/// `M_MMAP_THRESHOLD`), which is all this does, without `unsafe`: one block, allocated and
+/// freed. Other allocators are unaffected; it costs one untouched mapping at start.
+fn keep_freed_blocks_in_the_heap() {
+    let block: Vec<u8> = Vec::with_capacity(HEAP_BLOCK_BYTES);
+    // Without this the compiler may drop the allocation and its free altogether.
+    drop(std::hint::black_box(block));
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
+
+    /// The calling thread's minor page faults so far (`/proc/thread-self/stat`, field 10).
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    fn minor_faults() -> u64 {
+        let stat = std::fs::read_to_string("/proc/thread-self/stat").unwrap();
+        // Fields after the command name, which is in parentheses, start at field 3.
+        let after_name = &stat[stat.rfind(')').unwrap() + 1..];
+        after_name
+            .split_whitespace()
+            .nth(7)
+            .unwrap()
+            .parse()
+            .unwrap()
+    }
+
+    #[test]
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    fn freed_blocks_stay_in_the_heap_after_start() {
+        keep_freed_blocks_in_the_heap();
+        // A frame's worth of blocks below the first threshold, each touched, freed together:
+        // without the raise, glibc shrinks its heap after each round and the next one faults
+        // every page in again.
+        const ROUNDS: usize = 20;
+        const BLOCKS: usize = 32;
+        const BLOCK_BYTES: usize = 64 << 10;
+        let pages_a_round = (BLOCKS * BLOCK_BYTES / 4096) as u64;
+        let before = minor_faults();
+        for round in 0..ROUNDS {
+            let blocks: Vec<Vec<u8>> = (0..BLOCKS)
+                .map(|_| vec![round as u8; BLOCK_BYTES])
+                .collect();
+            drop(std::hint::black_box(blocks));
+        }
+        let faults = minor_faults() - before;
+        assert!(
+            faults < 2 * pages_a_round,
+            "{faults} faults in {ROUNDS} rounds of {pages_a_round} pages"
+        );
+    }
 
     fn parse(args: &[&str]) -> Result<Option<Args>, String> {
         parse_args(args.iter().map(std::ffi::OsString::from))
