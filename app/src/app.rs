@@ -25,7 +25,7 @@ use crate::search::{Refresh, SearchFunction, SearchMode, SearchState, default_se
 use crate::sketch::{SketchEdit, SketchModel};
 use crate::status::{BackgroundWriter, Status, StatusFile};
 use crate::{export, tokens};
-use egui::{Rect, UiBuilder, Vec2};
+use egui::{Color32, Rect, UiBuilder, Vec2};
 use kamae_core::Database;
 use kamae_core::search::Hit;
 use std::path::{Path, PathBuf};
@@ -56,6 +56,21 @@ pub struct AppConfig {
     pub search_mode: SearchMode,
     /// The search the worker runs ([`crate::search::run_search`]; tests inject fakes).
     pub search_function: SearchFunction,
+    /// Who paints the panels' background.
+    pub panel_background: PanelBackground,
+}
+
+/// Who paints the background of the panels, which tile the whole window.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PanelBackground {
+    /// Each panel fills its rect, whatever the renderer clears the window to (kittest clears
+    /// it to transparent).
+    Painted,
+    /// The window is cleared to the panels' colour ([`tokens::PANEL_BACKGROUND`], eframe's
+    /// clear colour) and the panels paint no fill: the same pixels with half a frame's
+    /// fragments fewer, which a software rasteriser shades one by one (BENCHMARKS.md, "The
+    /// panels' fill left to the clear colour").
+    Cleared,
 }
 
 impl AppConfig {
@@ -72,6 +87,7 @@ impl AppConfig {
             show_timings: true,
             search_mode: SearchMode::Background,
             search_function: default_search_function(),
+            panel_background: PanelBackground::Painted,
         }
     }
 }
@@ -118,6 +134,7 @@ pub struct KamaeApp {
     about: AboutBox,
     /// Whether the first frame has run.
     started: bool,
+    panel_background: PanelBackground,
     /// The revisions this frame's panels are drawn with, for the status file.
     painted: PaintedRevisions,
     /// Whether an answer of the search was taken in this frame.
@@ -194,6 +211,7 @@ impl KamaeApp {
             dialogs: Dialogs::default(),
             about: AboutBox::default(),
             started: false,
+            panel_background: config.panel_background,
             painted: PaintedRevisions::default(),
             answered: false,
         }
@@ -452,6 +470,9 @@ impl KamaeApp {
                 // Not styled at creation: style now, and lay out again with the style.
                 tokens::apply_style(ctx);
                 ctx.request_repaint();
+            }
+            if self.panel_background == PanelBackground::Cleared {
+                ctx.all_styles_mut(|style| style.visuals.panel_fill = Color32::TRANSPARENT);
             }
             if let Some(path) = self.settings.reference_image.clone() {
                 let side = ctx.input(|i| i.max_texture_side);

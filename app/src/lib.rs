@@ -49,7 +49,7 @@ pub mod thumbs;
 pub mod tokens;
 pub mod viewer;
 
-pub use app::{AppConfig, KamaeApp};
+pub use app::{AppConfig, KamaeApp, PanelBackground};
 pub use notices::Notice;
 
 /// The database compiled into the binary.
@@ -72,7 +72,9 @@ impl eframe::App for KamaeApp {
     }
 
     fn clear_color(&self, _visuals: &egui::Visuals) -> [f32; 4] {
-        let c = tokens::PAPER;
+        // The panels tile the window, so this shows only where they paint no fill
+        // (`PanelBackground::Cleared`), and there it is their colour.
+        let c = tokens::PANEL_BACKGROUND;
         [
             f32::from(c.r()) / 255.0,
             f32::from(c.g()) / 255.0,

@@ -14,7 +14,7 @@
 //! `KAMAE_FRAME_LOG` names a file to append a line per frame to (for measuring, see
 //! [`kamae_app::frame_log`]).
 
-use kamae_app::{AppConfig, KamaeApp, frame_log, persist, status};
+use kamae_app::{AppConfig, KamaeApp, PanelBackground, frame_log, persist, status};
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -144,6 +144,8 @@ fn main() -> anyhow::Result<()> {
     config.status_path = var(status::STATUS_FILE_ENV).map(PathBuf::from);
     config.frame_log_path = var(frame_log::FRAME_LOG_ENV).map(PathBuf::from);
     config.open_at_start = args.db.clone();
+    // eframe clears the window to the panels' colour, so they need not paint it again.
+    config.panel_background = PanelBackground::Cleared;
     let app = KamaeApp::new(config);
 
     let options = eframe::NativeOptions {

@@ -226,6 +226,47 @@ fn placing_all_ten_joints_shows_results() {
     assert_eq!(poses.len(), app.search.result().hits.len());
 }
 
+/// The area of the frame's rectangles filled with the panels' colour, a share of the window.
+fn panel_coloured_share(harness: &Harness<'_, KamaeApp>) -> f32 {
+    let window = harness.ctx.content_rect();
+    let filled: f32 = harness
+        .output()
+        .shapes
+        .iter()
+        .filter_map(|clipped| match &clipped.shape {
+            egui::Shape::Rect(rect) if rect.fill == tokens::PANEL_BACKGROUND => Some(
+                rect.rect
+                    .intersect(clipped.clip_rect)
+                    .intersect(window)
+                    .area(),
+            ),
+            _ => None,
+        })
+        .sum();
+    filled / window.area()
+}
+
+#[test]
+fn the_product_leaves_the_panels_fill_to_the_clear_colour() {
+    // kittest clears to transparent, so there the panels paint their fill.
+    let mut harness = harness();
+    place_figure(&mut harness);
+    settle(&mut harness);
+    let painted = panel_coloured_share(&harness);
+    assert!(painted > 0.9, "{painted}");
+    // eframe clears to the panels' colour, so the product's panels paint none; only the
+    // result grid's frame, which its scroll fades blend into, keeps one.
+    let mut config = config();
+    config.panel_background = kamae_app::PanelBackground::Cleared;
+    let mut harness = harness_of(app_with(config));
+    place_figure(&mut harness);
+    settle(&mut harness);
+    let cleared = panel_coloured_share(&harness);
+    assert!(cleared < 0.25, "{cleared}");
+    let clear = <KamaeApp as eframe::App>::clear_color(harness.state(), &egui::Visuals::light());
+    assert_eq!(clear, tokens::PANEL_BACKGROUND.to_normalized_gamma_f32());
+}
+
 #[test]
 fn result_cards_keep_an_image_while_a_joint_is_dragged_and_get_their_own_after() {
     let mut harness = harness();

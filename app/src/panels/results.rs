@@ -199,39 +199,46 @@ impl ResultsPanel {
         let thumbnails = self.thumbnails.as_mut()?;
         let mut tapped: Option<Hit> = None;
         let mut first_card_rect = None;
-        egui::ScrollArea::vertical()
-            .auto_shrink([false, false])
-            .show_rows(ui, cell.y, rows, |ui, row_range| {
-                for row in row_range {
-                    ui.horizontal(|ui| {
-                        for col in 0..columns {
-                            let rank = row * columns + col;
-                            let Some(&hit) = hits.get(rank) else { break };
-                            let key = key(rank, &hit);
-                            let texture =
-                                thumbnails.get(key, refined_channels(rank)).map(|t| t.id());
-                            let failed = thumbnails.error(key).is_some();
-                            let card = ResultCard {
-                                db,
-                                hit,
-                                rank,
-                                max_score,
-                                texture,
-                                failed,
-                                selected: selected_pose == Some(hit.pose),
-                                note: note(rank),
-                                size: cell,
-                            };
-                            let response = card.ui(ui);
-                            if rank == 0 {
-                                first_card_rect = Some(response.rect);
-                            }
-                            if response.clicked() {
-                                tapped = Some(hit);
-                            }
+        // The scroll area's fades blend into the colour of the frame around it, so it sits on
+        // a filled frame even when the panels leave their fill to the clear colour
+        // (`PanelBackground::Cleared`).
+        egui::Frame::NONE
+            .fill(tokens::PANEL_BACKGROUND)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical()
+                    .auto_shrink([false, false])
+                    .show_rows(ui, cell.y, rows, |ui, row_range| {
+                        for row in row_range {
+                            ui.horizontal(|ui| {
+                                for col in 0..columns {
+                                    let rank = row * columns + col;
+                                    let Some(&hit) = hits.get(rank) else { break };
+                                    let key = key(rank, &hit);
+                                    let texture =
+                                        thumbnails.get(key, refined_channels(rank)).map(|t| t.id());
+                                    let failed = thumbnails.error(key).is_some();
+                                    let card = ResultCard {
+                                        db,
+                                        hit,
+                                        rank,
+                                        max_score,
+                                        texture,
+                                        failed,
+                                        selected: selected_pose == Some(hit.pose),
+                                        note: note(rank),
+                                        size: cell,
+                                    };
+                                    let response = card.ui(ui);
+                                    if rank == 0 {
+                                        first_card_rect = Some(response.rect);
+                                    }
+                                    if response.clicked() {
+                                        tapped = Some(hit);
+                                    }
+                                }
+                            });
                         }
                     });
-                }
             });
         for (rank, hit) in hits.iter().enumerate() {
             thumbnails.prefetch(key(rank, hit), refined_channels(rank));

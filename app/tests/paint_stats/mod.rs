@@ -14,7 +14,7 @@ use egui::{Event, Pos2, Rect, vec2};
 use egui_kittest::Harness;
 use glam::Vec2;
 use kamae_app::search::SearchMode;
-use kamae_app::{AppConfig, KamaeApp, tokens};
+use kamae_app::{AppConfig, KamaeApp, PanelBackground, tokens};
 use std::sync::Arc;
 
 // The stick figure the other app tests (and the bench) tap, and their press.
@@ -137,6 +137,8 @@ fn paint_stats() {
     let db = Arc::new(kamae_app::default_database().expect("the built-in database loads"));
     let mut config = AppConfig::new(db, "built-in");
     config.search_mode = SearchMode::Blocking;
+    // As the product paints (`main.rs`): the panels' fill left to the clear colour.
+    config.panel_background = PanelBackground::Cleared;
     let app = KamaeApp::new(config);
     let mut harness = Harness::builder()
         .with_size(WINDOW_PX)
