@@ -79,14 +79,20 @@ source "$repo/app/tests/xvfb_session.sh"
 start_xvfb "$display_number" 1280x800 "$work"
 
 # Prints "name run_ns" per thread name of process $1 (threads of one name summed; the main
-# thread, whose name is the binary's, is "main"), from the kernel's schedstat.
+# thread, whose name is the binary's, is "main"), from the kernel's schedstat, and the X
+# server's threads together as "Xvfb".
 thread_cpu() {
     local pid="$1" task comm
-    for task in /proc/"$pid"/task/*; do
-        comm=$(tr ' ' '_' <"$task/comm" 2>/dev/null) || continue
-        [ "$(basename "$task")" = "$pid" ] && comm=main
-        echo "$comm $(cut -d' ' -f1 "$task/schedstat" 2>/dev/null || echo 0)"
-    done | awk '{ sum[$1] += $2 } END { for (c in sum) print c, sum[c] }'
+    {
+        for task in /proc/"$pid"/task/*; do
+            comm=$(tr ' ' '_' <"$task/comm" 2>/dev/null) || continue
+            [ "$(basename "$task")" = "$pid" ] && comm=main
+            echo "$comm $(cut -d' ' -f1 "$task/schedstat" 2>/dev/null || echo 0)"
+        done
+        for task in /proc/"$xvfb_pid"/task/*; do
+            echo "Xvfb $(cut -d' ' -f1 "$task/schedstat" 2>/dev/null || echo 0)"
+        done
+    } | awk '{ sum[$1] += $2 } END { for (c in sum) print c, sum[c] }'
 }
 
 # Runs the gestures against the app with database arguments "$2..." and keeps the frame log
