@@ -425,6 +425,21 @@ mod tests {
         }
     }
 
+    /// A context past its first frames, which ask for repaints of their own.
+    fn idle_context() -> egui::Context {
+        let ctx = egui::Context::default();
+        for _ in 0..4 {
+            if !ctx.has_requested_repaint() {
+                break;
+            }
+            let mut output = ctx.run_ui(egui::RawInput::default(), |_| {});
+            // No renderer takes the font atlas here.
+            output.textures_delta.clear();
+        }
+        assert!(!ctx.has_requested_repaint());
+        ctx
+    }
+
     /// Frames (settled) until `key`'s exact thumbnail is uploaded; returns its texture id.
     fn rendered(thumbs: &mut Thumbnails, ctx: &egui::Context, key: ThumbKey) -> egui::TextureId {
         let deadline = Instant::now() + Duration::from_secs(20);
@@ -474,6 +489,10 @@ mod tests {
         assert_eq!(thumbs.blank_drawn(), 2);
         thumbs.prefetch(key(9, 0), None);
         assert!(!thumbs.is_wanted(key(9, 0)));
+        // A frame that made do with a stand-in asks for another frame, for when it is due.
+        let waker = idle_context();
+        thumbs.end_frame(&waker);
+        assert!(waker.has_requested_repaint());
 
         // Once the stand-in is due for a refresh, the exact thumbnail is asked for.
         thumbs.begin_frame(&ctx, Pace::Gesture, at + GESTURE_REFRESH);
@@ -499,5 +518,14 @@ mod tests {
         let second = rendered(&mut thumbs, &ctx, key(5, 1));
         assert_ne!(second, first);
         assert_eq!(thumbs.latest_of_pose[&(5, 24)].0, key(5, 1));
+        // With nothing deferred, a frame asks for no other.
+        thumbs.begin_frame(&ctx, Pace::Gesture, Instant::now());
+        assert_eq!(
+            thumbs.get(key(5, 1), None).map(TextureHandle::id),
+            Some(second)
+        );
+        let quiet = idle_context();
+        thumbs.end_frame(&quiet);
+        assert!(!quiet.has_requested_repaint());
     }
 }
