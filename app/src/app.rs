@@ -482,7 +482,7 @@ impl KamaeApp {
         if !self.results.has_database() {
             self.results.show_database(self.library.database(), ctx);
         }
-        let pace = if self.sketch.model.in_gesture() || self.sketch.canvas.dragging_joint() {
+        let pace = if self.in_gesture() {
             crate::thumbs::Pace::Gesture
         } else {
             crate::thumbs::Pace::Settled
@@ -575,6 +575,11 @@ impl KamaeApp {
         }
     }
 
+    /// Whether a press or a drag on the canvas is in progress.
+    fn in_gesture(&self) -> bool {
+        self.sketch.model.in_gesture() || self.sketch.canvas.dragging_joint()
+    }
+
     /// [`app_ui`](Self::app_ui), timed and written to the frame log when there is one;
     /// `prev_cpu_ms` is eframe's CPU time of the previous frame, milliseconds.
     pub fn logged_app_ui(&mut self, ui: &mut egui::Ui, prev_cpu_ms: Option<f32>) {
@@ -584,9 +589,7 @@ impl KamaeApp {
         }
         let t_ms = self.frame_log.now_ms();
         let started = std::time::Instant::now();
-        let in_gesture =
-            |app: &KamaeApp| app.sketch.model.in_gesture() || app.sketch.canvas.dragging_joint();
-        let gesture_at_start = in_gesture(self);
+        let gesture_at_start = self.in_gesture();
         let release_seen = ui.ctx().input(|i| {
             i.events.iter().any(|e| {
                 matches!(
@@ -606,7 +609,7 @@ impl KamaeApp {
             t_ms,
             ui_ms: started.elapsed().as_secs_f64() * 1000.0,
             prev_cpu_ms,
-            gesture: gesture_at_start || in_gesture(self),
+            gesture: gesture_at_start || self.in_gesture(),
             painted_sketch_rev: self.painted.sketch,
             painted_results_rev: self.painted.results,
             sketch_rev_end: self.search.revision(),

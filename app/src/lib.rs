@@ -74,12 +74,6 @@ impl eframe::App for KamaeApp {
     fn clear_color(&self, _visuals: &egui::Visuals) -> [f32; 4] {
         // The panels tile the window, so this shows only where they paint no fill
         // (`PanelBackground::Cleared`), and there it is their colour.
-        let c = tokens::PANEL_BACKGROUND;
-        [
-            f32::from(c.r()) / 255.0,
-            f32::from(c.g()) / 255.0,
-            f32::from(c.b()) / 255.0,
-            1.0,
-        ]
+        tokens::PANEL_BACKGROUND.to_normalized_gamma_f32()
     }
 }
