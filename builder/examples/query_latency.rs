@@ -1,6 +1,6 @@
 //! The product query's latency, one query at a time, on one or more databases, alternated:
 //!
-//! `cargo run --release -p kamae-builder --example query_latency -- DB [DB ...] [--queries N] [--seed S]`
+//! `cargo run --release -p kamae-builder --example query_latency -- DB [DB ...] [--queries N] [--seed S] [--hashes]`
 //!
 //! Criterion reports means and medians but no per-query p99, so this release harness times
 //! each query by itself. The sketches are the evaluation's (`kamae_builder::eval`): poses of the
@@ -19,6 +19,11 @@
 //! median, p90, p99 and max in microseconds, the median and least number of results, and the
 //! share of features the bit search scored one by one (less than all where its group bounds
 //! skipped groups of poses; all of them when the histogram is counted).
+//!
+//! `--hashes` then prints, for each row, a hash of every result of every query (pose, score,
+//! view, fit error to the bit, side): two builds of the same toolchain print the same hashes
+//! exactly when they return the same results, which is how a change meant to leave the results
+//! as they were is checked.
 
 use kamae_builder::eval::{Drawing, random_view, simulate_sketch};
 use kamae_core::fit::{RerankOptions, search_and_rerank};
@@ -77,17 +82,18 @@ fn cpu_model() -> String {
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut paths: Vec<PathBuf> = Vec::new();
-    let (mut queries, mut seed) = (1000usize, 1u64);
+    let (mut queries, mut seed, mut print_hashes) = (1000usize, 1u64, false);
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
         match arg.as_str() {
             "--queries" => queries = args.next().ok_or("--queries N")?.parse()?,
             "--seed" => seed = args.next().ok_or("--seed S")?.parse()?,
+            "--hashes" => print_hashes = true,
             _ => paths.push(PathBuf::from(arg)),
         }
     }
     if paths.is_empty() {
-        return Err("usage: query_latency DB [DB ...] [--queries N] [--seed S]".into());
+        return Err("usage: query_latency DB [DB ...] [--queries N] [--seed S] [--hashes]".into());
     }
     let dbs: Vec<Database> = paths
         .iter()
@@ -104,6 +110,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "\n| database | configuration | joints | median µs | p90 µs | p99 µs | max µs | results median / least | features scored | histogram after, median µs |"
     );
     println!("|---|---|---|---|---|---|---|---|---|---|");
+    let mut hashes = Vec::new();
     for placed in [6usize, 8, 10] {
         let mut rng = SplitMix64::new(seed ^ placed as u64);
         let sketches: Vec<Sketch> = (0..queries)
@@ -123,6 +130,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let mut results = vec![Vec::with_capacity(queries); dbs.len()];
             let mut scored = vec![0usize; dbs.len()];
             let mut counts = vec![Vec::with_capacity(queries); dbs.len()];
+            let mut hashers = vec![std::collections::hash_map::DefaultHasher::new(); dbs.len()];
             for sketch in &sketches {
                 for (d, db) in dbs.iter().enumerate() {
                     let started = Instant::now();
@@ -135,6 +143,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     );
                     micros[d].push(started.elapsed().as_micros() as u64);
                     results[d].push(ranked.len() as u64);
+                    for result in &ranked {
+                        use std::hash::Hash;
+                        (result.hit.pose, result.hit.score, result.hit.view).hash(&mut hashers[d]);
+                        (result.fit.error.to_bits(), result.mirrored).hash(&mut hashers[d]);
+                    }
                     scored[d] += search.features_scanned;
                     if config.histogram {
                         let started = Instant::now();
@@ -146,6 +159,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 }
             }
             for (d, path) in paths.iter().enumerate() {
+                let name = path.file_name().map_or_else(
+                    || path.display().to_string(),
+                    |f| f.to_string_lossy().into_owned(),
+                );
+                let hash = std::hash::Hasher::finish(&hashers[d]);
+                hashes.push(format!("{name} {} {placed} {hash:016x}", config.name));
                 let mut us = micros[d].clone();
                 us.sort_unstable();
                 let mut n = results[d].clone();
@@ -159,11 +178,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     "-".to_owned()
                 };
                 println!(
-                    "| {} | {} | {placed} | {} | {} | {} | {} | {} / {} | {:.1}% | {} |",
-                    path.file_name().map_or_else(
-                        || path.display().to_string(),
-                        |f| f.to_string_lossy().into_owned()
-                    ),
+                    "| {name} | {} | {placed} | {} | {} | {} | {} | {} / {} | {:.1}% | {} |",
                     config.name,
                     percentile(&us, 0.5),
                     percentile(&us, 0.9),
@@ -175,6 +190,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     count_column,
                 );
             }
+        }
+    }
+    if print_hashes {
+        println!("\nResults' hashes (database, configuration, joints):");
+        for line in hashes {
+            println!("{line}");
         }
     }
     Ok(())
