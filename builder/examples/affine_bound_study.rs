@@ -296,7 +296,13 @@ fn eight_bit_bound_table(
         let mean = points.iter().copied().sum::<glam::Vec2>() / points.len() as f32;
         let centred: Vec<glam::Vec2> = points.iter().map(|p| *p - mean).collect();
         let ss: f32 = centred.iter().map(|p| p.length_squared()).sum();
-        let l1 = centred
+        // The stored values multiply the points less the first one (no column is kept for
+        // the first joint: `JointColumns::whitened_runs`).
+        let Some(&first) = centred.first() else {
+            continue;
+        };
+        let differences: Vec<glam::Vec2> = centred.iter().map(|p| *p - first).collect();
+        let l1 = differences
             .iter()
             .fold(glam::Vec2::ZERO, |sum, p| sum + p.abs());
         let Some(whitened) = columns.whitened_runs(&placed) else {
@@ -306,6 +312,7 @@ fn eight_bit_bound_table(
         ranked.select_nth_unstable_by(POOL - 1, f32::total_cmp);
         let bar = ranked[POOL - 1];
         let n = placed.len();
+        let values = JointColumns::whitened_values(n);
         let (mut poses, mut runs) = (0usize, 0usize);
         for run in 0..residuals.len().div_ceil(LANES) {
             let mut any = false;
@@ -315,13 +322,12 @@ fn eight_bit_bound_table(
                     break;
                 };
                 let (mut ax, mut ay) = ([0f32; 3], [0f32; 3]);
-                for (k, s) in centred.iter().enumerate() {
-                    for row in 0..3 {
-                        let stored = f32::from(whitened[((run * n + k) * 3 + row) * LANES + lane]);
-                        let q = (stored / scale * 127.0).round() / 127.0;
-                        ax[row] += q * s.x;
-                        ay[row] += q * s.y;
-                    }
+                for (e, (k, row)) in JointColumns::whitened_entries(n).enumerate() {
+                    let stored = f32::from(whitened[(run * values + e) * LANES + lane]);
+                    let q = (stored / scale * 127.0).round() / 127.0;
+                    let d = differences[k];
+                    ax[row] += q * d.x;
+                    ay[row] += q * d.y;
                 }
                 let explained: f32 = ax
                     .iter()

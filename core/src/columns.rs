@@ -53,13 +53,26 @@ pub struct JointColumns {
 /// The whitened joints of every pose for one set of placed joints, which turn the affine
 /// residual into six sums per pose (the kernel in [`crate::kernels`]).
 ///
-/// `runs[((run * count + k) * 3 + row) * LANES + lane]` for pose `run * LANES + lane` (a run's
-/// values contiguous) is row `row` of `L⁻¹ X` at the set's `k`-th joint, where `X` is the pose's
-/// joints of the set, centred (3 × count), and `L` the Cholesky factor of `X Xᵀ`, times
-/// [`JointColumns::WHITENED_SCALE`]; zero for a pose whose joints of the set are (nearly)
-/// coplanar (then nothing is explained and the pose ranks last). For any sketch `s` of those
-/// joints, `|L⁻¹ X s|²` is `bᵀ (X Xᵀ)⁻¹ b` with `b = X s`, what the affine fit explains. The
-/// rows of `L⁻¹ X` are orthonormal, so every entry lies within ±1.
+/// For a pose, let `X` be its joints of the set, centred (3 × count), and `L` the Cholesky
+/// factor of `X Xᵀ`. The rows of `W = L⁻¹ X` are orthonormal, and orthogonal to the vector of
+/// ones (`X` is centred), so for any sketch `s` of those joints `|W s|²` is `bᵀ (X Xᵀ)⁻¹ b`
+/// with `b = X s`, what the affine fit explains; and it stays the same when `W` is turned
+/// (`R W` for an orthogonal `R`) or the same point is taken from every point of `s`. Two such
+/// choices leave fewer values to store, and so fewer bytes for the scan to read, which on a
+/// large library is what bounds it:
+/// * the first joint's column is left out: with `d_k = s_k − s_0`, `W s = Σ_{k ≥ 1} w_k d_k`.
+///   The first joint of every set is the pelvis, which lies near the middle of a drawing, so
+///   the `d_k` are no larger than the centred points, and neither is the rounding they carry;
+/// * `W` is turned (three Givens rotations) so that its second column is `(a, 0, 0)` and its
+///   third `(b, c, 0)`, and those three zeros are not stored.
+///
+/// A pose keeps [`JointColumns::whitened_values`]`(count)` = `3 (count − 2)` values, in the
+/// order of [`JointColumns::whitened_entries`]: row 0 of joint 1, rows 0 and 1 of joint 2, then
+/// rows 0 to 2 of joints 3 to `count − 1` (30 values of ten joints become 24, and 15 of five
+/// become 9). `runs[(run * values + e) * LANES + lane]` (a run's values contiguous) is entry
+/// `e` of pose `run * LANES + lane`, times [`JointColumns::WHITENED_SCALE`]; zero for a pose
+/// whose joints of the set are (nearly) coplanar (then nothing is explained and the pose ranks
+/// last). The rows stay orthonormal through the turn, so every entry lies within ±1.
 #[derive(Clone, Debug, PartialEq)]
 struct WhitenedSet {
     /// The joints' indices, ascending (the order in which a sketch lists its placed joints).
@@ -72,6 +85,21 @@ impl JointColumns {
     pub const LANES: usize = 16;
     /// The whitened joints' unit: a stored value `v` stands for `v / WHITENED_SCALE`.
     pub const WHITENED_SCALE: f32 = 32767.0;
+
+    /// Whitened values kept per pose for a set of `count` joints: `3 (count − 2)` (see
+    /// [`JointColumns::whitened_runs`] for the layout).
+    pub const fn whitened_values(count: usize) -> usize {
+        3 * count.saturating_sub(2)
+    }
+
+    /// The joint (its place in the set, `1..count`) and the row (`0..3`) of each whitened
+    /// value a pose keeps for a set of `count` joints, in the order they are stored.
+    pub fn whitened_entries(count: usize) -> impl Iterator<Item = (usize, usize)> {
+        (1..count)
+            .flat_map(|k| (0..3).map(move |row| (k, row)))
+            .filter(|&(k, row)| row < k)
+            .take(Self::whitened_values(count))
+    }
     /// The columns of every pose's joints (metres, as [`crate::db::PoseRef::joints`]), whitened
     /// run by run with `whiten`.
     pub(crate) fn of(joints: &[[Vec3; JOINT_COUNT]], whiten: WhitenRun) -> JointColumns {
@@ -132,10 +160,10 @@ impl JointColumns {
         /// Runs of [`JointColumns::LANES`] poses per parallel task.
         const RUNS_PER_TASK: usize = 64;
         let count = set.len();
-        let mut runs = vec![0i16; 3 * count * padded];
+        let mut runs = vec![0i16; Self::whitened_values(count) * padded];
         // A run's values are contiguous, so each task owns whole runs of the output, and a run
         // is whitened as one: its 16 poses side by side (`whiten_run`).
-        let run_len = 3 * count * Self::LANES;
+        let run_len = Self::whitened_values(count) * Self::LANES;
         runs.par_chunks_mut((run_len * RUNS_PER_TASK).max(1))
             .zip(joints.par_chunks(Self::LANES * RUNS_PER_TASK))
             .for_each(|(runs, joints)| {
@@ -159,10 +187,20 @@ impl JointColumns {
         self.padded
     }
 
-    /// The whitened joints of every pose (in `WhitenedSet`'s layout) for exactly the placed
-    /// joints `placed` (indices, ascending), if that set is one the columns keep: the first 5
-    /// to 10 joints of the app's input order. `None` for any other set (the affine kernel then
-    /// works from the plain columns).
+    /// The whitened joints of every pose for exactly the placed joints `placed` (indices,
+    /// ascending), if that set is one the columns keep: the first 5 to 10 joints of the app's
+    /// input order. `None` for any other set (the affine kernel then works from the plain
+    /// columns).
+    ///
+    /// For `count` placed joints, `runs[(run * values + e) * LANES + lane]`, with `values` =
+    /// [`JointColumns::whitened_values`]`(count)`, is the `e`-th of
+    /// [`JointColumns::whitened_entries`]`(count)` of pose `run * LANES + lane`: for entry
+    /// `(k, row)`, row `row` of column `k` of the pose's whitened joints `R L⁻¹ X` (in units of
+    /// 1 / [`JointColumns::WHITENED_SCALE`]), where `X` is its placed joints centred, `L` the
+    /// Cholesky factor of `X Xᵀ` and `R` the turn that zeroes the entries below the diagonal of
+    /// the second and third columns. The first joint's column is not kept: for a sketch `s` of
+    /// the placed joints, `|R L⁻¹ X s|²` (what the best affine camera explains) is
+    /// `Σ_rows (Σ_{(k, row)} w · (s_k − s_0))²`, summed over the x and y of the sketch.
     pub fn whitened_runs(&self, placed: &[usize]) -> Option<&[i16]> {
         self.whitened
             .iter()
@@ -187,9 +225,11 @@ fn round_to_i16(v: f32) -> i16 {
     (v + 0.5f64.copysign(v)) as i16
 }
 
-/// `L⁻¹ (x_j − x̄)` for each joint `j` of `set` (in the first `set.len()` entries), with
-/// `L Lᵀ = Σ (x_j − x̄)(x_j − x̄)ᵀ` over the set (Cholesky); `None` when that matrix is not
-/// clearly positive definite (the joints nearly coplanar) or the set is empty or out of range.
+/// `R L⁻¹ (x_j − x̄)` for each joint `j` of `set` but the first (in entries `1..set.len()`;
+/// the rest are zero), with `L Lᵀ = Σ (x_j − x̄)(x_j − x̄)ᵀ` over the set (Cholesky)
+/// and `R` the turn of [`whiten_run`]; `None` when that matrix is not clearly positive
+/// definite (the joints nearly coplanar) or the set is empty or out of range. The reference
+/// for [`whiten_run`], one pose at a time.
 #[cfg(test)]
 fn whiten(joints: &[Vec3; JOINT_COUNT], set: &[usize]) -> Option<[Vec3; JOINT_COUNT]> {
     // In f64: a nearly coplanar set (an arm held straight beside the torso) makes the Cholesky
@@ -233,20 +273,46 @@ fn whiten(joints: &[Vec3; JOINT_COUNT], set: &[usize]) -> Option<[Vec3; JOINT_CO
     if !(l11 > 0.0 && l22 > 0.0 && l33 > 0.0) {
         return None;
     }
-    // Forward substitution: y = L⁻¹ x.
-    let mut rows = [Vec3::ZERO; JOINT_COUNT];
-    for (row, x) in rows.iter_mut().zip(centred.iter()) {
+    // Forward substitution: y = L⁻¹ x, for every joint but the first.
+    let mut y = [[0f64; 3]; JOINT_COUNT];
+    for (y, x) in y.iter_mut().zip(centred.iter()).skip(1) {
         let y1 = x.x / l11;
         let y2 = (x.y - l21 * y1) / l22;
         let y3 = (x.z - l31 * y1 - l32 * y2) / l33;
-        *row = glam::DVec3::new(y1, y2, y3).as_vec3();
+        *y = [y1, y2, y3];
     }
+    // The turns of `whiten_run`, in its order.
+    let turn = |y: &mut [[f64; 3]; JOINT_COUNT], (p, q): (usize, usize), (c, s): (f64, f64)| {
+        for y in y[1..n].iter_mut() {
+            (y[p], y[q]) = (c * y[p] + s * y[q], c * y[q] - s * y[p]);
+        }
+    };
+    if n >= 2 {
+        let g = givens(y[1][1], y[1][2]);
+        turn(&mut y, (1, 2), g);
+        let g = givens(y[1][0], y[1][1]);
+        turn(&mut y, (0, 1), g);
+        if n >= 3 {
+            let g = givens(y[2][1], y[2][2]);
+            turn(&mut y, (1, 2), g);
+        }
+    }
+    let rows: [Vec3; JOINT_COUNT] =
+        std::array::from_fn(|k| Vec3::new(y[k][0] as f32, y[k][1] as f32, y[k][2] as f32));
     rows.iter().all(|y| y.is_finite()).then_some(rows)
 }
 
+/// The cosine and sine of the turn in a plane that takes `(a, b)` onto `(√(a² + b²), 0)`:
+/// `(c a + s b, c b − s a)`. No turn, `(1, 0)`, when both are zero (or either is NaN).
+#[inline(always)]
+fn givens(a: f64, b: f64) -> (f64, f64) {
+    let h = (a * a + b * b).sqrt();
+    if h > 0.0 { (a / h, b / h) } else { (1.0, 0.0) }
+}
+
 /// [`whiten`] for a run of up to [`JointColumns::LANES`] poses at once, written into `out` as
-/// [`WhitenedSet`] lays out a run (`out[(k * 3 + row) * LANES + lane]`, in units of
-/// [`JointColumns::WHITENED_SCALE`]); a pose that [`whiten`] gives `None` for, and the lanes
+/// [`WhitenedSet`] lays out a run (`out[e * LANES + lane]` for the `e`-th of
+/// [`JointColumns::whitened_entries`], in units of [`JointColumns::WHITENED_SCALE`]); a pose that [`whiten`] gives `None` for, and the lanes
 /// past the last pose, are left as they are (zeros).
 ///
 /// Every step is the scalar code's expression, in its order, lane by lane over the poses: the
@@ -258,7 +324,10 @@ fn whiten(joints: &[Vec3; JOINT_COUNT], set: &[usize]) -> Option<[Vec3; JOINT_CO
 pub(crate) fn whiten_run(poses: &[[Vec3; JOINT_COUNT]], set: &[usize], out: &mut [i16]) {
     const L: usize = JointColumns::LANES;
     let n = set.len().min(JOINT_COUNT);
-    if n == 0 || set.iter().any(|&j| j >= JOINT_COUNT) || out.len() < 3 * n * L {
+    if n < 2
+        || set.iter().any(|&j| j >= JOINT_COUNT)
+        || out.len() < JointColumns::whitened_values(n) * L
+    {
         return;
     }
     let lanes = poses.len().min(L);
@@ -324,32 +393,61 @@ pub(crate) fn whiten_run(poses: &[[Vec3; JOINT_COUNT]], set: &[usize], out: &mut
             && l22[l] > 0.0
             && l33[l] > 0.0;
     }
-    // Forward substitution, y = L⁻¹ x, in f32 as stored.
-    let mut y = [[[0f32; L]; 3]; JOINT_COUNT];
-    for ([px, py, pz], y) in x[..n].iter().zip(&mut y) {
+    // Forward substitution, y = L⁻¹ x, for every joint but the first (whose column is not
+    // kept: `WhitenedSet`).
+    let mut y = [[[0f64; L]; 3]; JOINT_COUNT];
+    for ([px, py, pz], y) in x[1..n].iter().zip(&mut y[1..n]) {
         for l in 0..L {
             let y1 = px[l] / l11[l];
             let y2 = (py[l] - l21[l] * y1) / l22[l];
             let y3 = (pz[l] - l31[l] * y1 - l32[l] * y2) / l33[l];
-            y[0][l] = y1 as f32;
-            y[1][l] = y2 as f32;
-            y[2][l] = y3 as f32;
+            y[0][l] = y1;
+            y[1][l] = y2;
+            y[2][l] = y3;
         }
     }
-    for y in &y[..n] {
+    // The turn `R` that leaves the second column `(a, 0, 0)` and the third `(b, c, 0)`: three
+    // Givens rotations of the rows, each applied to every kept column.
+    let turn = |y: &mut [[[f64; L]; 3]; JOINT_COUNT], (p, q): (usize, usize), k: usize| {
+        let mut cs = [(1.0, 0.0); L];
+        for (l, cs) in cs.iter_mut().enumerate() {
+            *cs = givens(y[k][p][l], y[k][q][l]);
+        }
+        for y in y[1..n].iter_mut() {
+            for (l, &(c, s)) in cs.iter().enumerate() {
+                (y[p][l], y[q][l]) = (c * y[p][l] + s * y[q][l], c * y[q][l] - s * y[p][l]);
+            }
+        }
+    };
+    if n >= 2 {
+        turn(&mut y, (1, 2), 1);
+        turn(&mut y, (0, 1), 1);
+        if n >= 3 {
+            turn(&mut y, (1, 2), 2);
+        }
+    }
+    // In f32 as stored.
+    let mut rows = [[[0f32; L]; 3]; JOINT_COUNT];
+    for (rows, y) in rows[1..n].iter_mut().zip(&y[1..n]) {
+        for (row, y) in rows.iter_mut().zip(y) {
+            for l in 0..L {
+                row[l] = y[l] as f32;
+            }
+        }
+    }
+    for y in &rows[1..n] {
         for axis in y {
             for l in 0..L {
                 valid[l] &= axis[l].is_finite();
             }
         }
     }
-    for (k, y) in y[..n].iter().enumerate() {
-        for (row, axis) in y.iter().enumerate() {
-            let out = &mut out[(k * 3 + row) * L..(k * 3 + row + 1) * L];
-            for l in 0..lanes {
-                if valid[l] {
-                    out[l] = round_to_i16(axis[l] * JointColumns::WHITENED_SCALE);
-                }
+    for (e, (k, row)) in JointColumns::whitened_entries(n).enumerate() {
+        let out = &mut out[e * L..(e + 1) * L];
+        let values = &rows[k][row];
+        for l in 0..lanes {
+            if valid[l] {
+                out[l] = round_to_i16(values[l] * JointColumns::WHITENED_SCALE);
             }
         }
     }
@@ -430,17 +528,16 @@ mod tests {
             for (p, pose) in joints.iter().enumerate() {
                 let (run, lane) = (p / lanes, p % lanes);
                 let expected = whiten(pose, &set);
-                for k in 0..count {
-                    for row in 0..3 {
-                        let got = runs[((run * count + k) * 3 + row) * lanes + lane];
-                        let want = expected.map_or(0, |rows| {
-                            round_to_i16(rows[k].to_array()[row] * JointColumns::WHITENED_SCALE)
-                        });
-                        assert_eq!(
-                            got, want,
-                            "{kernel:?}: pose {p}, {count} joints, joint {k}, row {row}"
-                        );
-                    }
+                let values = JointColumns::whitened_values(count);
+                for (e, (k, row)) in JointColumns::whitened_entries(count).enumerate() {
+                    let got = runs[(run * values + e) * lanes + lane];
+                    let want = expected.map_or(0, |rows| {
+                        round_to_i16(rows[k].to_array()[row] * JointColumns::WHITENED_SCALE)
+                    });
+                    assert_eq!(
+                        got, want,
+                        "{kernel:?}: pose {p}, {count} joints, joint {k}, row {row}"
+                    );
                 }
             }
             assert!(whiten(&joints[17], &set).is_none() && whiten(&joints[18], &set).is_none());

@@ -587,32 +587,70 @@ fn affine_run(sketch: &AffineSketch<'_>, first: usize) -> [f32; LANES] {
     out
 }
 
+/// The placed points less the first one (`d_k = s_k − s_0`, and `d_0` zero), which the whitened
+/// columns are multiplied by: they keep no column for the first joint
+/// ([`JointColumns::whitened_runs`]).
+fn differences_from_first(sketch: &AffineSketch<'_>) -> [glam::Vec2; JOINT_COUNT] {
+    let count = sketch.count.min(JOINT_COUNT);
+    let mut differences = [glam::Vec2::ZERO; JOINT_COUNT];
+    if let Some(&first) = sketch.sketch[..count].first() {
+        for (d, &s) in differences.iter_mut().zip(&sketch.sketch[..count]).skip(1) {
+            *d = s - first;
+        }
+    }
+    differences
+}
+
 /// [`affine_run`] from the whitened columns of the placed joints (`whitened`, laid out as
-/// [`JointColumns::whitened_runs`] says): `Σ|s|² − |L⁻¹ X s|²`, six sums per pose.
+/// [`JointColumns::whitened_runs`] says): `Σ|s|² − |R L⁻¹ X s|²`, six sums per pose, over
+/// `differences` ([`differences_from_first`]).
 #[inline(always)]
-fn affine_run_whitened(sketch: &AffineSketch<'_>, whitened: &[i16], first: usize) -> [f32; LANES] {
+fn affine_run_whitened(
+    sketch: &AffineSketch<'_>,
+    differences: &[glam::Vec2; JOINT_COUNT],
+    whitened: &[i16],
+    first: usize,
+) -> [f32; LANES] {
     const L: usize = LANES;
     let count = sketch.count.min(JOINT_COUNT);
-    let start = first / L * 3 * count * L;
-    let Some(block) = whitened.get(start..start + 3 * count * L) else {
+    let values = JointColumns::whitened_values(count);
+    let start = first / L * values * L;
+    let Some(block) = whitened.get(start..start + values * L) else {
+        return [f32::INFINITY; L];
+    };
+    // The first three values are joint 1's row 0 and joint 2's rows 0 and 1 (the turn left
+    // zeros below them); then three rows for each joint after them.
+    let (Some((head, rest)), true) = (block.split_at_checked(3 * L), count >= 3) else {
+        return [f32::INFINITY; L];
+    };
+    let Ok(head) = <&[i16; 3 * L]>::try_from(head) else {
         return [f32::INFINITY; L];
     };
     let zero = [0.0f32; L];
     let (mut x1, mut x2, mut x3, mut y1, mut y2, mut y3) = (zero, zero, zero, zero, zero, zero);
-    // The placed joints, in index order, as the whitened set lists them.
-    for (joint, s) in block.chunks_exact(3 * L).zip(&sketch.sketch[..count]) {
+    let (d1, d2) = (differences[1], differences[2]);
+    for l in 0..L {
+        let w = |entry: usize| f32::from(head[entry * L + l]);
+        let (w0, w1, w2) = (w(0), w(1), w(2));
+        x1[l] = w0 * d1.x + w1 * d2.x;
+        x2[l] = w2 * d2.x;
+        y1[l] = w0 * d1.y + w1 * d2.y;
+        y2[l] = w2 * d2.y;
+    }
+    // The other placed joints, in index order, as the whitened set lists them.
+    for (joint, d) in rest.chunks_exact(3 * L).zip(&differences[3..count]) {
         let Ok(joint) = <&[i16; 3 * L]>::try_from(joint) else {
             continue;
         };
         for l in 0..L {
             let w = |row: usize| f32::from(joint[row * L + l]);
             let (w1, w2, w3) = (w(0), w(1), w(2));
-            x1[l] += w1 * s.x;
-            x2[l] += w2 * s.x;
-            x3[l] += w3 * s.x;
-            y1[l] += w1 * s.y;
-            y2[l] += w2 * s.y;
-            y3[l] += w3 * s.y;
+            x1[l] += w1 * d.x;
+            x2[l] += w2 * d.x;
+            x3[l] += w3 * d.x;
+            y1[l] += w1 * d.y;
+            y2[l] += w2 * d.y;
+            y3[l] += w3 * d.y;
         }
     }
     let unit = 1.0 / (JointColumns::WHITENED_SCALE * JointColumns::WHITENED_SCALE);
@@ -633,9 +671,10 @@ fn affine_run_whitened(sketch: &AffineSketch<'_>, whitened: &[i16], first: usize
 /// `out[i]` = the affine residual of pose `first + i`, run by run.
 #[inline(always)]
 fn affine_body(sketch: &AffineSketch<'_>, first: usize, out: &mut [f32]) {
+    let differences = differences_from_first(sketch);
     for (run, chunk) in out.chunks_mut(LANES).enumerate() {
         let residuals = if let Some(whitened) = sketch.whitened {
-            affine_run_whitened(sketch, whitened, first + run * LANES)
+            affine_run_whitened(sketch, &differences, whitened, first + run * LANES)
         } else {
             affine_run(sketch, first + run * LANES)
         };
