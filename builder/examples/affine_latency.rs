@@ -12,23 +12,14 @@
 //! the median and p90 in microseconds at each joint count. Compare two builds by running them
 //! one after the other, several times over, in one session.
 
+#[path = "common/cpu.rs"]
+mod cpu;
+use cpu::cpu_model;
 use kamae_builder::eval::{BONE_CHANGE, Drawing, random_view, simulate_sketch};
 use kamae_core::Database;
 use kamae_core::synthetic::SplitMix64;
 use std::path::PathBuf;
 use std::time::Instant;
-
-fn cpu_model() -> String {
-    std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|t| {
-            t.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split_once(':'))
-                .map(|(_, m)| m.trim().to_owned())
-        })
-        .unwrap_or_else(|| "unknown CPU".into())
-}
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut paths: Vec<PathBuf> = Vec::new();

@@ -25,6 +25,9 @@
 //! exactly when they return the same results, which is how a change meant to leave the results
 //! as they were is checked.
 
+#[path = "common/cpu.rs"]
+mod cpu;
+use cpu::cpu_model;
 use kamae_builder::eval::{Drawing, random_view, simulate_sketch};
 use kamae_core::fit::{RerankOptions, search_and_rerank};
 use kamae_core::synthetic::SplitMix64;
@@ -66,18 +69,6 @@ fn percentile(sorted: &[u64], p: f64) -> u64 {
     }
     let rank = ((p * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
     sorted[rank - 1]
-}
-
-fn cpu_model() -> String {
-    std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|t| {
-            t.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split_once(':'))
-                .map(|(_, m)| m.trim().to_owned())
-        })
-        .unwrap_or_else(|| "unknown CPU".into())
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
