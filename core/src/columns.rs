@@ -62,7 +62,9 @@ pub struct JointColumns {
 /// large library is what bounds it:
 /// * the first joint's column is left out: with `d_k = s_k − s_0`, `W s = Σ_{k ≥ 1} w_k d_k`.
 ///   The first joint of every set is the pelvis, which lies near the middle of a drawing, so
-///   the `d_k` are no larger than the centred points, and neither is the rounding they carry;
+///   the `d_k` are not much larger than the centred points, nor is the rounding they carry (a
+///   root mean square of 1.6·10⁻⁵ of `Σ|s|²` at six and at ten joints, against 1.3 and
+///   1.5·10⁻⁵ with every column kept: BENCHMARKS.md, "fewer whitened values a pose");
 /// * `W` is turned (three Givens rotations) so that its second column is `(a, 0, 0)` and its
 ///   third `(b, c, 0)`, and those three zeros are not stored.
 ///
@@ -100,6 +102,7 @@ impl JointColumns {
             .filter(|&(k, row)| row < k)
             .take(Self::whitened_values(count))
     }
+
     /// The columns of every pose's joints (metres, as [`crate::db::PoseRef::joints`]), whitened
     /// run by run with `whiten`.
     pub(crate) fn of(joints: &[[Vec3; JOINT_COUNT]], whiten: WhitenRun) -> JointColumns {
