@@ -615,12 +615,13 @@ fn affine_run_whitened(
     let count = sketch.count.min(JOINT_COUNT);
     let values = JointColumns::whitened_values(count);
     let start = first / L * values * L;
-    let Some(block) = whitened.get(start..start + values * L) else {
-        return [f32::INFINITY; L];
-    };
     // The first three values are joint 1's row 0 and joint 2's rows 0 and 1 (the turn left
-    // zeros below them); then three rows for each joint after them.
-    let (Some((head, rest)), true) = (block.split_at_checked(3 * L), count >= 3) else {
+    // zeros below them); then three rows for each joint after them. (Every whitened set has at
+    // least `AFFINE_MIN_JOINTS`, so at least those three.)
+    let Some((head, rest)) = whitened
+        .get(start..start + values * L)
+        .and_then(|block| block.split_at_checked(3 * L))
+    else {
         return [f32::INFINITY; L];
     };
     let Ok(head) = <&[i16; 3 * L]>::try_from(head) else {
