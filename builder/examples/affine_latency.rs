@@ -12,9 +12,9 @@
 //! the median and p90 in microseconds at each joint count. Compare two builds by running them
 //! one after the other, several times over, in one session.
 
-#[path = "common/cpu.rs"]
-mod cpu;
-use cpu::cpu_model;
+#[path = "common/mod.rs"]
+mod common;
+use common::{cpu_model, percentile};
 use kamae_builder::eval::{BONE_CHANGE, Drawing, random_view, simulate_sketch};
 use kamae_core::Database;
 use kamae_core::synthetic::SplitMix64;
@@ -60,15 +60,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 micros.push(started.elapsed().as_micros() as u64);
                 std::hint::black_box(residuals);
             }
-            if micros.is_empty() {
-                continue;
-            }
             micros.sort_unstable();
-            let at = |p: f64| micros[((p * micros.len() as f64) as usize).min(micros.len() - 1)];
             line += &format!(
                 " | {placed} joints: median {} µs, p90 {} µs",
-                at(0.5),
-                at(0.9)
+                percentile(&micros, 0.5),
+                percentile(&micros, 0.9)
             );
         }
         println!("{line}");

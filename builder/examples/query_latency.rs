@@ -25,9 +25,9 @@
 //! exactly when they return the same results, which is how a change meant to leave the results
 //! as they were is checked.
 
-#[path = "common/cpu.rs"]
-mod cpu;
-use cpu::cpu_model;
+#[path = "common/mod.rs"]
+mod common;
+use common::{cpu_model, percentile};
 use kamae_builder::eval::{Drawing, random_view, simulate_sketch};
 use kamae_core::fit::{RerankOptions, search_and_rerank};
 use kamae_core::synthetic::SplitMix64;
@@ -61,14 +61,6 @@ fn configs() -> [Config; 2] {
             histogram: true,
         },
     ]
-}
-
-fn percentile(sorted: &[u64], p: f64) -> u64 {
-    if sorted.is_empty() {
-        return 0;
-    }
-    let rank = ((p * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
-    sorted[rank - 1]
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
