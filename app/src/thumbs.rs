@@ -112,7 +112,7 @@ pub struct Thumbnails {
     missing_drawn: usize,
     /// Textures uploaded at the start of this frame (for the frame log).
     uploaded: usize,
-    /// The key of the texture last uploaded for each (pose, side), and when.
+    /// The key of the texture last uploaded for each pose and size (`side_px`), and when.
     latest_of_pose: HashMap<(u32, u32), (ThumbKey, Instant)>,
     /// This frame's pace.
     pace: Pace,

@@ -199,9 +199,10 @@ impl ResultsPanel {
         let thumbnails = self.thumbnails.as_mut()?;
         let mut tapped: Option<Hit> = None;
         let mut first_card_rect = None;
-        // The scroll area's fades blend into the colour of the frame around it, so it sits on
-        // a filled frame even when the panels leave their fill to the clear colour
-        // (`PanelBackground::Cleared`).
+        // The scroll area's fades take their colour from the fills of the frames around it
+        // (egui's `UiStack::bg_color`), so it sits in a filled frame even when the panels leave
+        // their fill to the clear colour (`PanelBackground::Cleared`): painting the colour
+        // beneath it would leave the fades transparent.
         egui::Frame::NONE
             .fill(tokens::PANEL_BACKGROUND)
             .show(ui, |ui| {
