@@ -284,7 +284,7 @@ fn best_of(residuals: &[f32], n: usize) -> Vec<(f32, u32)> {
         .copied()
         .filter(|r| r.is_finite())
         .collect();
-    let collect = |bar: f32| -> Vec<(f32, u32)> {
+    let collect = |bar: f32| -> Vec<u64> {
         const CHUNK: usize = 64;
         // Room for what a bar about 2n pass lets through, never more than there are poses:
         // the fill asks for up to 256 poses per missing result, far more than a small
@@ -298,7 +298,7 @@ fn best_of(residuals: &[f32], n: usize) -> Vec<(f32, u32)> {
             }
             for (i, &r) in chunk.iter().enumerate() {
                 if r <= bar && r.is_finite() {
-                    passed.push((r, (c * CHUNK + i) as u32));
+                    passed.push(rank_key(r, (c * CHUNK + i) as u32));
                 }
             }
         }
@@ -318,8 +318,31 @@ fn best_of(residuals: &[f32], n: usize) -> Vec<(f32, u32)> {
         rank = rank.saturating_mul(4);
     };
     keep_best(&mut ranked, n);
-    ranked
+    ranked.into_iter().map(from_rank_key).collect()
 }
+
+/// A `(residual, pose)` pair as one integer that orders as the pair does: by the residual in
+/// [`f32::total_cmp`]'s order, then by the pose id. Ordering the fill's batch (some 2,700 pairs
+/// on the stride-1 library) by a comparison of pairs was a third of its ranking; integers sort
+/// several times faster.
+fn rank_key(residual: f32, pose: u32) -> u64 {
+    // `total_cmp`'s own mapping (negative values' other bits flipped, so that the bits order
+    // as signed integers do), then the sign bit flipped so that they order as unsigned ones.
+    let bits = residual.to_bits();
+    let ordered = bits ^ ((((bits as i32) >> 31) as u32) >> 1) ^ SIGN_BIT;
+    (u64::from(ordered) << 32) | u64::from(pose)
+}
+
+/// The `(residual, pose)` pair of a [`rank_key`].
+fn from_rank_key(key: u64) -> (f32, u32) {
+    let ordered = (key >> 32) as u32 ^ SIGN_BIT;
+    // The same flip again: it depends on the sign bit only, which it leaves alone.
+    let bits = ordered ^ ((((ordered as i32) >> 31) as u32) >> 1);
+    (f32::from_bits(bits), key as u32)
+}
+
+/// An `f32`'s sign bit.
+const SIGN_BIT: u32 = 1 << 31;
 
 /// Residuals [`best_of`] samples to choose its bar, spread evenly over the poses: enough for a
 /// bar near the rank it aims at, few enough to select from in some 10 µs (a sample of every
@@ -327,14 +350,15 @@ fn best_of(residuals: &[f32], n: usize) -> Vec<(f32, u32)> {
 /// ranking).
 const BAR_SAMPLE: usize = 4096;
 
-/// Keeps the best `n` of `(residual, pose)` pairs, ordered by residual, ties by pose id.
-fn keep_best(ranked: &mut Vec<(f32, u32)>, n: usize) {
-    let by_residual = |a: &(f32, u32), b: &(f32, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+/// Keeps the best `n` of `(residual, pose)` pairs ([`rank_key`]s), ordered by residual, ties by
+/// pose id.
+fn keep_best(ranked: &mut Vec<u64>, n: usize) {
     if ranked.len() > n {
-        ranked.select_nth_unstable_by(n, by_residual);
+        ranked.select_nth_unstable(n);
         ranked.truncate(n);
     }
-    ranked.sort_by(by_residual);
+    // Keys are distinct (a pose is collected once), so an unstable sort is the stable order.
+    ranked.sort_unstable();
 }
 
 /// Hits for poses `ranked` (residual, pose), in that order: each at its best stored view for
@@ -514,6 +538,44 @@ mod tests {
             }
         }
         best_views(db, query, taken)
+    }
+
+    #[test]
+    fn rank_keys_order_as_residual_and_pose_do() {
+        use crate::synthetic::SplitMix64;
+        let mut rng = SplitMix64::new(3);
+        let mut residuals = vec![
+            0.0,
+            -0.0,
+            f32::MIN_POSITIVE,
+            -f32::MIN_POSITIVE,
+            f32::from_bits(1),
+            -f32::from_bits(1),
+            f32::MAX,
+            f32::MIN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            1.0,
+            -1.0,
+        ];
+        residuals.extend((0..200).map(|_| rng.range(-2.0, 2.0) * 10f32.powf(rng.range(-8.0, 8.0))));
+        let pairs: Vec<(f32, u32)> = residuals
+            .iter()
+            .flat_map(|&r| [(r, 0), (r, 7), (r, u32::MAX)])
+            .collect();
+        for &a in &pairs {
+            let key = rank_key(a.0, a.1);
+            let back = from_rank_key(key);
+            assert_eq!((back.0.to_bits(), back.1), (a.0.to_bits(), a.1));
+            for &b in pairs.iter().step_by(5) {
+                let expected = a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+                assert_eq!(
+                    key.cmp(&rank_key(b.0, b.1)),
+                    expected,
+                    "{a:?} against {b:?}"
+                );
+            }
+        }
     }
 
     #[test]
