@@ -6,6 +6,7 @@
 //! residual of the best one bounds every view fit from below; it is computed for all poses at
 //! once from the database's [`JointColumns`] by the affine kernel ([`crate::kernels`]).
 
+use super::pose_distance::Distinct;
 use super::view_fit::{CentredSketch, Placed, placed_of};
 use crate::columns::{AFFINE_MIN_JOINTS, JointColumns};
 use crate::db::Database;
@@ -45,8 +46,8 @@ const FILL_POSES_PER_RESULT: usize = 256;
 
 /// Candidates to fill a short result list: poses in the order of `residuals` (the drawn
 /// reading's, from [`affine_residuals_of`], with the candidates already fitted set aside by
-/// [`Residuals::set_aside`]), skipping every pose near-identical (by the diversity rule of
-/// `options`) to one of `kept` (the results so far) or to one taken before it, until `want`
+/// [`Residuals::set_aside`]), skipping every pose near-identical (by its diversity rule) to one
+/// of `set` (the results so far, which it takes) or to one taken before it, until `want`
 /// are taken or `want * FILL_POSES_PER_RESULT` poses were looked at. Every pose looked at is
 /// set aside too, so that a next call goes further down the ranking. On a library of every
 /// frame the best poses by residual are mostly neighbouring frames of a few trials, which
@@ -56,15 +57,10 @@ pub(super) fn affine_fill(
     db: &Database,
     query: &Query,
     residuals: &mut Residuals,
-    kept: &[u32],
+    mut set: Distinct<'_>,
     want: usize,
-    options: &super::RerankOptions,
 ) -> Vec<Hit> {
     let residuals = &mut residuals.0;
-    let mut set = super::pose_distance::Distinct::new(db, options);
-    for &p in kept {
-        set.admit(p);
-    }
     let limit = want.saturating_mul(FILL_POSES_PER_RESULT);
     let batch = want.saturating_mul(FILL_BATCH_PER_RESULT).max(1);
     let (mut taken, mut looked) = (Vec::with_capacity(want), 0usize);
@@ -706,7 +702,11 @@ mod tests {
                 whole.set_aside(&kept);
                 // Two rounds, as the fill runs them: the second starts past the first.
                 for round in 0..2 {
-                    let got = affine_fill(&db, &query, &mut batched, &kept, want, options);
+                    let mut set = Distinct::new(&db, options);
+                    for &p in &kept {
+                        set.admit(p);
+                    }
+                    let got = affine_fill(&db, &query, &mut batched, set, want);
                     let expected =
                         affine_fill_from_one_ranking(&db, &query, &mut whole, &kept, want, options);
                     let poses = |hits: &[Hit]| hits.iter().map(|h| h.pose).collect::<Vec<_>>();

@@ -77,6 +77,7 @@ fn facing_turn(a: &[Vec3; JOINT_COUNT], b: &[Vec3; JOINT_COUNT]) -> (f32, impl F
 /// `min_pose_distance`. [`diversify`] grows it in fit order; the fill
 /// ([`super::affine_pool::affine_fill`]) in residual order, before any pose is fitted, to pick
 /// poses that can become results of their own.
+#[derive(Clone)]
 pub(super) struct Distinct<'a> {
     db: &'a Database,
     min_frame_gap: u32,
@@ -135,6 +136,7 @@ impl<'a> Distinct<'a> {
 /// pairs it leaves are looked at one by one. On a library of every frame the fill looks at some
 /// 1,700 poses a query against up to 120 kept ones, and pair by pair, with heights alone, this
 /// was most of its time.
+#[derive(Clone)]
 struct NearSet {
     /// The rule's distance ([`RerankOptions::min_pose_distance`]); none is near at 0 or less.
     distance: f32,
@@ -311,27 +313,36 @@ pub(super) fn diversify(
     fitted: Vec<FittedHit>,
     options: &RerankOptions,
 ) -> Vec<FittedHit> {
-    diversify_onto(
-        db,
+    diversified(db, fitted, options).0
+}
+
+/// [`diversify`]'s results, and their set: for a fill ([`diversify_onto`]), which adds to them.
+pub(super) fn diversified<'a>(
+    db: &'a Database,
+    fitted: Vec<FittedHit>,
+    options: &RerankOptions,
+) -> (Vec<FittedHit>, Distinct<'a>) {
+    let mut set = Distinct::new(db, options);
+    let kept = diversify_onto(
+        &mut set,
         Vec::with_capacity(options.k.min(fitted.len())),
         fitted,
         options,
-    )
+    );
+    (kept, set)
 }
 
-/// [`diversify`] after the results `kept`: appends candidates of `fitted` (best first) that
-/// are near-identical to none of `kept` or of those appended before them, up to `options.k`
-/// results in all.
+/// [`diversify`] after the results `kept`, whose poses make up `set`: appends candidates of
+/// `fitted` (best first) that are near-identical to none of `kept` or of those appended before
+/// them, up to `options.k` results in all, and adds them to `set`. (Carrying the set along,
+/// rather than asking for the results' poses again each fill round, saves each round the bound
+/// of every result against every one before it.)
 pub(super) fn diversify_onto(
-    db: &Database,
+    set: &mut Distinct<'_>,
     mut kept: Vec<FittedHit>,
     fitted: Vec<FittedHit>,
     options: &RerankOptions,
 ) -> Vec<FittedHit> {
-    let mut set = Distinct::new(db, options);
-    for result in &kept {
-        set.admit(result.hit.pose);
-    }
     for candidate in fitted {
         if kept.len() >= options.k {
             break;
@@ -584,6 +595,55 @@ mod tests {
                 "({min_frame_gap}, {min_pose_distance}): pose {:?} of the order",
                 differs.map(|i| order[i])
             );
+        }
+    }
+
+    #[test]
+    fn a_carried_set_admits_what_a_fresh_one_over_all_candidates_admits() {
+        // Diversity in two steps, the set carried from the first to the second (as the fill
+        // runs it), against one step over both lists in a row.
+        use crate::synthetic::SplitMix64;
+        let db = random_database(300, 12);
+        let fitted = |pose: u32| FittedHit {
+            hit: crate::search::Hit {
+                pose,
+                feature: 0,
+                view: 0,
+                score: 0,
+            },
+            fit: super::super::ViewFit {
+                view: crate::view::View::new(0.0, 0.0),
+                error: pose as f32,
+                overlay: crate::align::Similarity::IDENTITY,
+            },
+            mirrored: false,
+        };
+        let mut rng = SplitMix64::new(9);
+        for (k, min_pose_distance) in [(20, 0.3), (60, 0.6), (300, 0.1), (5, 0.0)] {
+            let options = RerankOptions {
+                k,
+                min_pose_distance,
+                ..RerankOptions::default()
+            };
+            // Some poses twice, within and across the two lists.
+            let all: Vec<u32> = (0..400).map(|_| rng.below(300) as u32).collect();
+            let (first, second) = all.split_at(150);
+            let (kept, mut set) =
+                diversified(&db, first.iter().map(|&p| fitted(p)).collect(), &options);
+            let carried = diversify_onto(
+                &mut set,
+                kept,
+                second.iter().map(|&p| fitted(p)).collect(),
+                &options,
+            );
+            let at_once = diversify(&db, all.iter().map(|&p| fitted(p)).collect(), &options);
+            let poses = |hits: &[FittedHit]| hits.iter().map(|h| h.hit.pose).collect::<Vec<_>>();
+            assert_eq!(
+                poses(&carried),
+                poses(&at_once),
+                "k {k}, distance {min_pose_distance}"
+            );
+            assert!(!carried.is_empty() && carried.len() <= k);
         }
     }
 

@@ -2,7 +2,7 @@
 //! by fit error and kept diverse; and the product's whole retrieval, [`search_and_rerank`].
 
 use super::affine_pool::{Residuals, affine_fill, affine_pool_from, affine_residuals_of};
-use super::pose_distance::{diversify, diversify_onto};
+use super::pose_distance::{Distinct, diversified, diversify, diversify_onto};
 use super::view_fit::{CentredSketch, fit_placed, placed_of, screen_axes};
 use super::{FittedHit, RerankOptions};
 use crate::db::Database;
@@ -178,11 +178,19 @@ fn search_and_rerank_in_pool(
         fitted.sort_by(|a, b| a.fit.error.total_cmp(&b.fit.error));
     }
     let candidates: Vec<u32> = fitted.iter().map(|f| f.hit.pose).collect();
-    let mut ranked = diversify(db, fitted, options);
+    let (mut ranked, set) = diversified(db, fitted, options);
     if ranked.len() < options.k
         && let Some(residuals) = residuals
     {
-        ranked = fill(db, sketch, &query, residuals, &candidates, ranked, options);
+        ranked = fill(
+            db,
+            sketch,
+            &query,
+            residuals,
+            &candidates,
+            (ranked, set),
+            options,
+        );
     }
     (result, ranked)
 }
@@ -192,14 +200,15 @@ fn search_and_rerank_in_pool(
 /// drawn reading's affine residuals ([`affine_fill`], no second pass over the poses), fitted
 /// and appended after the results already ranked, best first among themselves. The results
 /// already ranked never move, so a search whose candidates give `k` distinct results is
-/// exactly what it was without the fill.
+/// exactly what it was without the fill. `ranked` comes with its poses' diversity set
+/// ([`diversified`]), which each round copies for its candidates and grows by its results.
 fn fill(
     db: &Database,
     sketch: &Sketch,
     query: &Query,
     mut residuals: Residuals,
     candidates: &[u32],
-    mut ranked: Vec<FittedHit>,
+    (mut ranked, mut set): (Vec<FittedHit>, Distinct<'_>),
     options: &RerankOptions,
 ) -> Vec<FittedHit> {
     residuals.set_aside(candidates);
@@ -210,16 +219,15 @@ fn fill(
         if short == 0 {
             break;
         }
-        let kept: Vec<u32> = ranked.iter().map(|f| f.hit.pose).collect();
         // Twice the shortfall, for the same reason.
-        let more = affine_fill(db, query, &mut residuals, &kept, 2 * short, options);
+        let more = affine_fill(db, query, &mut residuals, set.clone(), 2 * short);
         if more.is_empty() {
             // Every pose looked at was near-identical to a result: the next round looks
             // further down the ranking.
             continue;
         }
         let fitted = fit_candidates(db, sketch, &[], &more, options, false);
-        ranked = diversify_onto(db, ranked, fitted, options);
+        ranked = diversify_onto(&mut set, ranked, fitted, options);
     }
     ranked
 }
