@@ -318,9 +318,9 @@ fn best_of(residuals: &[f32], n: usize) -> Vec<(f32, u32)> {
 }
 
 /// A `(residual, pose)` pair as one integer that orders as the pair does: by the residual in
-/// [`f32::total_cmp`]'s order, then by the pose id. Ordering the fill's batch (some 2,700 pairs
-/// on the stride-1 library) by a comparison of pairs was a third of its ranking; integers sort
-/// several times faster.
+/// [`f32::total_cmp`]'s order, then by the pose id. With the fill's batch (some 2,700 pairs on
+/// the stride-1 library) ordered by a comparison of pairs, its ranking took 202 µs a query (the
+/// app's configuration, ten joints); as integers, 153 µs (BENCHMARKS.md).
 fn rank_key(residual: f32, pose: u32) -> u64 {
     // `total_cmp`'s own mapping (negative values' other bits flipped, so that the bits order
     // as signed integers do), then the sign bit flipped so that they order as unsigned ones.
