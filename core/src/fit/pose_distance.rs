@@ -181,19 +181,12 @@ impl NearSet {
             return;
         }
         self.joints.push(*joints);
-        let own_radii = joints.map(radius);
-        for (((heights, radii), joint), &r) in self
-            .heights
-            .iter_mut()
-            .zip(&mut self.radii)
-            .zip(joints)
-            .zip(&own_radii)
-        {
-            heights.push(joint.y);
+        let own = heights_and_radii(joints);
+        for ((heights, radii), &(y, r)) in self.heights.iter_mut().zip(&mut self.radii).zip(&own) {
+            heights.push(y);
             radii.push(r);
         }
-        self.bars
-            .push(rule_out_bar(joints, &own_radii, self.distance));
+        self.bars.push(rule_out_bar(joints, &own, self.distance));
     }
 
     /// Whether the rule's distance is off (0, less, or NaN): then no pose is near another.
@@ -206,9 +199,9 @@ impl NearSet {
         if self.rules_nothing_out() {
             return false;
         }
-        // The pose's radii once: every bound below asks for them.
-        let own_radii = joints.map(radius);
-        let own_margin = ROUNDING_PER_METRE * reach(joints, &own_radii);
+        // The pose's heights and radii once: every bound below asks for them.
+        let own = heights_and_radii(joints);
+        let own_margin = ROUNDING_PER_METRE * reach(&own);
         // The same bound and the same distance as below, pair by pair: only the order in which
         // the pairs are asked changes, not the answer.
         for slot in 0..self.recent.len() {
@@ -216,7 +209,7 @@ impl NearSet {
             let (Some(other), Some(&bar)) = (self.joints.get(i), self.bars.get(i)) else {
                 continue;
             };
-            let bound = self.bound_of(i, joints, &own_radii);
+            let bound = self.bound_of(i, &own);
             if (bound <= bar + own_margin || bound.is_nan())
                 && pose_distance_below(other, joints, self.distance)
             {
@@ -226,14 +219,7 @@ impl NearSet {
         }
         self.bounds.clear();
         self.bounds.resize(self.joints.len(), 0.0);
-        for (((heights, radii), joint), &r) in self
-            .heights
-            .iter()
-            .zip(&self.radii)
-            .zip(joints)
-            .zip(&own_radii)
-        {
-            let y = joint.y;
+        for ((heights, radii), &(y, r)) in self.heights.iter().zip(&self.radii).zip(&own) {
             for ((bound, &height), &other) in self.bounds.iter_mut().zip(heights).zip(radii) {
                 *bound += (height - y).abs().max((other - r).abs());
             }
@@ -257,25 +243,15 @@ impl NearSet {
     }
 
     /// The bound of [`near`](Self::near) for the set's pose `i` alone: the same sum, joint by
-    /// joint in the same order, so the same `f32`. `own_radii` are the radii of `joints`.
-    fn bound_of(
-        &self,
-        i: usize,
-        joints: &[Vec3; JOINT_COUNT],
-        own_radii: &[f32; JOINT_COUNT],
-    ) -> f32 {
+    /// joint in the same order, so the same `f32`. `own` is the asked pose's
+    /// [`heights_and_radii`].
+    fn bound_of(&self, i: usize, own: &[(f32, f32); JOINT_COUNT]) -> f32 {
         let mut bound = 0.0f32;
-        for (((heights, radii), joint), &r) in self
-            .heights
-            .iter()
-            .zip(&self.radii)
-            .zip(joints)
-            .zip(own_radii)
-        {
+        for ((heights, radii), &(y, r)) in self.heights.iter().zip(&self.radii).zip(own) {
             let (Some(&height), Some(&other)) = (heights.get(i), radii.get(i)) else {
                 return f32::NAN;
             };
-            bound += (height - joint.y).abs().max((other - r).abs());
+            bound += (height - y).abs().max((other - r).abs());
         }
         bound
     }
@@ -291,15 +267,21 @@ const ROUNDING_PER_METRE: f32 = 1e-5;
 /// The bar [`NearSet`]'s bound must pass to rule out a pair with `kept` first: the limit of
 /// [`pose_distance_below`] plus the kept pose's share of the rounding margin (the other pose's
 /// share is added when it is looked at), and a thousandth of the limit besides.
-fn rule_out_bar(kept: &[Vec3; JOINT_COUNT], radii: &[f32; JOINT_COUNT], bound: f32) -> f32 {
-    distance_limit(kept, bound) * 1.001 + ROUNDING_PER_METRE * reach(kept, radii)
+/// (`own` is `kept`'s [`heights_and_radii`].)
+fn rule_out_bar(kept: &[Vec3; JOINT_COUNT], own: &[(f32, f32); JOINT_COUNT], bound: f32) -> f32 {
+    distance_limit(kept, bound) * 1.001 + ROUNDING_PER_METRE * reach(own)
 }
 
-/// The sum of a pose's joint heights and radii (in absolute value): how large the coordinates
-/// of the bound's and the distance's terms are.
-/// `radii` are the joints' radii ([`radius`]), asked once by the callers.
-fn reach(joints: &[Vec3; JOINT_COUNT], radii: &[f32; JOINT_COUNT]) -> f32 {
-    joints.iter().zip(radii).map(|(j, &r)| j.y.abs() + r).sum()
+/// The sum of a pose's joint heights and radii (in absolute value), from its
+/// [`heights_and_radii`]: how large the coordinates of the bound's and the distance's terms are.
+fn reach(own: &[(f32, f32); JOINT_COUNT]) -> f32 {
+    own.iter().map(|&(y, r)| y.abs() + r).sum()
+}
+
+/// Each joint's height and its [`radius`]: what a turn about the vertical leaves alone, so what
+/// [`NearSet`]'s bound compares.
+fn heights_and_radii(joints: &[Vec3; JOINT_COUNT]) -> [(f32, f32); JOINT_COUNT] {
+    joints.map(|j| (j.y, radius(j)))
 }
 
 /// A joint's distance from the vertical axis through the pelvis (the origin).
