@@ -325,6 +325,10 @@ pub(super) fn diversify_onto(
     fitted: Vec<FittedHit>,
     options: &RerankOptions,
 ) -> Vec<FittedHit> {
+    debug_assert!(
+        set.kept.iter().eq(kept.iter().map(|r| &r.hit.pose)),
+        "the set is not the results' own"
+    );
     for candidate in fitted {
         if kept.len() >= options.k {
             break;
