@@ -308,14 +308,16 @@ fn score_avx512_nibble(lo: &[u64], hi: &[u32], q: KernelQuery, out: &mut [u8]) {
 /// Features each kernel scores when [`Kernel::detect`] times them: 16,384 (192 KiB, within a
 /// core's L2 cache, so that the timing is of the kernel, not of the memory).
 const CALIBRATION_FEATURES: usize = 16_384;
-/// Timed runs of each kernel; the fastest run counts.
+/// Timed rounds: each round times every kernel once, and each kernel's fastest run counts.
 const CALIBRATION_RUNS: usize = 7;
 
 impl Kernel {
     /// The fastest kernel on this CPU, chosen by measurement once and then cached: every
     /// kernel the CPU can run scores the same 16,384 pseudo-random features under a full mask
-    /// seven times, and the one with the fastest run wins (well under a
-    /// millisecond in all). Which kernel wins never changes a result, only the time: every
+    /// in each of seven rounds, and the one with the fastest run wins (well under a
+    /// millisecond in all). The rounds take the kernels in turn, so that a stretch of slower
+    /// CPU (another thread's burst, a clock change, a virtual machine's neighbour) slows
+    /// every kernel's run in it, not all the runs of one kernel. Which kernel wins never changes a result, only the time: every
     /// kernel computes the same scores (tested).
     pub fn detect() -> Kernel {
         static BEST: OnceLock<Kernel> = OnceLock::new();
@@ -343,23 +345,20 @@ impl Kernel {
             mask_hi: crate::feature::HI_MASK,
         };
         let mut out = vec![0u8; CALIBRATION_FEATURES];
-        let times: Vec<(Kernel, u64)> = Kernel::detected()
-            .iter()
-            .map(|&kernel| {
-                // One untimed run warms the caches and the kernel's code.
+        let kernels = Kernel::detected();
+        // One untimed run each warms the caches and the kernels' code.
+        for kernel in kernels {
+            kernel.score_unchecked_dispatch(&lo, &hi, query, &mut out);
+        }
+        let mut times: Vec<(Kernel, u64)> = kernels.iter().map(|&k| (k, u64::MAX)).collect();
+        for _ in 0..CALIBRATION_RUNS {
+            for (kernel, best) in &mut times {
+                let started = std::time::Instant::now();
                 kernel.score_unchecked_dispatch(&lo, &hi, query, &mut out);
-                let best = (0..CALIBRATION_RUNS)
-                    .map(|_| {
-                        let started = std::time::Instant::now();
-                        kernel.score_unchecked_dispatch(&lo, &hi, query, &mut out);
-                        std::hint::black_box(&mut out);
-                        started.elapsed().as_nanos() as u64
-                    })
-                    .min()
-                    .unwrap_or(u64::MAX);
-                (kernel, best)
-            })
-            .collect();
+                std::hint::black_box(&mut out);
+                *best = (*best).min(started.elapsed().as_nanos() as u64);
+            }
+        }
         // On a tie the later (wider) kernel wins.
         let fastest = times
             .iter()
