@@ -5,9 +5,11 @@
 //! camera rarely matches one exactly. For each candidate, this module finds the scaled
 //! orthographic camera that best explains the placed joints: the camera direction (azimuth,
 //! elevation) by a short pattern search, and for each direction the in-plane rotation (roll),
-//! scale and translation in closed form ([`fit_similarity`](crate::align::fit_similarity)). The residual, as the mean distance
-//! between sketch and fitted joints in units of the sketch's scale, ranks the candidates; the
-//! fitted view is where the app opens the 3D figure.
+//! scale and translation in closed form ([`fit_similarity`](crate::align::fit_similarity)). The residual is the mean distance
+//! between sketch and fitted joints in units of the sketch's scale; the fitted view is where
+//! the app opens the 3D figure. The candidates are ordered by that distance once each drawn
+//! bone may have its own length (`drawn_lengths`): artists get proportions wrong, and a pose
+//! that happens to share a drawing's wrong proportions should not beat the pose drawn.
 //!
 //! The candidates come from two places. The bit search ranks poses by their best stored view,
 //! so it misses a pose drawn from between the views; [`affine_pool`] ranks *every* pose by how
@@ -20,11 +22,14 @@
 //! * `view_fit`: [`fit_view`], the camera of one pose.
 //! * `affine_pool`: [`affine_pool`] and [`affine_residuals`], every pose ranked by its best
 //!   affine camera.
+//! * `drawn_lengths`: the fit error with the drawing's bone lengths free, which orders the
+//!   results ([`RerankOptions::bone_length_prior`]).
 //! * `pose_distance`: [`pose_distance`] and the diversity rule.
 //! * `rerank`: [`rerank`] and [`search_and_rerank`], which put the others together.
 //! * here: the settings ([`RerankOptions`]) and the results ([`FittedHit`]).
 
 mod affine_pool;
+mod drawn_lengths;
 mod pose_distance;
 mod rerank;
 mod view_fit;
@@ -60,11 +65,22 @@ pub struct RerankOptions {
     /// the best affine camera (view-independent, in closed form; see [`affine_pool`]). 0 is
     /// off. Honoured by [`search_and_rerank`].
     pub affine: usize,
+    /// How the results are ordered. `Some(prior)`: by the fit error left once each stick bone
+    /// of the drawing may have its own length, with `prior` times the square of its relative
+    /// change as its cost (in the sketch's squared units; `drawn_lengths`), because artists
+    /// get proportions wrong. `None`: by the plain fit error ([`ViewFit::error`]).
+    pub bone_length_prior: Option<f32>,
 }
+
+/// The weight on a drawn bone's change of length in the product's ordering
+/// ([`RerankOptions::bone_length_prior`]), chosen by `kamae-builder eval` (EVALUATION.md,
+/// "Ordering by the drawn lengths").
+pub const BONE_LENGTH_PRIOR: f32 = 3.0;
 
 /// The product's configuration, chosen by `kamae-builder eval` (EVALUATION.md): the bit
 /// search's best 50 poses screened and fitted, plus the 100 best of all poses by the affine
-/// residual, then diversity; 20 results.
+/// residual, then diversity, ordered by the fit with the drawn bones' lengths free; 20
+/// results.
 impl Default for RerankOptions {
     fn default() -> Self {
         RerankOptions {
@@ -75,6 +91,7 @@ impl Default for RerankOptions {
             min_frame_gap: 30,
             mirrored: false,
             affine: 100,
+            bone_length_prior: Some(BONE_LENGTH_PRIOR),
         }
     }
 }
@@ -90,6 +107,10 @@ pub struct FittedHit {
     /// then the pose's left joints lie on the sketch's right ones, and its overlay is for
     /// [`crate::query::sides_swapped`] of the sketch.
     pub mirrored: bool,
+    /// The error the results are ordered by: `fit.error`, or with
+    /// [`RerankOptions::bone_length_prior`] the fit error left once the drawing's bone lengths
+    /// are refitted (never more than a little above `fit.error`, and often far below it).
+    pub rank_error: f32,
 }
 
 /// Sketches for the fit's tests, in the canvas pixels an artist's drawing has.

@@ -603,6 +603,7 @@ mod tests {
                 overlay: crate::align::Similarity::IDENTITY,
             },
             mirrored: false,
+            rank_error: 0.0,
         };
         let mut rng = SplitMix64::new(9);
         for (k, min_pose_distance) in [(20, 0.3), (60, 0.6), (300, 0.1), (5, 0.0)] {

@@ -1,7 +1,9 @@
 //! Re-ranking: the bit search's candidates and the affine pool's screened and fitted, ordered
-//! by fit error and kept diverse; and the product's whole retrieval, [`search_and_rerank`].
+//! by fit error (with the drawn bones' lengths free, [`RerankOptions::bone_length_prior`]) and
+//! kept diverse; and the product's whole retrieval, [`search_and_rerank`].
 
 use super::affine_pool::{Residuals, affine_fill, affine_pool_from, affine_residuals_of};
+use super::drawn_lengths::free_length_error;
 use super::pose_distance::{Distinct, diversified, diversify, diversify_onto};
 use super::view_fit::{CentredSketch, fit_placed, placed_of, screen_axes};
 use super::{FittedHit, RerankOptions};
@@ -16,7 +18,8 @@ const PARALLEL_MIN_SCREENED: usize = 512;
 /// Fitted candidates per parallel task (a full fit costs a few microseconds).
 const PARALLEL_MIN_FITTED: usize = 16;
 
-/// Re-ranks bit-search hits by fitted view error, best first, keeping results diverse.
+/// Re-ranks bit-search hits by fitted view error ([`FittedHit::rank_error`]), best first,
+/// keeping results diverse.
 pub fn rerank(
     db: &Database,
     sketch: &Sketch,
@@ -27,8 +30,8 @@ pub fn rerank(
     diversify(db, fitted, options)
 }
 
-/// The screening and the full fit of [`rerank`], best first (equal errors in the bit ranking's
-/// order), before diversity.
+/// The screening and the full fit of [`rerank`], best first by [`FittedHit::rank_error`] (equal
+/// errors in the bit ranking's order), before diversity.
 fn fit_candidates(
     db: &Database,
     sketch: &Sketch,
@@ -80,11 +83,20 @@ fn fit_candidates(
             // (rather than one fitted from the front view).
             let start = db.views().get(usize::from(hit.view))?;
             let fit = fit_placed(pose.joints, &placed, &centred, start)?;
-            Some(FittedHit { hit, fit, mirrored })
+            let rank_error = options
+                .bone_length_prior
+                .and_then(|prior| free_length_error(pose.joints, &fit, sketch, prior))
+                .unwrap_or(fit.error);
+            Some(FittedHit {
+                hit,
+                fit,
+                mirrored,
+                rank_error,
+            })
         })
         .collect();
     // Stable: equal errors keep the bit ranking's order.
-    fitted.sort_by(|a, b| a.fit.error.total_cmp(&b.fit.error));
+    fitted.sort_by(|a, b| a.rank_error.total_cmp(&b.rank_error));
     fitted
 }
 
@@ -175,7 +187,7 @@ fn search_and_rerank_in_pool(
         let residuals = reading_residuals(db, &swapped, options);
         fitted.extend(fit_reading(db, &swapped, &query, &other.hits, options, true, residuals).0);
         // Stable: on equal errors the sketch as drawn comes first.
-        fitted.sort_by(|a, b| a.fit.error.total_cmp(&b.fit.error));
+        fitted.sort_by(|a, b| a.rank_error.total_cmp(&b.rank_error));
     }
     let candidates: Vec<u32> = fitted.iter().map(|f| f.hit.pose).collect();
     let (mut ranked, set) = diversified(db, fitted, options);
@@ -252,7 +264,7 @@ mod tests {
         };
         let sketch = traced_in_pixels(&db, 123, &truth);
         let query = crate::Query::from_sketch(&sketch, &crate::QueryOptions::default());
-        // Every pose is a candidate, so the traced one must win on fit error alone.
+        // Every pose is a candidate, so the traced one must win on its fit alone.
         let result = db.search(
             &query,
             &crate::SearchOptions {
@@ -268,8 +280,24 @@ mod tests {
         let ranked = rerank(&db, &sketch, &result.hits, &options);
         assert_eq!(ranked[0].hit.pose, 123);
         assert!(ranked[0].fit.error < 0.01);
+        assert!(ranked[0].rank_error <= ranked[0].fit.error + 1e-4);
         for pair in ranked.windows(2) {
+            assert!(pair[0].rank_error <= pair[1].rank_error);
+        }
+        // Without the drawn lengths the order is the plain fit error's, with the same winner.
+        let plain = rerank(
+            &db,
+            &sketch,
+            &result.hits,
+            &RerankOptions {
+                bone_length_prior: None,
+                ..options
+            },
+        );
+        assert_eq!(plain[0].hit.pose, 123);
+        for pair in plain.windows(2) {
             assert!(pair[0].fit.error <= pair[1].fit.error);
+            assert_eq!(pair[0].rank_error, pair[0].fit.error);
         }
     }
 
@@ -371,7 +399,7 @@ mod tests {
         // Both readings are merged best first, each pose once, and the histogram is the
         // drawing's own.
         for pair in ranked.windows(2) {
-            assert!(pair[0].fit.error <= pair[1].fit.error);
+            assert!(pair[0].rank_error <= pair[1].rank_error);
         }
         let mut poses: Vec<u32> = ranked.iter().map(|h| h.hit.pose).collect();
         poses.sort_unstable();
