@@ -9,14 +9,14 @@
 //! (results wanted, default [`DEFAULT_K`], at most [`MAX_K`]), `tolerance` (the near-tie
 //! tolerance as a fraction of the sketch's scale, default 0: the paper's method) and `rerank`
 //! (default `true`: results are re-ranked by a continuous fit of the camera, ordered by
-//! `fit_error`, and each `view` is the fitted one; `false` gives the paper's bit ranking at the
+//! `rank_error`, and each `view` is the fitted one; `false` gives the paper's bit ranking at the
 //! stored views), and `mirrored` (default `false`; `true` also matches the sketch with its sides
 //! swapped, for drawings whose left and right are unsure, and marks such results with
 //! `"mirrored": true`), and `refine` (default `false`; `true` bends every result into the drawn
 //! pose, [`kamae_core::refine`], and adds its `"refined"` object; needs `rerank`). Each query
 //! gets one line back:
 //! ```json
-//! {"results": [{"pose": 12, "score": 88, "fit_error": 0.031,
+//! {"results": [{"pose": 12, "score": 88, "fit_error": 0.031, "rank_error": 0.018,
 //!               "source": {"subject": "01", "trial": "01", "frame": 121, "description": "..."},
 //!               "view": {"azimuth": 45.0, "elevation": 30.0, "roll": 0.0},
 //!               "joints2d": {"pelvis": [x, y], ...},
@@ -27,7 +27,10 @@
 //!                           "mean_change_deg": 3.1}}, ...],
 //!  "micros": 1234}
 //! ```
-//! Results are in ranking order; `score` is the number of agreeing bits; the view's angles are
+//! Results are in ranking order; `score` is the number of agreeing bits; `fit_error` is the mean
+//! distance from the sketch to the result at its fitted view and `rank_error` the same once each
+//! drawn bone may have its own length (drawings get proportions wrong: see
+//! `RerankOptions::bone_length_prior`), both in units of the sketch's torso; the view's angles are
 //! degrees by the core's convention ([`kamae_core::view`]); `joints2d` is the result's ten
 //! joints projected from its view and laid over the sketch by the best similarity transform
 //! ([`overlay_on_sketch`]), in the sketch's coordinates; `micros` is the time of the search
@@ -129,9 +132,13 @@ pub struct ResultJson {
     /// Agreeing bits.
     pub score: u32,
     /// With re-ranking: mean distance between the sketch and the result at its fitted view, in
-    /// units of the sketch's torso; results are ordered by it.
+    /// units of the sketch's torso.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fit_error: Option<f32>,
+    /// With re-ranking: the error results are ordered by, `fit_error` once each drawn stick
+    /// bone's length is refitted ([`kamae_core::fit::RerankOptions::bone_length_prior`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rank_error: Option<f32>,
     /// Where it comes from.
     pub source: Source,
     /// The view it matched from.
@@ -358,6 +365,7 @@ struct Ranked {
     pose: u32,
     score: u32,
     fit_error: Option<f32>,
+    rank_error: Option<f32>,
     view: View,
     /// The overlay of the view's projection onto the sketch (when fitted).
     overlay: Option<Similarity>,
@@ -403,6 +411,7 @@ pub fn answer(db: &Database, request: &Request) -> Answer {
                 pose: f.hit.pose,
                 score: f.hit.score,
                 fit_error: Some(f.fit.error),
+                rank_error: Some(f.rank_error),
                 view: f.fit.view,
                 overlay: Some(f.fit.overlay),
                 mirrored: f.mirrored,
@@ -425,6 +434,7 @@ pub fn answer(db: &Database, request: &Request) -> Answer {
                     pose: h.pose,
                     score: h.score,
                     fit_error: None,
+                    rank_error: None,
                     view: views.get(h.view as usize)?,
                     overlay: None,
                     mirrored: false,
@@ -474,6 +484,7 @@ fn result_json(db: &Database, request: &Request, r: &Ranked) -> Option<ResultJso
         pose: r.pose,
         score: r.score,
         fit_error: r.fit_error,
+        rank_error: r.rank_error,
         source: Source::of(db, r.pose)?,
         view: ViewJson {
             azimuth: r.view.azimuth_deg,
