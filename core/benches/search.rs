@@ -29,7 +29,7 @@ use criterion::{
 };
 use glam::Vec2;
 use kamae_core::search::Threads;
-use kamae_core::synthetic::{SplitMix64, random_index};
+use kamae_core::synthetic::{SplitMix64, benchmark_queries, random_index};
 use kamae_core::{
     FeatureIndex, INPUT_ORDER, JOINT_COUNT, Kernel, Query, QueryOptions, SearchOptions, Sketch,
 };
@@ -42,22 +42,12 @@ const LARGE: usize = 10_000_000;
 const VIEWS: usize = 24;
 const K: usize = 100;
 
-/// A random full sketch and the same sketch with only the first six joints of the input order
-/// (neck, pelvis and both arms), as the app builds them.
+/// The benchmarks' queries ([`benchmark_queries`]), checked for their number of bits.
 fn queries() -> [(&'static str, Query); 2] {
-    let mut rng = SplitMix64::new(7);
-    let full: Sketch =
-        std::array::from_fn(|_| Some(Vec2::new(rng.range(0.0, 400.0), rng.range(0.0, 600.0))));
-    let mut six: Sketch = [None; JOINT_COUNT];
-    for joint in &INPUT_ORDER[..6] {
-        six[joint.index()] = full[joint.index()];
-    }
-    let options = QueryOptions::default();
-    let full = Query::from_sketch(&full, &options);
-    let six = Query::from_sketch(&six, &options);
-    assert_eq!(full.max_score(), 90);
-    assert_eq!(six.max_score(), 30);
-    [("full", full), ("6-joint", six)]
+    let queries = benchmark_queries();
+    assert_eq!(queries[0].1.max_score(), 90);
+    assert_eq!(queries[1].1.max_score(), 30);
+    queries
 }
 
 fn options(threads: usize) -> SearchOptions {

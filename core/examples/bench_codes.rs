@@ -18,36 +18,15 @@
 //! the scanned words` times summing the 12 bytes a feature that every scan reads: the memory
 //! bandwidth that bounds any kernel.
 
-use glam::Vec2;
 use kamae_core::search::Threads;
-use kamae_core::synthetic::{SplitMix64, random_index};
-use kamae_core::{
-    Feature, FeatureIndex, INPUT_ORDER, JOINT_COUNT, Kernel, Query, QueryOptions, SearchOptions,
-    Sketch,
-};
+use kamae_core::synthetic::{benchmark_queries, random_index};
+use kamae_core::{Feature, FeatureIndex, Kernel, SearchOptions};
 use std::error::Error;
 use std::io::Write;
 use std::path::Path;
 use std::time::Instant;
 
 const K: usize = 100;
-
-/// The benchmarks' two queries: a random full sketch and its first six joints (same seed as
-/// `benches/search.rs`).
-fn queries() -> [(&'static str, Query); 2] {
-    let mut rng = SplitMix64::new(7);
-    let full: Sketch =
-        std::array::from_fn(|_| Some(Vec2::new(rng.range(0.0, 400.0), rng.range(0.0, 600.0))));
-    let mut six: Sketch = [None; JOINT_COUNT];
-    for joint in &INPUT_ORDER[..6] {
-        six[joint.index()] = full[joint.index()];
-    }
-    let options = QueryOptions::default();
-    [
-        ("full", Query::from_sketch(&full, &options)),
-        ("6-joint", Query::from_sketch(&six, &options)),
-    ]
-}
 
 fn code_bytes(f: Feature) -> [u8; 16] {
     let mut b = [0u8; 16];
@@ -79,7 +58,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         return Err(usage.into());
     }
     std::fs::create_dir_all(out)?;
-    let queries = queries();
+    let queries = benchmark_queries();
     let mut q = Vec::new();
     for (_, query) in &queries {
         q.extend_from_slice(&code_bytes(query.code));

@@ -17,13 +17,9 @@
 //! with the transposed scan, checks that both give the same top-100 scores, and prints medians.
 #![allow(unsafe_code)]
 
-use glam::Vec2;
 use kamae_core::search::Threads;
-use kamae_core::synthetic::{SplitMix64, random_index};
-use kamae_core::{
-    Feature, FeatureIndex, INPUT_ORDER, JOINT_COUNT, Kernel, Query, QueryOptions, SearchOptions,
-    Sketch,
-};
+use kamae_core::synthetic::{benchmark_queries, random_index};
+use kamae_core::{Feature, FeatureIndex, Kernel, Query, SearchOptions};
 use std::arch::x86_64::*;
 use std::error::Error;
 use std::time::Instant;
@@ -293,21 +289,6 @@ fn scan_inline(s: &Sliced, terms: &Terms, k: usize, count_only: bool) -> Vec<(u3
     cands
 }
 
-fn queries() -> [(&'static str, Query); 2] {
-    let mut rng = SplitMix64::new(7);
-    let full: Sketch =
-        std::array::from_fn(|_| Some(Vec2::new(rng.range(0.0, 400.0), rng.range(0.0, 600.0))));
-    let mut six: Sketch = [None; JOINT_COUNT];
-    for joint in &INPUT_ORDER[..6] {
-        six[joint.index()] = full[joint.index()];
-    }
-    let options = QueryOptions::default();
-    [
-        ("full", Query::from_sketch(&full, &options)),
-        ("6-joint", Query::from_sketch(&six, &options)),
-    ]
-}
-
 fn time(reps: usize, mut f: impl FnMut() -> usize) -> f64 {
     let mut t: Vec<f64> = (0..reps)
         .map(|_| {
@@ -352,7 +333,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         let sliced = Sliced::new(&features);
         let build_ms = t.elapsed().as_secs_f64() * 1e3;
         let reps = (300_000_000 / n.max(1)).clamp(15, 3000);
-        for (name, query) in queries() {
+        for (name, query) in benchmark_queries() {
             let options = SearchOptions {
                 k: K,
                 threads: Threads::Fixed(1),

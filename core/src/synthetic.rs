@@ -213,6 +213,30 @@ pub fn traced_sketch(db: &Database, pose: u32, view: &View, placed: usize) -> Sk
     sketch
 }
 
+/// The speed benchmarks' two queries (`benches/search.rs`, `examples/bench_codes.rs` and the
+/// studies beside it, so that their numbers compare): a random full sketch (seed 7) and the
+/// same sketch with only the first six joints of the input order (neck, pelvis and both arms),
+/// as the app builds them; 90 and 30 bits.
+pub fn benchmark_queries() -> [(&'static str, crate::query::Query); 2] {
+    use crate::query::{Query, QueryOptions};
+    let mut rng = SplitMix64::new(7);
+    let full: Sketch = std::array::from_fn(|_| {
+        Some(glam::Vec2::new(
+            rng.range(0.0, 400.0),
+            rng.range(0.0, 600.0),
+        ))
+    });
+    let mut six: Sketch = [None; JOINT_COUNT];
+    for joint in &INPUT_ORDER[..6] {
+        six[joint.index()] = full[joint.index()];
+    }
+    let options = QueryOptions::default();
+    [
+        ("full", Query::from_sketch(&full, &options)),
+        ("6-joint", Query::from_sketch(&six, &options)),
+    ]
+}
+
 /// An index of `features` random features in poses of `views_per_pose` (for speed tests, where
 /// building real poses would take longer than the measurement).
 pub fn random_index(features: usize, views_per_pose: usize, seed: u64) -> FeatureIndex {
