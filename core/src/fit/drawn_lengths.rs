@@ -21,8 +21,8 @@
 //! was drawn comes first far more often, and the first result's 2D fit is a little worse.
 
 use super::ViewFit;
+use super::view_fit::Placed;
 use crate::joints::{JOINT_COUNT, Joint, STICK_BONES};
-use crate::query::{Sketch, sketch_scale};
 use glam::Vec3;
 
 /// Unknowns: the shift (x, y), then one length factor per stick bone.
@@ -30,54 +30,52 @@ const UNKNOWNS: usize = 2 + STICK_BONES.len();
 
 /// The bones on the stick tree's path from the neck to each joint, as bit masks over
 /// [`STICK_BONES`] (which lists parents before children).
-fn bone_paths() -> [u16; JOINT_COUNT] {
+const BONE_PATHS: [u16; JOINT_COUNT] = {
     let mut paths = [0u16; JOINT_COUNT];
-    for (b, &(parent, child)) in STICK_BONES.iter().enumerate() {
+    let mut b = 0;
+    while b < STICK_BONES.len() {
+        let (parent, child) = STICK_BONES[b];
         paths[child.index()] = paths[parent.index()] | 1 << b;
+        b += 1;
     }
     paths
-}
+};
 
-/// The mean distance, in units of the sketch's scale, from the placed joints of `sketch` to the
-/// joints of the pose `joints` seen through `fit`, once each stick bone's drawn length and the
-/// figure's position are refitted with weight `prior` on each bone's relative change (see the
-/// module's docs). `None` when the sketch has no scale or the numbers are not finite, where the
-/// caller keeps the plain fit error.
+/// The mean distance, in units of the sketch's scale, from the `placed` joints of a sketch (as
+/// the view fit normalised them) to the joints of the pose `joints` seen through `fit`, once
+/// each stick bone's drawn length and the figure's position are refitted with weight `prior`
+/// on each bone's relative change (see the module's docs). `None` when the numbers are not
+/// finite, where the caller keeps the plain fit error.
 pub(super) fn free_length_error(
     joints: &[Vec3; JOINT_COUNT],
     fit: &ViewFit,
-    sketch: &Sketch,
+    placed: &Placed,
     prior: f32,
 ) -> Option<f32> {
-    let unit = sketch_scale(sketch)?;
-    if !(unit.is_finite() && unit > 0.0 && prior.is_finite() && prior > 0.0) {
+    if !(prior.is_finite() && prior > 0.0) {
         return None;
     }
-    // Everything in units of the sketch's scale, relative to the projected neck: values of
-    // order one whatever the sketch's coordinates.
+    // Everything in the placed joints' units (the sketch's scale), relative to the projected
+    // neck: values of order one whatever the sketch's coordinates.
     let camera = fit.view.camera();
-    let projected = joints.map(|j| fit.overlay.apply(camera.project(j)));
+    let projected =
+        joints.map(|j| (fit.overlay.apply(camera.project(j)) - placed.origin) / placed.scale);
     let origin = projected[Joint::Neck.index()];
-    let at = |p: glam::Vec2, axis: usize| (p[axis] - origin[axis]) / unit;
     let bones: [[f32; 2]; STICK_BONES.len()] = STICK_BONES.map(|(parent, child)| {
         let (c, p) = (projected[child.index()], projected[parent.index()]);
-        [0, 1].map(|axis| (c[axis] - p[axis]) / unit)
+        [0, 1].map(|axis| c[axis] - p[axis])
     });
-    let paths = bone_paths();
+    let paths = BONE_PATHS;
     // The normal equations. A placed joint's position is the shift plus the length factors of
     // the bones on its path times their projected vectors, so each joint adds to the entries
     // of the shift and of the (at most three) bones on its path only.
     let mut normal = [[0f32; UNKNOWNS]; UNKNOWNS];
     let mut rhs = [0f32; UNKNOWNS];
     let mut targets = [None; JOINT_COUNT];
-    let mut placed = 0usize;
-    for (j, point) in sketch.iter().enumerate() {
-        let Some(point) = point.filter(|p| p.is_finite()) else {
-            continue;
-        };
-        let target = [at(point, 0), at(point, 1)];
+    let count = placed.count.min(JOINT_COUNT);
+    for (&j, &point) in placed.joints[..count].iter().zip(&placed.sketch[..count]) {
+        let target = [point.x - origin.x, point.y - origin.y];
         targets[j] = Some(target);
-        placed += 1;
         rhs[0] += target[0];
         rhs[1] += target[1];
         let on_path = |b: usize| paths[j] >> b & 1 == 1;
@@ -91,11 +89,11 @@ pub(super) fn free_length_error(
             }
         }
     }
-    if placed == 0 {
+    if count == 0 {
         return None;
     }
-    normal[0][0] = placed as f32;
-    normal[1][1] = placed as f32;
+    normal[0][0] = count as f32;
+    normal[1][1] = count as f32;
     let (shift_x, shift_y) = (normal[0], normal[1]);
     for (s, row) in normal.iter_mut().enumerate().skip(2) {
         row[0] = shift_x[s];
@@ -122,7 +120,7 @@ pub(super) fn free_length_error(
         // Values of order one (units of the sketch's scale): nothing for `hypot` to guard.
         sum += (dx * dx + dy * dy).sqrt();
     }
-    let error = sum / placed as f32;
+    let error = sum / count as f32;
     error.is_finite().then_some(error)
 }
 
@@ -167,8 +165,21 @@ fn cholesky_solve(
 mod tests {
     use super::*;
     use crate::align::Similarity;
+    use crate::fit::view_fit::placed_of;
+    use crate::query::{Sketch, sketch_scale};
     use crate::view::View;
     use glam::Vec2;
+
+    /// [`free_length_error`] of a whole sketch, its placed joints normalised as the view fit
+    /// does it (`None` where the view fit would have nothing to fit).
+    fn free_of(
+        joints: &[Vec3; JOINT_COUNT],
+        fit: &ViewFit,
+        sketch: &Sketch,
+        prior: f32,
+    ) -> Option<f32> {
+        free_length_error(joints, fit, &placed_of(sketch)?, prior)
+    }
 
     /// A pose of ten joints standing in the x-y plane, arms and legs apart.
     fn pose() -> [Vec3; JOINT_COUNT] {
@@ -224,16 +235,8 @@ mod tests {
         let fit = front_fit(0.0);
         let factors = [1.1, 0.87, 1.15, 0.9, 1.05, 1.12, 0.85, 0.95, 1.08];
         let sketch = drawn(&joints, &fit, factors);
-        let plain = drawn(&joints, &fit, [1.0; 9]);
-        let unit = sketch_scale(&sketch).unwrap_or(1.0);
-        let plain_error = sketch
-            .iter()
-            .zip(&plain)
-            .filter_map(|(s, p)| Some(s.as_ref()?.distance((*p)?)))
-            .sum::<f32>()
-            / 10.0
-            / unit;
-        let free = |prior: f32| free_length_error(&joints, &fit, &sketch, prior).unwrap_or(1.0);
+        let plain_error = plain_error(&joints, &fit, &sketch);
+        let free = |prior: f32| free_of(&joints, &fit, &sketch, prior).unwrap_or(1.0);
         assert!(plain_error > 0.04, "{plain_error}");
         // The lengths cost their prior: the weaker it is, the more of the error they explain.
         assert!(
@@ -297,7 +300,7 @@ mod tests {
         // Lengths cost their prior, so the drawn pose wins once they are cheap enough: here
         // from a prior of some 0.5 down (the product's, chosen on the evaluation's sketches,
         // trades this against the 2D fit of the first result: EVALUATION.md).
-        let free = |joints, prior| free_length_error(joints, &fit, &sketch, prior).unwrap_or(1.0);
+        let free = |joints, prior| free_of(joints, &fit, &sketch, prior).unwrap_or(1.0);
         for prior in [0.01, 0.1, 0.3] {
             let free = (free(&drawn_pose, prior), free(&other, prior));
             assert!(
@@ -315,7 +318,7 @@ mod tests {
         let joints = pose();
         let fit = front_fit(0.0);
         let sketch = drawn(&joints, &fit, [1.0; 9]);
-        let error = free_length_error(&joints, &fit, &sketch, 3.0).unwrap_or(1.0);
+        let error = free_of(&joints, &fit, &sketch, 3.0).unwrap_or(1.0);
         assert!(error < 1e-5, "{error}");
     }
 
@@ -327,7 +330,7 @@ mod tests {
         let mut sketch = drawn(&joints, &fit, [1.0; 9]);
         let elbow = sketch[Joint::RightElbow.index()].unwrap_or_default();
         sketch[Joint::RightWrist.index()] = Some(elbow + Vec2::new(0.0, -29.0));
-        let error = free_length_error(&joints, &fit, &sketch, 3.0).unwrap_or(0.0);
+        let error = free_of(&joints, &fit, &sketch, 3.0).unwrap_or(0.0);
         // The wrist is some 40 px (0.8 torso lengths) off; averaged over ten joints and partly
         // shared out by the shift, the error stays well above the jitter of a good match.
         assert!(error > 0.03, "{error}");
@@ -338,11 +341,11 @@ mod tests {
         let joints = pose();
         let fit = front_fit(0.0);
         let empty: Sketch = [None; JOINT_COUNT];
-        assert_eq!(free_length_error(&joints, &fit, &empty, 3.0), None);
+        assert_eq!(free_of(&joints, &fit, &empty, 3.0), None);
         let mut hostile = drawn(&joints, &fit, [1.0; 9]);
         hostile[Joint::LeftAnkle.index()] = Some(Vec2::new(f32::MAX, -f32::MAX));
-        let error = free_length_error(&joints, &fit, &hostile, 3.0);
+        let error = free_of(&joints, &fit, &hostile, 3.0);
         assert!(error.is_none_or(f32::is_finite), "{error:?}");
-        assert_eq!(free_length_error(&joints, &fit, &hostile, f32::NAN), None);
+        assert_eq!(free_of(&joints, &fit, &hostile, f32::NAN), None);
     }
 }

@@ -85,7 +85,7 @@ fn fit_candidates(
             let fit = fit_placed(pose.joints, &placed, &centred, start)?;
             let rank_error = options
                 .bone_length_prior
-                .and_then(|prior| free_length_error(pose.joints, &fit, sketch, prior))
+                .and_then(|prior| free_length_error(pose.joints, &fit, &placed, prior))
                 .unwrap_or(fit.error);
             Some(FittedHit {
                 hit,
