@@ -317,8 +317,8 @@ impl Kernel {
     /// in each of seven rounds, and the one with the fastest run wins (well under a
     /// millisecond in all). The rounds take the kernels in turn, so that a stretch of slower
     /// CPU (another thread's burst, a clock change, a virtual machine's neighbour) slows
-    /// every kernel's run in it, not all the runs of one kernel. Which kernel wins never changes a result, only the time: every
-    /// kernel computes the same scores (tested).
+    /// every kernel's run in it, not all the runs of one kernel. Which kernel wins never
+    /// changes a result, only the time: every kernel computes the same scores (tested).
     pub fn detect() -> Kernel {
         static BEST: OnceLock<Kernel> = OnceLock::new();
         *BEST.get_or_init(Kernel::fastest_measured)

@@ -5,7 +5,8 @@
 //! camera rarely matches one exactly. For each candidate, this module finds the scaled
 //! orthographic camera that best explains the placed joints: the camera direction (azimuth,
 //! elevation) by a short pattern search, and for each direction the in-plane rotation (roll),
-//! scale and translation in closed form ([`fit_similarity`](crate::align::fit_similarity)). The residual is the mean distance
+//! scale and translation in closed form
+//! ([`fit_similarity`](crate::align::fit_similarity)). The residual is the mean distance
 //! between sketch and fitted joints in units of the sketch's scale; the fitted view is where
 //! the app opens the 3D figure. The candidates are ordered by that distance once each drawn
 //! bone may have its own length (`drawn_lengths`): artists get proportions wrong, and a pose
