@@ -161,6 +161,11 @@ fn main() -> anyhow::Result<()> {
         // fragment shader costs about six times as much per frame as egui_glow's, even for a
         // trivial window, and that made every frame 100 ms or more (BENCHMARKS.md, "The app").
         renderer: eframe::Renderer::Glow,
+        // egui_glow's dithering adds noise to every fragment to hide banding in gradients. The
+        // app paints flat colours, where the noise rounds away, and a software rasteriser pays
+        // for it on every pixel of every frame: about a tenth of its time (BENCHMARKS.md, "The
+        // app's frames, 2026-12-24, ninth session").
+        dithering: false,
         ..Default::default()
     };
     eframe::run_native(
