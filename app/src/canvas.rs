@@ -22,6 +22,7 @@
 //! (egui's focus lock filter) rather than moving focus; Escape still releases the focus, so
 //! egui's Tab navigation works again from there.
 
+use crate::discs;
 use crate::sketch::SketchModel;
 use crate::tokens;
 use egui::{Color32, Pos2, Rect, Sense, Stroke, Vec2, pos2, vec2};
@@ -673,33 +674,46 @@ fn paint_canvas(
 
     let next = model.next_joint();
     let selected = model.selected();
-    let font = egui::FontId::proportional(tokens::CAPTION_TEXT_PX);
+    let r = tokens::JOINT_DOT_RADIUS_PX;
+    // The selection's ring first, then the hover's disc and the dots, then the labels: the
+    // discs share one texture, so painted one after another they are one draw call (`discs`).
+    if let Some(p) = selected.and_then(|joint| screen[joint.index()]) {
+        painter.circle_stroke(
+            p,
+            r + tokens::SELECTED_RING_GAP_PX,
+            Stroke::new(tokens::SELECTED_RING_WIDTH_PX, tokens::ACCENT),
+        );
+    }
+    if let Some(p) = hovered.and_then(|joint| screen[joint.index()]) {
+        discs::disc(
+            &painter,
+            p,
+            tokens::JOINT_HOVER_RADIUS_PX,
+            tokens::JOINT_HOVER,
+        );
+    }
     for joint in Joint::ALL {
         let Some(p) = screen[joint.index()] else {
             continue;
         };
-        let r = tokens::JOINT_DOT_RADIUS_PX;
-        if selected == Some(joint) {
-            painter.circle_stroke(
-                p,
-                r + tokens::SELECTED_RING_GAP_PX,
-                Stroke::new(tokens::SELECTED_RING_WIDTH_PX, tokens::ACCENT),
-            );
-        }
-        if hovered == Some(joint) {
-            painter.circle_filled(p, tokens::JOINT_HOVER_RADIUS_PX, tokens::JOINT_HOVER);
-        }
         let fill = if next == Some(joint) {
             tokens::NEXT_JOINT
         } else {
             tokens::PLACED_JOINT
         };
-        painter.circle(
+        discs::ringed_dot(
+            &painter,
             p,
             r,
             fill,
             Stroke::new(tokens::JOINT_DOT_OUTLINE_PX, tokens::HALO),
         );
+    }
+    let font = egui::FontId::proportional(tokens::CAPTION_TEXT_PX);
+    for joint in Joint::ALL {
+        let Some(p) = screen[joint.index()] else {
+            continue;
+        };
         let galley =
             painter.layout_no_wrap(short_label(joint).to_owned(), font.clone(), tokens::INK);
         let gap = tokens::LABEL_CHIP_GAP_PX;

@@ -16,6 +16,7 @@
 //! * [`sketch`]: the sketch editing model (placed joints, next joint, undo/redo), UI-free.
 //! * [`canvas`]: the sketch canvas (tap, drag, pinch, wheel) and its zoom/pan transform.
 //! * [`template`]: the template figure that shows and chooses the next joint.
+//! * [`discs`]: filled discs as textured quads (the joints' dots), two triangles each.
 //! * [`thumbs`]: result thumbnails rendered on a worker thread and cached.
 //! * [`viewer`]: the 3D view of a selected result, and its exports.
 //! * [`export`]: pose JSON, BVH of the pose as shown, and atomic file writes.
@@ -33,6 +34,7 @@
 pub mod app;
 pub mod background;
 pub mod canvas;
+pub mod discs;
 pub mod export;
 pub mod file_dialog;
 pub mod frame_log;

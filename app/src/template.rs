@@ -3,6 +3,7 @@
 //! place one again). Every joint is a target of at least [`tokens::MIN_TARGET_PX`].
 
 use crate::canvas::{bone_colour, round_segment};
+use crate::discs;
 use crate::sketch::SketchModel;
 use crate::tokens;
 use egui::{Pos2, Rect, Sense, Stroke, Vec2, pos2, vec2};
@@ -76,6 +77,7 @@ pub fn template_ui(ui: &mut egui::Ui, model: &mut SketchModel) -> bool {
 
     let next = model.next_joint();
     let mut changed = false;
+    let mut dots = Vec::with_capacity(Joint::ALL.len());
     for joint in Joint::ALL {
         let centre = place(joint);
         let target = Rect::from_center_size(centre, tokens::MIN_TARGET);
@@ -112,23 +114,31 @@ pub fn template_ui(ui: &mut egui::Ui, model: &mut SketchModel) -> bool {
         } else {
             tokens::HALO
         };
-        painter.circle(
+        let rank_colour = if placed || is_next {
+            tokens::TEXT_ON_FILL
+        } else {
+            tokens::INK
+        };
+        dots.push((centre, fill, outline, joint.input_rank(), rank_colour));
+    }
+    // The dots after the ring and before the numbers: they share one texture, so painted one
+    // after another they are one draw call (`discs`).
+    for &(centre, fill, outline, _, _) in &dots {
+        discs::ringed_dot(
+            &painter,
             centre,
             tokens::TEMPLATE_DOT_RADIUS_PX,
             fill,
             Stroke::new(tokens::TEMPLATE_DOT_OUTLINE_PX, outline),
         );
-        let rank = joint.input_rank().to_string();
+    }
+    for (centre, _, _, rank, colour) in dots {
         painter.text(
             centre,
             egui::Align2::CENTER_CENTER,
-            rank,
+            rank.to_string(),
             egui::FontId::proportional(tokens::TEMPLATE_RANK_TEXT_PX),
-            if placed || is_next {
-                tokens::TEXT_ON_FILL
-            } else {
-                tokens::INK
-            },
+            colour,
         );
     }
     changed

@@ -402,7 +402,8 @@ fn paint_sketch_overlay(painter: &egui::Painter, rect: Rect, viewer: &Viewer, sk
         }
     }
     for p in sketch.iter().flatten() {
-        painter.circle(
+        crate::discs::ringed_dot(
+            painter,
             to_screen(*p),
             tokens::SKETCH_OVERLAY_JOINT_RADIUS_PX,
             tokens::PLACED_JOINT,
