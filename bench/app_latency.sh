@@ -150,7 +150,8 @@ run_one() {
         for tid in $(ls "/proc/$app_pid/task"); do
             comm=$(cat "/proc/$app_pid/task/$tid/comm" 2>/dev/null || true)
             case "$comm" in
-                kamae-search | kamae-thumbnails) renice -n "$BENCH_RENICE" -p "$tid" >/dev/null ;;
+                # Linux keeps 15 bytes of a thread's name: "kamae-thumbnails" reads "kamae-thumbnail".
+                kamae-search | kamae-thumbnail*) renice -n "$BENCH_RENICE" -p "$tid" >/dev/null ;;
                 kamae) [ "$tid" != "$app_pid" ] && renice -n "$BENCH_RENICE" -p "$tid" >/dev/null ;;
             esac
         done
