@@ -45,11 +45,22 @@ struct DiscAtlas {
 }
 
 /// The shelf packing's cursor: discs go left to right in rows.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 struct Shelf {
     top: usize,
     left: usize,
     height: usize,
+}
+
+impl Default for Shelf {
+    /// An empty first row, inside the atlas's padding.
+    fn default() -> Self {
+        Shelf {
+            top: PADDING_TEXELS,
+            left: PADDING_TEXELS,
+            height: 0,
+        }
+    }
 }
 
 /// One disc in the atlas.
@@ -75,13 +86,6 @@ impl DiscAtlas {
         let side = disc_side_texels(radius_steps as f32 / RADIUS_STEPS_PER_PX);
         let [width, height] = ATLAS_SIZE_TEXELS;
         let mut shelf = self.shelf;
-        if shelf.left == 0 {
-            shelf = Shelf {
-                top: PADDING_TEXELS,
-                left: PADDING_TEXELS,
-                height: 0,
-            };
-        }
         if shelf.left + side + PADDING_TEXELS > width {
             shelf = Shelf {
                 top: shelf.top + shelf.height + PADDING_TEXELS,
@@ -299,9 +303,8 @@ mod tests {
     }
 
     /// Paints `paint` in one frame of a fresh context and returns the frame's meshes.
-    fn meshes_of(paint: impl FnMut(&egui::Ui)) -> Vec<egui::Mesh> {
+    fn meshes_of(mut paint: impl FnMut(&egui::Ui)) -> Vec<egui::Mesh> {
         let ctx = egui::Context::default();
-        let mut paint = paint;
         let mut output = ctx.run_ui(egui::RawInput::default(), |ui| paint(ui));
         // No renderer takes the textures here.
         output.textures_delta.clear();
