@@ -71,15 +71,20 @@ fn report(label: &str, harness: &Harness<'_, KamaeApp>) {
     let shapes: &[ClippedShape] = &output.shapes;
     let (mut vertices, mut triangles, mut fragments) = (0, 0, 0.0);
     let mut largest = Vec::new();
+    let mut by_triangles = Vec::new();
+    let mut triangles_by_kind: std::collections::BTreeMap<&'static str, (usize, usize)> =
+        std::collections::BTreeMap::new();
     for shape in shapes {
         // Shape by shape, so each one's fragments can be told apart.
         let mut shape_fragments = 0.0;
+        let mut shape_triangles = 0;
         for primitive in harness.ctx.tessellate(vec![shape.clone()], ppp) {
             let Primitive::Mesh(mesh) = &primitive.primitive else {
                 continue;
             };
             vertices += mesh.vertices.len();
             triangles += mesh.indices.len() / 3;
+            shape_triangles += mesh.indices.len() / 3;
             let clip = Rect::from_min_max(
                 (primitive.clip_rect.min.to_vec2() * ppp).to_pos2(),
                 (primitive.clip_rect.max.to_vec2() * ppp).to_pos2(),
@@ -96,6 +101,12 @@ fn report(label: &str, harness: &Harness<'_, KamaeApp>) {
         }
         fragments += shape_fragments;
         let kind: String = format!("{:?}", shape.shape).chars().take(100).collect();
+        let entry = triangles_by_kind
+            .entry(shape_kind(&shape.shape))
+            .or_default();
+        entry.0 += 1;
+        entry.1 += shape_triangles;
+        by_triangles.push((shape_triangles, kind.clone()));
         largest.push((shape_fragments, kind));
     }
     let window_px = f64::from(screen.area());
@@ -125,9 +136,46 @@ fn report(label: &str, harness: &Harness<'_, KamaeApp>) {
         output.textures_delta.set.len(),
         output.textures_delta.free.len(),
     );
+    println!("{label}: the largest shapes by fragments");
     largest.sort_by(|a, b| b.0.total_cmp(&a.0));
     for (shape_fragments, kind) in largest.iter().take(8) {
         println!("  {shape_fragments:>9.0}  {kind}");
+    }
+    println!("{label}: triangles by kind of shape (shapes, triangles)");
+    for (kind, (count, kind_triangles)) in &triangles_by_kind {
+        println!("  {kind:<12} {count:>5} {kind_triangles:>7}");
+    }
+    println!("{label}: the largest shapes by triangles");
+    by_triangles.sort_by_key(|entry| std::cmp::Reverse(entry.0));
+    for (shape_triangles, kind) in by_triangles.iter().take(12) {
+        println!("  {shape_triangles:>9}  {kind}");
+    }
+}
+
+/// The variant's name, and for a rectangle whether its corners are rounded and outlined, the
+/// two things that decide its triangles.
+fn shape_kind(shape: &egui::Shape) -> &'static str {
+    use egui::Shape;
+    match shape {
+        Shape::Rect(rect) => match (
+            rect.corner_radius == egui::CornerRadius::ZERO,
+            rect.stroke.is_empty(),
+        ) {
+            (true, true) => "Rect",
+            (true, false) => "Rect+stroke",
+            (false, true) => "Rect round",
+            (false, false) => "Rect round+s",
+        },
+        Shape::Text(_) => "Text",
+        Shape::Circle(_) => "Circle",
+        Shape::Ellipse(_) => "Ellipse",
+        Shape::LineSegment { .. } => "LineSegment",
+        Shape::Path(_) => "Path",
+        Shape::Mesh(_) => "Mesh",
+        Shape::Vec(_) => "Vec",
+        Shape::QuadraticBezier(_) | Shape::CubicBezier(_) => "Bezier",
+        Shape::Callback(_) => "Callback",
+        _ => "other",
     }
 }
 
