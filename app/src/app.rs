@@ -20,6 +20,7 @@ use crate::panels::template_panel::template_panel_ui;
 use crate::panels::toolbar::{ToolbarParams, toolbar_ui};
 use crate::panels::viewer_panel::ViewerPanel;
 use crate::persist::{LoadedState, PersistedState, Persistence, Settings};
+use crate::rect_quads::RectPainting;
 use crate::reference::Reference;
 use crate::search::{Refresh, SearchFunction, SearchMode, SearchState, default_search_function};
 use crate::sketch::{SketchEdit, SketchModel};
@@ -58,6 +59,8 @@ pub struct AppConfig {
     pub search_function: SearchFunction,
     /// Who paints the panels' background.
     pub panel_background: PanelBackground,
+    /// How the frame's rectangles are painted.
+    pub rect_painting: RectPainting,
 }
 
 /// Who paints the background of the panels, which tile the whole window.
@@ -88,6 +91,7 @@ impl AppConfig {
             search_mode: SearchMode::Background,
             search_function: default_search_function(),
             panel_background: PanelBackground::Painted,
+            rect_painting: RectPainting::default(),
         }
     }
 }
@@ -135,6 +139,8 @@ pub struct KamaeApp {
     /// Whether the first frame has run.
     started: bool,
     panel_background: PanelBackground,
+    /// How the frame's rectangles are painted.
+    rect_painting: RectPainting,
     /// The revisions this frame's panels are drawn with, for the status file.
     painted: PaintedRevisions,
     /// Whether an answer of the search was taken in this frame.
@@ -212,6 +218,7 @@ impl KamaeApp {
             about: AboutBox::default(),
             started: false,
             panel_background: config.panel_background,
+            rect_painting: config.rect_painting,
             painted: PaintedRevisions::default(),
             answered: false,
         }
@@ -664,6 +671,9 @@ impl KamaeApp {
         let db = Arc::clone(self.library.database());
         self.about.ui(&ctx, &db, self.library.source());
         self.end_frame(&ctx, shown);
+        if self.rect_painting == RectPainting::Quads {
+            crate::rect_quads::replace_rects(&ctx);
+        }
     }
 
     fn apply_some(&mut self, ctx: &egui::Context, action: Option<Action>) {

@@ -17,6 +17,7 @@
 //! * [`canvas`]: the sketch canvas (tap, drag, pinch, wheel) and its zoom/pan transform.
 //! * [`template`]: the template figure that shows and chooses the next joint.
 //! * [`discs`]: filled discs as textured quads (the joints' dots), two triangles each.
+//! * [`rect_quads`]: the frame's rectangles redrawn as a few quads from egui's own discs.
 //! * [`thumbs`]: result thumbnails rendered on a worker thread and cached.
 //! * [`viewer`]: the 3D view of a selected result, and its exports.
 //! * [`export`]: pose JSON, BVH of the pose as shown, and atomic file writes.
@@ -42,6 +43,7 @@ pub mod library;
 pub mod notices;
 pub mod panels;
 pub mod persist;
+pub mod rect_quads;
 pub mod reference;
 pub mod search;
 pub mod sketch;

@@ -13,6 +13,7 @@ use kamae_app::AppConfig;
 use kamae_app::notices::Severity;
 use kamae_app::panels::Action;
 use kamae_app::panels::about::{CMU_ATTRIBUTION, SHORTCUTS};
+use kamae_app::rect_quads::RectPainting;
 use kamae_app::search::{SearchMode, run_search};
 use kamae_app::template::template_label;
 use kamae_app::{KamaeApp, tokens};
@@ -248,8 +249,11 @@ fn panel_coloured_share(harness: &Harness<'_, KamaeApp>) -> f32 {
 
 #[test]
 fn the_product_leaves_the_panels_fill_to_the_clear_colour() {
-    // kittest clears to transparent, so there the panels paint their fill.
-    let mut harness = harness();
+    // kittest clears to transparent, so there the panels paint their fill. The rectangles are
+    // left to egui, so that they are still rectangles in the output.
+    let mut painted_config = config();
+    painted_config.rect_painting = RectPainting::Tessellated;
+    let mut harness = harness_of(app_with(painted_config));
     place_figure(&mut harness);
     settle(&mut harness);
     let painted = panel_coloured_share(&harness);
@@ -257,6 +261,7 @@ fn the_product_leaves_the_panels_fill_to_the_clear_colour() {
     // eframe clears to the panels' colour, so the product's panels paint none; only the
     // result grid's frame, which its scroll fades blend into, keeps one.
     let mut config = config();
+    config.rect_painting = RectPainting::Tessellated;
     config.panel_background = kamae_app::PanelBackground::Cleared;
     let mut harness = harness_of(app_with(config));
     place_figure(&mut harness);
@@ -265,6 +270,59 @@ fn the_product_leaves_the_panels_fill_to_the_clear_colour() {
     assert!(cleared < 0.25, "{cleared}");
     let clear = <KamaeApp as eframe::App>::clear_color(harness.state(), &egui::Visuals::light());
     assert_eq!(clear, tokens::PANEL_BACKGROUND.to_normalized_gamma_f32());
+}
+
+/// The frame's rounded rectangles, and its triangles once tessellated.
+fn rounded_rects_and_triangles(harness: &Harness<'_, KamaeApp>) -> (usize, usize) {
+    let shapes = harness.output().shapes.clone();
+    let rounded = shapes
+        .iter()
+        .filter(|clipped| {
+            matches!(&clipped.shape, egui::Shape::Rect(rect)
+                if rect.corner_radius != egui::CornerRadius::ZERO)
+        })
+        .count();
+    let triangles = harness
+        .ctx
+        .tessellate(shapes, harness.ctx.pixels_per_point())
+        .iter()
+        .map(|primitive| match &primitive.primitive {
+            egui::epaint::Primitive::Mesh(mesh) => mesh.indices.len() / 3,
+            egui::epaint::Primitive::Callback(_) => 0,
+        })
+        .sum();
+    (rounded, triangles)
+}
+
+#[test]
+fn the_rounded_rectangles_become_a_few_quads() {
+    let mut tessellated = config();
+    tessellated.rect_painting = RectPainting::Tessellated;
+    let mut counts = Vec::new();
+    for chosen in [tessellated, config()] {
+        let mut harness = harness_of(app_with(chosen));
+        place_figure(&mut harness);
+        settle(&mut harness);
+        counts.push(rounded_rects_and_triangles(&harness));
+    }
+    let [
+        (rounded_before, triangles_before),
+        (rounded_after, triangles_after),
+    ] = counts[..]
+    else {
+        unreachable!("two configurations");
+    };
+    // The cards, the buttons, the canvas and the template's paper are rounded; only those over
+    // a translucent fill stay egui's.
+    assert!(rounded_before >= 30, "{rounded_before} rounded rectangles");
+    assert!(
+        rounded_after * 5 <= rounded_before,
+        "{rounded_after} left of {rounded_before}"
+    );
+    assert!(
+        triangles_after * 10 <= triangles_before * 7,
+        "{triangles_after} triangles, against {triangles_before}"
+    );
 }
 
 #[test]
