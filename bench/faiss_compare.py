@@ -159,7 +159,10 @@ def main():
             k6 = get("Kamae poses", "6-joint")
             kf2 = get("Kamae features", threads=2)
             faiss_best = min(f128, get("FAISS d=128", threads=2))
-            read = next(r for r in rows if r[0] == n and r[2].startswith("Kamae read of"))
+            read = next(r for r in rows
+                        if r[0] == n and r[2].startswith("Kamae read of") and r[3] == 1)
+            read2 = next((r for r in rows
+                          if r[0] == n and r[2].startswith("Kamae read of") and r[3] == 2), None)
             print(f"n={n:,}: full like-for-like FAISS d=128 {f128:,.1f} us vs Kamae features "
                   f"{kf:,.1f} us ({f128 / kf:.1f}x); two threads: Kamae {kf2:,.1f} us vs "
                   f"FAISS's faster of 1 and 2 threads {faiss_best:,.1f} us "
@@ -167,6 +170,13 @@ def main():
                   f"({read[2][len('Kamae read of the scanned words '):]}); Kamae grouped poses "
                   f"{kp:,.1f} us (2 threads {kp2:,.1f}); 6-joint FAISS re-encode {p:,.1f} us vs "
                   f"Kamae {k6:,.1f} us ({p / k6:.0f}x)")
+            if read2 is not None:
+                # The best any scan could do on two threads, against FAISS: where it is under
+                # the goal's ratio, the memory's bandwidth bounds the goal.
+                print(f"    two threads read the scanned words in {read2[4]:,.1f} us "
+                      f"({read2[2][len('Kamae read of the scanned words '):]}): at most "
+                      f"{faiss_best / read2[4]:.1f}x FAISS's faster; one thread's read: at most "
+                      f"{f128 / read[4]:.1f}x FAISS d=128")
             for r in rows:
                 if r[0] == n and r[2].startswith("Kamae features kernel="):
                     print(f"    {r[2][len('Kamae features '):]}: {r[4]:,.1f} us "

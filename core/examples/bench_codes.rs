@@ -15,8 +15,8 @@
 //! has none; `features+hist` with it); `poses` is Kamae's real search, top 100 distinct poses of
 //! 24 views each, with the histogram. `features kernel=NAME` repeats `features` on one thread with
 //! each score kernel this CPU can run (the others use [`Kernel::detect`]'s choice), and `read of
-//! the scanned words` times summing the 12 bytes a feature that every scan reads: the memory
-//! bandwidth that bounds any kernel.
+//! the scanned words` times summing the 12 bytes a feature that every scan reads, on one thread
+//! and on two (half each): the memory bandwidth that bounds any kernel.
 
 use kamae_core::search::Threads;
 use kamae_core::synthetic::{benchmark_queries, random_index};
@@ -116,22 +116,27 @@ fn main() -> Result<(), Box<dyn Error>> {
             );
         }
         let (lo, hi): (Vec<u64>, Vec<u32>) = features.iter().map(|f| (f.lo, f.hi)).unzip();
-        // Both arrays in lockstep, as the scan reads them (two streams), folded into eight
-        // independent sums so that the adds never wait for each other.
-        let (median, min) = time(reps, || {
-            let mut sums = [0u64; 8];
-            for (l, h) in lo.chunks_exact(8).zip(hi.chunks_exact(8)) {
-                for k in 0..8 {
-                    sums[k] = sums[k].wrapping_add(l[k]).wrapping_add(u64::from(h[k]));
+        // On one thread, and on two as the two-thread scan splits it (the calling thread and
+        // one of rayon's, half each): what reading the words costs when the two cores share
+        // the memory's bandwidth.
+        for threads in [1, 2] {
+            let (median, min) = time(reps, || {
+                if threads == 1 {
+                    return read_sum(&lo, &hi) as usize;
                 }
-            }
-            sums.iter().fold(0u64, |a, &s| a ^ s) as usize
-        });
-        let gbps = (n * 12) as f64 / (median * 1e3);
-        println!(
-            "{{\"n\": {n}, \"query\": \"full\", \"case\": \"read of the scanned words ({gbps:.1} GB/s)\", \
-             \"threads\": 1, \"median_us\": {median:.2}, \"min_us\": {min:.2}, \"reps\": {reps}}}"
-        );
+                let half = (lo.len() / 2) & !7;
+                let (a, b) = rayon::join(
+                    || read_sum(&lo[..half], &hi[..half]),
+                    || read_sum(&lo[half..], &hi[half..]),
+                );
+                (a ^ b) as usize
+            });
+            let gbps = (n * 12) as f64 / (median * 1e3);
+            println!(
+                "{{\"n\": {n}, \"query\": \"full\", \"case\": \"read of the scanned words ({gbps:.1} GB/s)\", \
+                 \"threads\": {threads}, \"median_us\": {median:.2}, \"min_us\": {min:.2}, \"reps\": {reps}}}"
+            );
+        }
         for (qname, query) in &queries {
             for (case, index, histogram) in [
                 ("features", &flat, false),
@@ -151,4 +156,16 @@ fn main() -> Result<(), Box<dyn Error>> {
         }
     }
     Ok(())
+}
+
+/// Both arrays read in lockstep, as the scan reads them (two streams), folded into eight
+/// independent sums so that the adds never wait for each other.
+fn read_sum(lo: &[u64], hi: &[u32]) -> u64 {
+    let mut sums = [0u64; 8];
+    for (l, h) in lo.chunks_exact(8).zip(hi.chunks_exact(8)) {
+        for k in 0..8 {
+            sums[k] = sums[k].wrapping_add(l[k]).wrapping_add(u64::from(h[k]));
+        }
+    }
+    sums.iter().fold(0u64, |a, &s| a ^ s)
 }
