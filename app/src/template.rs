@@ -57,14 +57,8 @@ pub fn template_ui(ui: &mut egui::Ui, model: &mut SketchModel) -> bool {
     let painter = ui.painter_at(rect.expand(tokens::TEMPLATE_OVERDRAW_PX));
     painter.rect_filled(rect, tokens::TEMPLATE_CORNER_RADIUS_PX, tokens::PAPER);
 
-    // Head and bones.
-    let neck = place(Joint::Neck);
-    painter.circle(
-        neck - vec2(0.0, HEAD_ABOVE_NECK * scale),
-        HEAD_RADIUS * scale,
-        tokens::TEMPLATE_HEAD_FILL,
-        Stroke::new(tokens::TEMPLATE_HEAD_OUTLINE_PX, tokens::CENTRE_SIDE),
-    );
+    // Bones; the head is painted with the dots, below.
+    let head_centre = place(Joint::Neck) - vec2(0.0, HEAD_ABOVE_NECK * scale);
     for &(a, b) in &STICK_BONES {
         round_segment(
             &painter,
@@ -121,8 +115,16 @@ pub fn template_ui(ui: &mut egui::Ui, model: &mut SketchModel) -> bool {
         };
         dots.push((centre, fill, outline, joint.input_rank(), rank_colour));
     }
-    // The dots after the ring and before the numbers: they share one texture, so painted one
-    // after another they are one draw call (`discs`).
+    // The head and the dots after the ring and before the numbers: they share one texture,
+    // so painted one after another they are one draw call (`discs`). No bone reaches the
+    // head, so it may come after them.
+    discs::ringed_dot(
+        &painter,
+        head_centre,
+        HEAD_RADIUS * scale,
+        tokens::TEMPLATE_HEAD_FILL,
+        Stroke::new(tokens::TEMPLATE_HEAD_OUTLINE_PX, tokens::CENTRE_SIDE),
+    );
     for &(centre, fill, outline, _, _) in &dots {
         discs::ringed_dot(
             &painter,
