@@ -238,14 +238,16 @@ fn score_avx2_nibble(lo: &[u64], hi: &[u32], q: KernelQuery, out: &mut [u8]) {
     score_tail(&lo[i..], &hi[i..], q, chunks.into_remainder());
 }
 
-/// Hand-written AVX-512 BW nibble-lookup kernel ([`Kernel::Avx512Nibble`]), sixteen features
-/// an iteration; the counting steps of [`score_avx2_nibble`] at twice the width, and the
-/// sixteen counts put in order by one permute and narrowed to bytes by `vpmovdb`.
+/// Hand-written AVX-512 BW nibble-lookup kernel ([`Kernel::Avx512Nibble`]), 64 features an
+/// iteration; the counting steps of [`score_avx2_nibble`] at twice the width. As there, the
+/// counts are put in order once per iteration: within each 128-bit lane the packs leave pairs
+/// of features, and one `vpermw` puts the 32 pairs in order. Putting each sixteen counts in
+/// order by a permute and narrowing them by `vpmovdb` measured slower on Zen 5 (BENCHMARKS.md).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,avx512f,avx512bw")]
 fn score_avx512_nibble(lo: &[u64], hi: &[u32], q: KernelQuery, out: &mut [u8]) {
     use std::arch::x86_64::*;
-    const STEP: usize = 16;
+    const STEP: usize = 64;
     let n = out.len().min(lo.len()).min(hi.len());
     let (lo, hi, out) = (&lo[..n], &hi[..n], &mut out[..n]);
     let lookup = _mm512_broadcast_i32x4(_mm_setr_epi8(
@@ -267,8 +269,15 @@ fn score_avx512_nibble(lo: &[u64], hi: &[u32], q: KernelQuery, out: &mut [u8]) {
     let zero = _mm512_setzero_si512();
     let ones8 = _mm512_set1_epi8(1);
     let ones16 = _mm512_set1_epi16(1);
-    // `or(c0, c1 << 32)` holds features 0,8,1,9,...,7,15 as 32-bit lanes.
-    let in_order = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 1, 3, 5, 7, 9, 11, 13, 15);
+    // The high words' pairs of features in the low words' order after their pack (below).
+    let hi_order = _mm512_setr_epi64(0, 4, 1, 5, 2, 6, 3, 7);
+    // After the packs, 128-bit lane `k` holds, for each group `g` of sixteen features, the
+    // pairs starting at 16g + 2k and 16g + 8 + 2k: the 16-bit word 8k + 2g + h holds the pair
+    // starting at 16g + 8h + 2k, whose place in order is the word 8g + 4h + k.
+    let pairs_in_order = _mm512_set_epi16(
+        31, 23, 15, 7, 30, 22, 14, 6, 29, 21, 13, 5, 28, 20, 12, 4, 27, 19, 11, 3, 26, 18, 10, 2,
+        25, 17, 9, 1, 24, 16, 8, 0,
+    );
     let with_hi = q.mask_hi != 0;
     let mut chunks = out.chunks_exact_mut(STEP);
     let mut i = 0;
@@ -276,30 +285,38 @@ fn score_avx512_nibble(lo: &[u64], hi: &[u32], q: KernelQuery, out: &mut [u8]) {
         let (Some(l), Some(h)) = (lo.get(i..i + STEP), hi.get(i..i + STEP)) else {
             break;
         };
-        // SAFETY: `l` holds 16 u64 (128 bytes) and `h` 16 u32 (64 bytes): each unaligned load
-        // reads within its slice.
-        let (l0, l1, hv) = unsafe {
-            (
-                _mm512_loadu_si512(l.as_ptr().cast::<__m512i>()),
-                _mm512_loadu_si512(l.as_ptr().add(8).cast::<__m512i>()),
-                _mm512_loadu_si512(h.as_ptr().cast::<__m512i>()),
-            )
-        };
-        let agree = |v: __m512i| _mm512_and_si512(_mm512_xor_si512(v, negated_lo), mask_lo);
-        let c0 = _mm512_sad_epu8(byte_counts(agree(l0)), zero);
-        let c1 = _mm512_sad_epu8(byte_counts(agree(l1)), zero);
-        let mut counts =
-            _mm512_permutexvar_epi32(in_order, _mm512_or_si512(c0, _mm512_slli_epi64(c1, 32)));
-        if with_hi {
+        // The counts of features 16g..16g+16 as 32-bit lanes, in the order
+        // 0,1,8,9 | 2,3,10,11 | 4,5,12,13 | 6,7,14,15.
+        let group = |g: usize| {
+            // SAFETY: `l` holds 64 u64 and `h` 64 u32; for g < 4 each load of 64 bytes starts
+            // at most at u64 56 or u32 48 and so reads within its slice.
+            let (l0, l1, hv) = unsafe {
+                (
+                    _mm512_loadu_si512(l.as_ptr().add(16 * g).cast::<__m512i>()),
+                    _mm512_loadu_si512(l.as_ptr().add(16 * g + 8).cast::<__m512i>()),
+                    _mm512_loadu_si512(h.as_ptr().add(16 * g).cast::<__m512i>()),
+                )
+            };
+            let agree = |v: __m512i| _mm512_and_si512(_mm512_xor_si512(v, negated_lo), mask_lo);
+            // Each sum is a 64-bit lane under 65, so as 32-bit lanes the pack keeps, in lane k,
+            // features 2k, 2k+1 (of `l0`) and 8+2k, 9+2k (of `l1`).
+            let counts = _mm512_packus_epi32(
+                _mm512_sad_epu8(byte_counts(agree(l0)), zero),
+                _mm512_sad_epu8(byte_counts(agree(l1)), zero),
+            );
+            if !with_hi {
+                return counts;
+            }
+            let hv = _mm512_permutexvar_epi64(hi_order, hv);
             let agree_hi = _mm512_and_si512(_mm512_xor_si512(hv, negated_hi), mask_hi);
             let pairs = _mm512_maddubs_epi16(byte_counts(agree_hi), ones8);
-            counts = _mm512_add_epi32(counts, _mm512_madd_epi16(pairs, ones16));
-        }
-        let bytes = _mm512_cvtepi32_epi8(counts);
-        let mut packed = [0u8; STEP];
-        // SAFETY: `packed` is 16 bytes, the size of one unaligned 128-bit store.
-        unsafe { _mm_storeu_si128(packed.as_mut_ptr().cast::<__m128i>(), bytes) };
-        chunk.copy_from_slice(&packed);
+            _mm512_add_epi32(counts, _mm512_madd_epi16(pairs, ones16))
+        };
+        let (g0, g1, g2, g3) = (group(0), group(1), group(2), group(3));
+        let bytes = _mm512_packus_epi16(_mm512_packus_epi32(g0, g1), _mm512_packus_epi32(g2, g3));
+        let ordered = _mm512_permutexvar_epi16(pairs_in_order, bytes);
+        // SAFETY: `chunk` is 64 bytes, the size of one unaligned 512-bit store.
+        unsafe { _mm512_storeu_si512(chunk.as_mut_ptr().cast::<__m512i>(), ordered) };
         i += STEP;
     }
     score_tail(&lo[i..], &hi[i..], q, chunks.into_remainder());
@@ -1138,7 +1155,7 @@ mod tests {
                 }
                 // Every length up to a few vector steps, so that each tail is scored; the
                 // bytes past the shortest input stay untouched.
-                for n in 0..40 {
+                for n in 0..140 {
                     let mut out = vec![0xAAu8; n + 3];
                     kernel.score(&lo[..n], &hi[..n + 1], q, &mut out);
                     for (i, &s) in out.iter().enumerate() {
