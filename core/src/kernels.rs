@@ -57,7 +57,7 @@ pub enum Kernel {
     /// summed per feature with `vpsadbw` (Muła, Kurz and Lemire, "Faster Population Counts
     /// Using AVX2 Instructions"), 32 features an iteration.
     Avx2Nibble,
-    /// x86-64 with AVX-512 BW: the nibble lookup with 64-byte `vpshufb`, sixteen features an
+    /// x86-64 with AVX-512 BW: the nibble lookup with 64-byte `vpshufb`, 64 features an
     /// iteration; for AVX-512 CPUs without VPOPCNTDQ (Skylake-SP, Cascade Lake).
     Avx512Nibble,
     /// x86-64 with AVX-512 VPOPCNTDQ (vector popcount instructions).
