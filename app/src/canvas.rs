@@ -571,6 +571,50 @@ fn handle_event(event: &egui::Event, target: &mut EventTarget<'_, '_>) {
     }
 }
 
+/// The canvas's grid, lines `step` apart through `origin` across `rect`, as one mesh of flat
+/// quads on pixel bounds: two triangles a line, where egui's feathered line segments are ten.
+/// The lines span the canvas, so they need none of a segment's anti-aliased ends, and on pixel
+/// bounds their sides need no anti-aliasing either.
+fn grid_mesh(
+    rect: Rect,
+    origin: Pos2,
+    step: f32,
+    width: f32,
+    colour: Color32,
+    pixels_per_point: f32,
+) -> egui::Mesh {
+    use egui::emath::GuiRounding as _;
+    let mut mesh = egui::Mesh::default();
+    if step <= 0.0 || !rect.is_positive() {
+        return mesh;
+    }
+    // A line's sides on pixel bounds, at least a pixel apart.
+    let span = |centre: f32| {
+        let low = (centre - width * 0.5).round_to_pixels(pixels_per_point);
+        let high = (centre + width * 0.5).round_to_pixels(pixels_per_point);
+        (low, high.max(low + 1.0 / pixels_per_point))
+    };
+    let mut x = origin.x - ((origin.x - rect.left()) / step).floor() * step;
+    while x < rect.right() {
+        let (left, right) = span(x);
+        mesh.add_colored_rect(
+            Rect::from_x_y_ranges(left..=right, rect.y_range()).intersect(rect),
+            colour,
+        );
+        x += step;
+    }
+    let mut y = origin.y - ((origin.y - rect.top()) / step).floor() * step;
+    while y < rect.bottom() {
+        let (top, bottom) = span(y);
+        mesh.add_colored_rect(
+            Rect::from_x_y_ranges(rect.x_range(), top..=bottom).intersect(rect),
+            colour,
+        );
+        y += step;
+    }
+    mesh
+}
+
 fn paint_canvas(
     ui: &egui::Ui,
     rect: Rect,
@@ -587,19 +631,14 @@ fn paint_canvas(
     let step = tokens::GRID_STEP_UNITS * transform.zoom;
     if step >= tokens::GRID_MIN_STEP_PX {
         let origin = transform.to_screen(rect, glam::Vec2::ZERO);
-        let grid = Stroke::new(tokens::GRID_STROKE_WIDTH_PX, tokens::GRID_LINE);
-        let first_x = origin.x - ((origin.x - rect.left()) / step).floor() * step;
-        let mut x = first_x;
-        while x < rect.right() {
-            painter.vline(x, rect.y_range(), grid);
-            x += step;
-        }
-        let first_y = origin.y - ((origin.y - rect.top()) / step).floor() * step;
-        let mut y = first_y;
-        while y < rect.bottom() {
-            painter.hline(rect.x_range(), y, grid);
-            y += step;
-        }
+        painter.add(grid_mesh(
+            rect,
+            origin,
+            step,
+            tokens::GRID_STROKE_WIDTH_PX,
+            tokens::GRID_LINE,
+            ui.ctx().pixels_per_point(),
+        ));
     }
 
     if let Some((image, opacity)) = reference {
@@ -761,4 +800,54 @@ fn paint_canvas(
         galley,
         tokens::TEXT_ON_FILL,
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_grid_is_one_pixel_aligned_quad_a_line_within_the_canvas() {
+        let rect = Rect::from_min_max(pos2(238.0, 65.0), pos2(842.0, 743.0));
+        let origin = pos2(540.3, 404.7);
+        for pixels_per_point in [1.0, 1.5, 2.0] {
+            let mesh = grid_mesh(rect, origin, 40.0, 1.0, Color32::BLACK, pixels_per_point);
+            let quads: Vec<Rect> = mesh
+                .indices
+                .chunks(6)
+                .map(|quad| {
+                    Rect::from_points(
+                        &quad
+                            .iter()
+                            .map(|&i| mesh.vertices[i as usize].pos)
+                            .collect::<Vec<_>>(),
+                    )
+                })
+                .collect();
+            // Lines every 40 points through the origin: 15 columns and 17 rows here.
+            let columns = quads.iter().filter(|q| q.height() == rect.height()).count();
+            let rows = quads.iter().filter(|q| q.width() == rect.width()).count();
+            assert_eq!((columns, rows), (15, 17), "at {pixels_per_point} px/pt");
+            for quad in &quads {
+                assert!(rect.contains_rect(*quad));
+                // The line's sides; its ends are the canvas's.
+                let sides = if quad.height() == rect.height() {
+                    [quad.min.x, quad.max.x]
+                } else {
+                    [quad.min.y, quad.max.y]
+                };
+                for edge in sides {
+                    let px = edge * pixels_per_point;
+                    assert!((px - px.round()).abs() < 1e-3, "{edge} off the pixels");
+                }
+                // One point wide: a pixel, or two at two pixels a point.
+                assert!(
+                    (quad.width().min(quad.height()) - 1.0).abs() < 0.34,
+                    "{quad:?}"
+                );
+            }
+            // A column passes through the origin.
+            assert!(quads.iter().any(|q| q.x_range().contains(origin.x)));
+        }
+    }
 }
