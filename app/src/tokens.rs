@@ -174,8 +174,10 @@ pub const ZOOM_BUTTON_TEXT_PX: f32 = 18.0;
 /// How much wider the "1:1" zoom button is than the others, logical pixels.
 pub const ZOOM_RESET_EXTRA_WIDTH_PX: f32 = 16.0;
 
-/// Buttons drawn over the canvas: white, nearly opaque, so the sketch shows through a little.
-pub const OVERLAY_BUTTON_FILL: Color32 = Color32::from_rgba_unmultiplied_const(255, 255, 255, 230);
+/// Buttons drawn over the canvas: white, opaque. (They were 90 % opaque, which over the paper
+/// looked the same, and which kept them on egui's tessellation, 250 triangles each, where an
+/// opaque outlined button is 30 of `rect_quads`.)
+pub const OVERLAY_BUTTON_FILL: Color32 = Color32::WHITE;
 
 /// Space above the results panel's message when there are no results, logical pixels.
 pub const EMPTY_RESULTS_SPACE_PX: f32 = 20.0;
