@@ -685,7 +685,8 @@ fn paint_canvas(
         let length = spine.length();
         if length > 1.0 {
             let centre = neck + spine * HEAD_CENTRE_ALONG_SPINE;
-            painter.circle_stroke(
+            discs::ring(
+                &painter,
                 centre,
                 length * HEAD_RADIUS_PER_SPINE,
                 Stroke::new(zoom_width(tokens::HEAD_RING_WIDTH_PX), tokens::CENTRE_SIDE),
@@ -717,7 +718,8 @@ fn paint_canvas(
     // The selection's ring first, then the hover's disc and the dots, then the labels: the
     // discs share one texture, so painted one after another they are one draw call (`discs`).
     if let Some(p) = selected.and_then(|joint| screen[joint.index()]) {
-        painter.circle_stroke(
+        discs::ring(
+            &painter,
             p,
             r + tokens::SELECTED_RING_GAP_PX,
             Stroke::new(tokens::SELECTED_RING_WIDTH_PX, tokens::ACCENT),

@@ -10,6 +10,10 @@
 //! tint gives the colour. The edge is egui's own: coverage falls linearly over one physical
 //! pixel centred on the radius. Discs of one texture painted one after another become one draw
 //! call, so callers paint their dots in one pass and their labels after.
+//!
+//! Rings (the canvas's head, the selection's and the template's next joint's) are egui's
+//! closed lines, but of only as many points as a tenth of a pixel's tolerance needs
+//! ([`ring`]): egui strokes a circle of 18 points or more as 64, some 390 triangles.
 
 use egui::{Color32, ColorImage, Id, Painter, Pos2, Rect, Stroke, TextureHandle, TextureOptions};
 use egui::{pos2, vec2};
@@ -205,6 +209,39 @@ pub fn disc(painter: &Painter, centre: Pos2, radius: f32, colour: Color32) {
     painter.image(texture, rect, uv, colour);
 }
 
+/// How far, in physical pixels, a ring's polygon may fall inside its circle ([`ring`]).
+pub const RING_TOLERANCE_PX: f32 = 0.1;
+
+/// The points of a ring's polygon for a circle of `radius_px` physical pixels: enough that no
+/// edge falls more than [`RING_TOLERANCE_PX`] inside the circle, and at least eight.
+pub fn ring_points(radius_px: f32) -> usize {
+    if radius_px <= RING_TOLERANCE_PX {
+        return 8;
+    }
+    let half_angle = (1.0 - RING_TOLERANCE_PX / radius_px).acos();
+    ((std::f32::consts::PI / half_angle).ceil() as usize).clamp(8, 256)
+}
+
+/// Paints a ring: `stroke` outside a circle of `radius`, as egui's `circle_stroke` strokes it,
+/// as a closed line of [`ring_points`] points. egui takes 64 points from a radius of 18 points
+/// (some 390 triangles for a ring), where a tenth of a pixel's tolerance needs about 35 at 24
+/// pixels.
+pub fn ring(painter: &Painter, centre: Pos2, radius: f32, stroke: Stroke) {
+    if stroke.width <= 0.0 || stroke.color == Color32::TRANSPARENT || radius < 0.0 {
+        return;
+    }
+    // The stroke's middle, so that a middle stroke covers what egui's outside one does.
+    let middle = radius + stroke.width * 0.5;
+    let n = ring_points(middle * painter.ctx().pixels_per_point());
+    let points = (0..n)
+        .map(|i| {
+            let angle = std::f32::consts::TAU * i as f32 / n as f32;
+            centre + middle * vec2(angle.cos(), angle.sin())
+        })
+        .collect();
+    painter.add(egui::Shape::closed_line(points, stroke));
+}
+
 /// Paints a dot: a disc of `radius` filled with `fill`, ringed by `outline` outside it (as
 /// egui's `circle` strokes it), as two discs.
 pub fn ringed_dot(painter: &Painter, centre: Pos2, radius: f32, fill: Color32, outline: Stroke) {
@@ -218,6 +255,25 @@ pub fn ringed_dot(painter: &Painter, centre: Pos2, radius: f32, fill: Color32, o
 mod tests {
     use super::*;
     use crate::tokens;
+
+    #[test]
+    fn a_ring_has_enough_points_for_a_tenth_of_a_pixel_and_no_more() {
+        for radius_px in [0.05_f32, 1.0, 4.0, 14.0, 24.0, 60.0, 400.0] {
+            let n = ring_points(radius_px);
+            assert!((8..=256).contains(&n));
+            // An edge's middle lies `r (1 - cos(pi / n))` inside the circle.
+            let sag = |n: usize| radius_px * (1.0 - (std::f32::consts::PI / n as f32).cos());
+            if n > 8 && n < 256 {
+                assert!(sag(n) <= RING_TOLERANCE_PX + 1e-4, "{radius_px}: {n}");
+                assert!(
+                    sag(n - 1) > RING_TOLERANCE_PX - 1e-4,
+                    "{radius_px}: {n} is more"
+                );
+            }
+        }
+        // The canvas's head ring: about half of egui's 64.
+        assert_eq!(ring_points(24.0), 35);
+    }
 
     #[test]
     fn coverage_falls_over_one_pixel_centred_on_the_radius() {

@@ -16,7 +16,8 @@
 //! * [`sketch`]: the sketch editing model (placed joints, next joint, undo/redo), UI-free.
 //! * [`canvas`]: the sketch canvas (tap, drag, pinch, wheel) and its zoom/pan transform.
 //! * [`template`]: the template figure that shows and chooses the next joint.
-//! * [`discs`]: filled discs as textured quads (the joints' dots), two triangles each.
+//! * [`discs`]: filled discs as textured quads (the joints' dots), two triangles each, and
+//!   rings of few points.
 //! * [`rect_quads`]: the frame's rectangles redrawn as a few quads from egui's own discs.
 //! * [`thumbs`]: result thumbnails rendered on a worker thread and cached.
 //! * [`viewer`]: the 3D view of a selected result, and its exports.

@@ -94,7 +94,8 @@ pub fn template_ui(ui: &mut egui::Ui, model: &mut SketchModel) -> bool {
             tokens::UNPLACED_JOINT
         };
         if is_next {
-            painter.circle_stroke(
+            discs::ring(
+                &painter,
                 centre,
                 tokens::TEMPLATE_NEXT_RING_RADIUS_PX,
                 Stroke::new(
