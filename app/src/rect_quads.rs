@@ -12,7 +12,8 @@
 //! Here a rectangle becomes its pixel-aligned bands: a flat quad for each straight part and, at
 //! each rounded corner, a quarter of the pre-rasterised disc that egui itself paints for a small
 //! filled circle of that radius. A rounded rectangle is 7 quads, an outlined one 15 (the outline's
-//! shape in the stroke's colour, then the inside in the fill's), a square one 1. The quads use the
+//! edges and corners in the stroke's colour, then the inside in the fill's, over the corners
+//! only), a square one 1. The quads use the
 //! font texture, as egui's own shapes do, so the frame's draw calls stay the same.
 //!
 //! Only what this draws as egui would is redrawn: rectangles with their corners and edges on
@@ -24,7 +25,7 @@
 //! 0.4-point tweak of a rounded corner, and the radii clamped to half the shorter side.
 
 use egui::emath::GuiRounding as _;
-use egui::epaint::{CornerRadiusF32, Mesh, RectShape, StrokeKind, WHITE_UV};
+use egui::epaint::{CornerRadiusF32, Mesh, RectShape, StrokeKind};
 use egui::{Color32, Context, LayerId, Pos2, Rect, Shape, TextureId, pos2, vec2};
 use std::sync::Arc;
 
@@ -224,13 +225,16 @@ fn plan(rect_shape: &RectShape, pixels_per_point: f32, round_to_pixels: bool) ->
     }
     let feathering = 1.0 / pixels_per_point;
     let width = stroke.width.max(0.0);
-    let outer_of = |rect: Rect| match stroke_kind {
-        StrokeKind::Inside => rect,
-        StrokeKind::Middle => rect.expand(width * 0.5),
-        StrokeKind::Outside => rect.expand(width),
+    // How far the outline's outer edge lies outside `rect`.
+    let grown_by = match stroke_kind {
+        StrokeKind::Inside => 0.0,
+        StrokeKind::Middle => width * 0.5,
+        StrokeKind::Outside => width,
     };
     // Where egui paints something else: a stroke that covers the fill, or a thin line.
-    if !stroke.is_empty() && outer_of(rect).size().min_elem() <= 2.0 * width + 0.5 * feathering {
+    if !stroke.is_empty()
+        && rect.expand(grown_by).size().min_elem() <= 2.0 * width + 0.5 * feathering
+    {
         return None;
     }
     if stroke.is_empty() && rect.size().min_elem() <= 2.0 * feathering {
@@ -248,29 +252,21 @@ fn plan(rect_shape: &RectShape, pixels_per_point: f32, round_to_pixels: bool) ->
             }
         }
     };
-    let grown_by = match stroke_kind {
-        StrokeKind::Inside => 0.0,
-        StrokeKind::Middle => width * 0.5,
-        StrokeKind::Outside => width,
-    };
     let outer_rect = rect.expand(grown_by);
-    let grow = |r: f32| {
-        if r == 0.0 {
-            0.0
-        } else {
-            (r + grown_by + CORNER_TWEAK).max(width + 0.1)
-        }
-    };
-    let radii = CornerRadiusF32::from(corner_radius);
-    let outer = clamped(RoundedRect {
+    // The outer corners, and the radii clamped to half the shorter side, as egui's
+    // `RoundedRect::new` does.
+    let max_radius = 0.5 * outer_rect.size().min_elem();
+    let outer = RoundedRect {
         rect: outer_rect,
-        radii: CornerRadiusF32 {
-            nw: grow(radii.nw),
-            ne: grow(radii.ne),
-            sw: grow(radii.sw),
-            se: grow(radii.se),
-        },
-    });
+        radii: map_corners(CornerRadiusF32::from(corner_radius), |r| {
+            let grown = if r == 0.0 {
+                0.0
+            } else {
+                (r + grown_by + CORNER_TWEAK).max(width + 0.1)
+            };
+            grown.min(max_radius)
+        }),
+    };
     if corner_radii(outer.radii)
         .iter()
         .any(|&r| r * pixels_per_point > MAX_CORNER_RADIUS_PX)
@@ -278,15 +274,11 @@ fn plan(rect_shape: &RectShape, pixels_per_point: f32, round_to_pixels: bool) ->
         return None;
     }
     // Inside the stroke: egui moves the outline's points in by the stroke's width.
-    let shrink = |r: f32| if r == 0.0 { 0.0 } else { (r - width).max(0.0) };
     let inside = RoundedRect {
         rect: outer.rect.shrink(width),
-        radii: CornerRadiusF32 {
-            nw: shrink(outer.radii.nw),
-            ne: shrink(outer.radii.ne),
-            sw: shrink(outer.radii.sw),
-            se: shrink(outer.radii.se),
-        },
+        radii: map_corners(outer.radii, |r| {
+            if r == 0.0 { 0.0 } else { (r - width).max(0.0) }
+        }),
     };
     if stroke.is_empty() {
         if fill == Color32::TRANSPARENT || !inside.rect.is_positive() {
@@ -307,18 +299,13 @@ fn plan(rect_shape: &RectShape, pixels_per_point: f32, round_to_pixels: bool) ->
     })
 }
 
-/// The radii clamped to half the shorter side, as egui's `RoundedRect::new` does.
-fn clamped(shape: RoundedRect) -> RoundedRect {
-    let max = 0.5 * shape.rect.size().min_elem();
-    let r = shape.radii;
-    RoundedRect {
-        rect: shape.rect,
-        radii: CornerRadiusF32 {
-            nw: r.nw.min(max),
-            ne: r.ne.min(max),
-            sw: r.sw.min(max),
-            se: r.se.min(max),
-        },
+/// `f` of each corner's radius.
+fn map_corners(radii: CornerRadiusF32, f: impl Fn(f32) -> f32) -> CornerRadiusF32 {
+    CornerRadiusF32 {
+        nw: f(radii.nw),
+        ne: f(radii.ne),
+        sw: f(radii.sw),
+        se: f(radii.se),
     }
 }
 
@@ -336,11 +323,7 @@ fn plan_mesh(plan: &Plan, disc_for: &impl Fn(f32) -> Option<DiscQuad>) -> Option
 /// A flat quad of `color` from `min` to `max`, if it is not empty.
 fn add_flat(mesh: &mut Mesh, min: Pos2, max: Pos2, color: Color32) {
     if max.x > min.x && max.y > min.y {
-        mesh.add_rect_with_uv(
-            Rect::from_min_max(min, max),
-            Rect::from_min_max(WHITE_UV, WHITE_UV),
-            color,
-        );
+        mesh.add_colored_rect(Rect::from_min_max(min, max), color);
     }
 }
 
@@ -492,6 +475,7 @@ fn add_rounded_rect(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use egui::epaint::WHITE_UV;
     use egui::{CornerRadius, Stroke};
 
     fn card(stroke: Stroke, fill: Color32) -> RectShape {
