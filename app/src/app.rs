@@ -407,6 +407,8 @@ impl KamaeApp {
             return;
         }
         self.search.pin(self.viewer.pinned());
+        self.search
+            .set_dragging(self.sketch.canvas.dragging_joint());
         let refresh = self.search.refresh(
             ctx,
             self.library.database(),

@@ -19,7 +19,11 @@
 //! results first ([`HistogramState::Pending`]) and then, unless a newer request is waiting,
 //! counts the histogram exactly and sends the same answer again with it
 //! ([`HistogramState::Counted`]). The search's time ([`SearchOutcome::elapsed`]) does not
-//! include the count.
+//! include the count. While a joint is dragged the worker first waits
+//! [`HISTOGRAM_REST_WHILE_DRAGGING`] for the next position, and counts only when none comes:
+//! a drag's every step supersedes the last, so a count started between two steps would be
+//! given up half done, and on a large library those half counts cost as much of the cores as
+//! the searches themselves (BENCHMARKS.md, "The histogram waits for the pen to rest").
 //!
 //! The worker's job is "answer a [`SearchRequest`] with a [`SearchAnswer`]": [`answer_request`] runs
 //! the search and then, with "Follow drawing" on ([`SearchSettings::follow_drawing`]) and the
@@ -336,6 +340,9 @@ pub struct SearchRequest {
     pub settings: SearchSettings,
     /// The pose the artist keeps selected, fitted and refined too when not ranked.
     pub pinned: Option<Pinned>,
+    /// How long the worker waits for a newer request before it counts the histogram:
+    /// [`HISTOGRAM_REST_WHILE_DRAGGING`] while a joint is dragged, otherwise zero.
+    pub histogram_rest: Duration,
 }
 
 /// The worker's answer to a [`SearchRequest`].
@@ -366,6 +373,11 @@ struct Shared {
 
 /// Called by the worker when an answer is ready (the app: `egui::Context::request_repaint`).
 pub type WakeUi = Box<dyn Fn() + Send>;
+
+/// How long the worker waits for a drag's next position before it counts the histogram of
+/// the last one: longer than the gap between two pointer events of a moving pen or mouse, short
+/// enough that the plot follows soon after the pen rests or lifts.
+pub const HISTOGRAM_REST_WHILE_DRAGGING: Duration = Duration::from_millis(120);
 
 /// The search worker: one long-lived thread answering the newest [`SearchRequest`].
 pub struct SearchWorker {
@@ -491,6 +503,9 @@ fn worker_loop(
                 .map(|slot| slot.request.is_some() || slot.quit)
                 .unwrap_or(true)
         };
+        if follow_up.is_some() && !request.histogram_rest.is_zero() {
+            rest_unless_newer(shared, request.histogram_rest);
+        }
         if let Some(mut answer) = follow_up
             && !newer_waiting()
         {
@@ -511,6 +526,24 @@ fn worker_loop(
             }
             wake_ui();
         }
+    }
+}
+
+/// Waits until a newer request (or the order to quit) arrives, or `rest` has passed.
+fn rest_unless_newer(shared: &Shared, rest: Duration) {
+    let deadline = Instant::now() + rest;
+    let Ok(mut slot) = shared.slot.lock() else {
+        return;
+    };
+    while slot.request.is_none() && !slot.quit {
+        let left = deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            return;
+        }
+        slot = match shared.wake.wait_timeout(slot, left) {
+            Ok((slot, _)) => slot,
+            Err(_) => return,
+        };
     }
 }
 
@@ -555,6 +588,8 @@ pub struct SearchState {
     count: u64,
     /// The pose the artist keeps selected ([`SearchState::pin`]).
     pinned: Option<Pinned>,
+    /// Whether a joint is being dragged ([`SearchState::set_dragging`]).
+    dragging: bool,
 }
 
 impl Default for SearchState {
@@ -590,7 +625,16 @@ impl SearchState {
             pending_since: None,
             count: 0,
             pinned: None,
+            dragging: false,
         }
+    }
+
+    /// Tells the search whether a joint is being dragged, so that its requests let the worker
+    /// wait for the drag's next position before counting the histogram
+    /// ([`HISTOGRAM_REST_WHILE_DRAGGING`]). Takes effect with the next request. In
+    /// [`SearchMode::Blocking`] nothing waits, since the caller waits for the count.
+    pub fn set_dragging(&mut self, dragging: bool) {
+        self.dragging = dragging;
     }
 
     /// Keeps `pinned` (the 3D view's pose) fitted and refined against every new sketch, even
@@ -672,6 +716,11 @@ impl SearchState {
             sketch: *model.joints(),
             settings: *settings,
             pinned: self.pinned,
+            histogram_rest: if self.dragging && self.mode == SearchMode::Background {
+                HISTOGRAM_REST_WHILE_DRAGGING
+            } else {
+                Duration::ZERO
+            },
         };
         let search = &self.search;
         let worker = self.worker.get_or_insert_with(|| {
@@ -1118,6 +1167,73 @@ mod tests {
     }
 
     #[test]
+    fn while_a_joint_is_dragged_the_histogram_waits_for_the_next_position() {
+        let db = db(300);
+        let mut model = SketchModel::new();
+        for (x, y) in [(0.0, -100.0), (0.0, 40.0), (-40.0, -60.0), (40.0, -60.0)] {
+            model.place_next(Vec2::new(x, y));
+        }
+        let rest = Duration::from_millis(300);
+        let request = |revision: u64, sketch: Sketch| SearchRequest {
+            revision,
+            database_generation: 0,
+            database: Arc::clone(&db),
+            sketch,
+            settings: SearchSettings::default(),
+            pinned: None,
+            histogram_rest: rest,
+        };
+        let worker = SearchWorker::spawn(default_search_function(), Box::new(|| {}));
+        worker.submit(request(1, *model.joints()));
+        let first = worker
+            .wait_answer(WAIT)
+            .expect("the results of the first step");
+        assert_eq!(first.revision, 1);
+        assert_eq!(first.outcome.histogram_state, HistogramState::Pending);
+        // The next step comes within the rest: the first step's count is never started.
+        model.place_next(Vec2::new(-60.0, 0.0));
+        worker.submit(request(2, *model.joints()));
+        let second = worker
+            .wait_answer(WAIT)
+            .expect("the results of the second step");
+        assert_eq!(
+            second.revision, 2,
+            "no count of the first step came between"
+        );
+        assert_eq!(second.outcome.histogram_state, HistogramState::Pending);
+        let answered = Instant::now();
+        // No step follows (the pen rests or lifts): the count comes after the rest, exact.
+        let counted = worker
+            .wait_answer(WAIT)
+            .expect("the second step's histogram");
+        assert!(
+            answered.elapsed() >= rest,
+            "counted before the rest was over"
+        );
+        assert_eq!(counted.revision, 2);
+        assert_eq!(counted.outcome.histogram_state, HistogramState::Counted);
+        let total: u32 = counted.outcome.result.histogram.iter().sum();
+        assert_eq!(total as usize, db.feature_count());
+        // The state asks for the rest only in the background and only while dragging.
+        let ctx = egui::Context::default();
+        let settings = SearchSettings::default();
+        let mut search = SearchState::new(SearchMode::Background, default_search_function());
+        search.set_dragging(true);
+        let _ = search.refresh(&ctx, &db, &model, &settings, 0);
+        assert!(search.wait_next_answer(WAIT));
+        assert_eq!(search.histogram_state(), HistogramState::Pending);
+        let started = Instant::now();
+        assert!(search.wait_next_answer(WAIT));
+        assert_eq!(search.histogram_state(), HistogramState::Counted);
+        assert!(started.elapsed() >= HISTOGRAM_REST_WHILE_DRAGGING / 2);
+        let mut blocking = SearchState::new(SearchMode::Blocking, default_search_function());
+        blocking.set_dragging(true);
+        let refresh = blocking.refresh(&ctx, &db, &model, &settings, 0);
+        assert!(matches!(refresh, Refresh::Submitted { answered: true, .. }));
+        assert_eq!(blocking.histogram_state(), HistogramState::Counted);
+    }
+
+    #[test]
     fn the_newest_request_wins_when_several_queue_up() {
         let ctx = egui::Context::default();
         let (fake, started, permits, calls) = gated();
@@ -1202,6 +1318,7 @@ mod tests {
             sketch: [None; kamae_core::JOINT_COUNT],
             settings: SearchSettings::default(),
             pinned: None,
+            histogram_rest: Duration::ZERO,
         };
         for revision in 1..=2 {
             worker.submit(request(revision));
