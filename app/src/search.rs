@@ -23,7 +23,7 @@
 //! [`HISTOGRAM_REST_WHILE_DRAGGING`] for the next position, and counts only when none comes:
 //! a drag's every step supersedes the last, so a count started between two steps would be
 //! given up half done, and on a large library those half counts cost as much of the cores as
-//! the searches themselves (BENCHMARKS.md, "The histogram waits for the pen to rest").
+//! the searches themselves (BENCHMARKS.md, "Shipped: the histogram waits for the pen to rest").
 //!
 //! The worker's job is "answer a [`SearchRequest`] with a [`SearchAnswer`]": [`answer_request`] runs
 //! the search and then, with "Follow drawing" on ([`SearchSettings::follow_drawing`]) and the
