@@ -60,6 +60,9 @@ if [ "${BENCH_NO_BUILD:-0}" != 1 ]; then
     fi
 fi
 bin="${BENCH_BIN:-$target_dir/e2e/kamae}"
+# Threads that are given no name of their own (the search's thread pool) carry the binary's,
+# cut to Linux's 15 bytes: "kamae", or "kamae-before" for a build kept aside.
+bin_comm="$(basename "$bin" | cut -c1-15)"
 [ -x "$bin" ] || die "no binary at $bin"
 [ -e "$stride1_db" ] || die "no stride-1 database at $stride1_db"
 
@@ -152,7 +155,7 @@ run_one() {
             case "$comm" in
                 # Linux keeps 15 bytes of a thread's name: "kamae-thumbnails" reads "kamae-thumbnail".
                 kamae-search | kamae-thumbnail*) renice -n "$BENCH_RENICE" -p "$tid" >/dev/null ;;
-                kamae) [ "$tid" != "$app_pid" ] && renice -n "$BENCH_RENICE" -p "$tid" >/dev/null ;;
+                "$bin_comm") [ "$tid" != "$app_pid" ] && renice -n "$BENCH_RENICE" -p "$tid" >/dev/null ;;
             esac
         done
         log "$name: worker threads reniced to $BENCH_RENICE"
