@@ -172,7 +172,10 @@ impl Thumbnails {
             match image {
                 Ok(image) => {
                     let name = format!("thumb-{}-{}-{}", key.pose, key.view, key.side_px);
-                    let texture = ctx.load_texture(name, image, TextureOptions::LINEAR);
+                    // Nearest, not linear: a thumbnail is rendered at its card's size in
+                    // pixels (`side_px`) and drawn at that size, so both give the same pixels,
+                    // and on a software rasteriser nearest sampling paints for less.
+                    let texture = ctx.load_texture(name, image, TextureOptions::NEAREST);
                     self.textures.insert(key, (texture, self.frame));
                     self.latest_of_pose
                         .insert((key.pose, key.side_px), (key, now));
