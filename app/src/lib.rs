@@ -76,9 +76,9 @@ pub fn default_database() -> Result<kamae_core::Database, kamae_core::db::DbErro
 ///
 /// egui uploads the atlas with linear filtering and offers no setting, and egui's painters
 /// (glow's and wgpu's) take a texture's filter from each upload, partial ones too. So this
-/// re-uploads the atlas's first texel, which epaint keeps white for its `WHITE_UV`, with nearest filtering. Call it
-/// once a frame: egui uploads new glyphs at the end of the frame, after this, so a frame that
-/// adds glyphs is painted linear and the next one nearest.
+/// re-uploads the atlas's first texel, which epaint keeps white for its `WHITE_UV`, with
+/// nearest filtering. Call it once a frame: egui uploads new glyphs at the end of the frame,
+/// after this, so a frame that adds glyphs is painted linear and the next one nearest.
 pub fn sample_font_atlas_nearest(ctx: &egui::Context) {
     let font_atlas = egui::TextureId::default();
     let textures = ctx.tex_manager();
