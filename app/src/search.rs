@@ -1173,7 +1173,9 @@ mod tests {
         for (x, y) in [(0.0, -100.0), (0.0, 40.0), (-40.0, -60.0), (40.0, -60.0)] {
             model.place_next(Vec2::new(x, y));
         }
-        let rest = Duration::from_millis(300);
+        // Long enough that a test thread slowed by a loaded machine still submits the next
+        // step within it.
+        let rest = Duration::from_secs(1);
         let request = |revision: u64, sketch: Sketch| SearchRequest {
             revision,
             database_generation: 0,
@@ -1192,6 +1194,9 @@ mod tests {
         assert_eq!(first.outcome.histogram_state, HistogramState::Pending);
         // The next step comes within the rest: the first step's count is never started.
         model.place_next(Vec2::new(-60.0, 0.0));
+        // The rest starts after the worker has sent the second answer, so after this
+        // submission, however late this thread sees the answer.
+        let submitted = Instant::now();
         worker.submit(request(2, *model.joints()));
         let second = worker
             .wait_answer(WAIT)
@@ -1201,13 +1206,12 @@ mod tests {
             "no count of the first step came between"
         );
         assert_eq!(second.outcome.histogram_state, HistogramState::Pending);
-        let answered = Instant::now();
         // No step follows (the pen rests or lifts): the count comes after the rest, exact.
         let counted = worker
             .wait_answer(WAIT)
             .expect("the second step's histogram");
         assert!(
-            answered.elapsed() >= rest,
+            submitted.elapsed() >= rest,
             "counted before the rest was over"
         );
         assert_eq!(counted.revision, 2);
@@ -1219,13 +1223,13 @@ mod tests {
         let settings = SearchSettings::default();
         let mut search = SearchState::new(SearchMode::Background, default_search_function());
         search.set_dragging(true);
+        let started = Instant::now();
         let _ = search.refresh(&ctx, &db, &model, &settings, 0);
         assert!(search.wait_next_answer(WAIT));
         assert_eq!(search.histogram_state(), HistogramState::Pending);
-        let started = Instant::now();
         assert!(search.wait_next_answer(WAIT));
         assert_eq!(search.histogram_state(), HistogramState::Counted);
-        assert!(started.elapsed() >= HISTOGRAM_REST_WHILE_DRAGGING / 2);
+        assert!(started.elapsed() >= HISTOGRAM_REST_WHILE_DRAGGING);
         let mut blocking = SearchState::new(SearchMode::Blocking, default_search_function());
         blocking.set_dragging(true);
         let refresh = blocking.refresh(&ctx, &db, &model, &settings, 0);
