@@ -258,8 +258,8 @@ fn the_product_leaves_the_panels_fill_to_the_clear_colour() {
     settle(&mut harness);
     let painted = panel_coloured_share(&harness);
     assert!(painted > 0.9, "{painted}");
-    // eframe clears to the panels' colour, so the product's panels paint none; only the
-    // result grid's frame, which its scroll fades blend into, keeps one.
+    // eframe clears to the panels' colour, so the product's panels paint none, not even the
+    // result grid's, whose scroll fades still blend into that colour.
     let mut config = config();
     config.rect_painting = RectPainting::Tessellated;
     config.panel_background = kamae_app::PanelBackground::Cleared;
@@ -267,9 +267,34 @@ fn the_product_leaves_the_panels_fill_to_the_clear_colour() {
     place_figure(&mut harness);
     settle(&mut harness);
     let cleared = panel_coloured_share(&harness);
-    assert!(cleared < 0.25, "{cleared}");
+    assert!(cleared < 0.01, "{cleared}");
+    assert!(
+        panel_coloured_fade(&harness),
+        "the grid's scroll fade has the panels' colour"
+    );
     let clear = <KamaeApp as eframe::App>::clear_color(harness.state(), &egui::Visuals::light());
     assert_eq!(clear, tokens::PANEL_BACKGROUND.to_normalized_gamma_f32());
+}
+
+/// Whether the frame holds a gradient (a scroll area's fade) from the panels' colour to
+/// transparent.
+fn panel_coloured_fade(harness: &Harness<'_, KamaeApp>) -> bool {
+    let panel = tokens::PANEL_BACKGROUND;
+    harness.output().shapes.iter().any(|clipped| {
+        let egui::Shape::Mesh(mesh) = &clipped.shape else {
+            return false;
+        };
+        let colours: Vec<egui::Color32> = mesh.vertices.iter().map(|v| v.color).collect();
+        // A premultiplied colour: the panels' colour scaled by the fade's opacity.
+        let faded = colours.iter().any(|c| {
+            let opacity = f32::from(c.a()) / 255.0;
+            c.a() > 0
+                && [(c.r(), panel.r()), (c.g(), panel.g()), (c.b(), panel.b())]
+                    .iter()
+                    .all(|&(got, full)| (f32::from(got) - f32::from(full) * opacity).abs() <= 2.0)
+        });
+        faded && colours.contains(&egui::Color32::TRANSPARENT)
+    })
 }
 
 /// The frame's rounded rectangles, and its triangles once tessellated.

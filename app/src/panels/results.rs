@@ -200,47 +200,49 @@ impl ResultsPanel {
         let mut tapped: Option<Hit> = None;
         let mut first_card_rect = None;
         // The scroll area's fades take their colour from the fills of the frames around it
-        // (egui's `UiStack::bg_color`), so it sits in a filled frame even when the panels leave
-        // their fill to the clear colour (`PanelBackground::Cleared`): painting the colour
-        // beneath it would leave the fades transparent.
-        egui::Frame::NONE
-            .fill(tokens::PANEL_BACKGROUND)
-            .show(ui, |ui| {
-                egui::ScrollArea::vertical()
-                    .auto_shrink([false, false])
-                    .show_rows(ui, cell.y, rows, |ui, row_range| {
-                        for row in row_range {
-                            ui.horizontal(|ui| {
-                                for col in 0..columns {
-                                    let rank = row * columns + col;
-                                    let Some(&hit) = hits.get(rank) else { break };
-                                    let key = key(rank, &hit);
-                                    let texture =
-                                        thumbnails.get(key, refined_channels(rank)).map(|t| t.id());
-                                    let failed = thumbnails.error(key).is_some();
-                                    let card = ResultCard {
-                                        db,
-                                        hit,
-                                        rank,
-                                        max_score,
-                                        texture,
-                                        failed,
-                                        selected: selected_pose == Some(hit.pose),
-                                        note: note(rank),
-                                        size: cell,
-                                    };
-                                    let response = card.ui(ui);
-                                    if rank == 0 {
-                                        first_card_rect = Some(response.rect);
-                                    }
-                                    if response.clicked() {
-                                        tapped = Some(hit);
-                                    }
+        // (egui's `UiStack::bg_color`), which are transparent when the panels leave their fill
+        // to the clear colour (`PanelBackground::Cleared`). So the grid's scope names the
+        // panels' colour as its frame's fill without painting it: what lies beneath is that
+        // colour either way, and painting it again cost a software rasteriser an eighth of a
+        // frame's fragments.
+        let panel_colour = egui::UiStackInfo::new(egui::UiKind::Frame)
+            .with_frame(egui::Frame::NONE.fill(tokens::PANEL_BACKGROUND));
+        ui.scope_builder(egui::UiBuilder::new().ui_stack_info(panel_colour), |ui| {
+            egui::ScrollArea::vertical()
+                .auto_shrink([false, false])
+                .show_rows(ui, cell.y, rows, |ui, row_range| {
+                    for row in row_range {
+                        ui.horizontal(|ui| {
+                            for col in 0..columns {
+                                let rank = row * columns + col;
+                                let Some(&hit) = hits.get(rank) else { break };
+                                let key = key(rank, &hit);
+                                let texture =
+                                    thumbnails.get(key, refined_channels(rank)).map(|t| t.id());
+                                let failed = thumbnails.error(key).is_some();
+                                let card = ResultCard {
+                                    db,
+                                    hit,
+                                    rank,
+                                    max_score,
+                                    texture,
+                                    failed,
+                                    selected: selected_pose == Some(hit.pose),
+                                    note: note(rank),
+                                    size: cell,
+                                };
+                                let response = card.ui(ui);
+                                if rank == 0 {
+                                    first_card_rect = Some(response.rect);
                                 }
-                            });
-                        }
-                    });
-            });
+                                if response.clicked() {
+                                    tapped = Some(hit);
+                                }
+                            }
+                        });
+                    }
+                });
+        });
         for (rank, hit) in hits.iter().enumerate() {
             thumbnails.prefetch(key(rank, hit), refined_channels(rank));
         }
