@@ -625,7 +625,16 @@ fn paint_canvas(
     hovered: Option<Joint>,
 ) {
     let painter = ui.painter_at(rect);
-    painter.rect_filled(rect, tokens::CARD_CORNER_RADIUS_PX, tokens::PAPER);
+    // No paper of its own: the canvas lies on the panels' colour (eframe's clear colour), which
+    // a software rasteriser fills for nothing, while a fill of the canvas's 40 % of the window
+    // cost it more than a fifth of its work a frame (BENCHMARKS.md, "The canvas on the panels'
+    // colour"). Its outline and grid mark it.
+    painter.rect_stroke(
+        rect,
+        0.0,
+        egui::Stroke::new(tokens::CANVAS_OUTLINE_WIDTH_PX, tokens::PANEL),
+        egui::StrokeKind::Inside,
+    );
 
     // A light grid, to show zoom and pan.
     let step = tokens::GRID_STEP_UNITS * transform.zoom;

@@ -54,8 +54,8 @@ pub fn template_ui(ui: &mut egui::Ui, model: &mut SketchModel) -> bool {
     let (rect, _) = ui.allocate_exact_size(vec2(ui.available_width(), size.y), Sense::hover());
     let origin = pos2(rect.center().x - size.x * 0.5, rect.top());
     let place = |j: Joint| origin + template_position(j).to_vec2() * scale;
+    // Drawn on the panel's colour, as the canvas is (no paper of its own to fill).
     let painter = ui.painter_at(rect.expand(tokens::TEMPLATE_OVERDRAW_PX));
-    painter.rect_filled(rect, tokens::TEMPLATE_CORNER_RADIUS_PX, tokens::PAPER);
 
     // Bones; the head is painted with the dots, below.
     let head_centre = place(Joint::Neck) - vec2(0.0, HEAD_ABOVE_NECK * scale);

@@ -202,7 +202,7 @@ pub const MIN_THUMBNAIL_TEXTURE_PX: f32 = 16.0;
 /// How far a result card's frame sits inside its cell, logical pixels.
 pub const CARD_INSET_PX: f32 = 1.5;
 
-/// Corner radius of a result card and of the canvas and 3D view, logical pixels.
+/// Corner radius of a result card and of the 3D view, logical pixels.
 pub const CARD_CORNER_RADIUS_PX: f32 = 6.0;
 
 /// Outline of the selected result card, logical pixels.
@@ -286,6 +286,9 @@ pub const GRID_MIN_STEP_PX: f32 = 12.0;
 /// Width of the canvas's grid lines, logical pixels.
 pub const GRID_STROKE_WIDTH_PX: f32 = HAIRLINE_PX;
 
+/// Width of the canvas's outline (in [`PANEL`]), logical pixels.
+pub const CANVAS_OUTLINE_WIDTH_PX: f32 = 1.0;
+
 /// Smallest factor the canvas's zoom scales a line's width by (line widths follow the square
 /// root of the zoom, so a zoomed-out sketch stays legible and a zoomed-in one stays light).
 pub const ZOOMED_WIDTH_MIN_FACTOR: f32 = 0.5;
@@ -358,9 +361,6 @@ pub const TEMPLATE_MAX_SCALE: f32 = 1.3;
 /// How far the template's drawing may reach past its box (the outlines of the joints at its
 /// edges), logical pixels.
 pub const TEMPLATE_OVERDRAW_PX: f32 = 2.0;
-
-/// Corner radius of the template figure's paper, logical pixels.
-pub const TEMPLATE_CORNER_RADIUS_PX: f32 = 8.0;
 
 /// Width of the template's head outline, logical pixels.
 pub const TEMPLATE_HEAD_OUTLINE_PX: f32 = 3.0;
@@ -468,7 +468,8 @@ pub const RIGHT_SIDE: Color32 = Color32::from_rgb(236, 128, 52);
 pub const CENTRE_SIDE: Color32 = Color32::from_rgb(120, 120, 130);
 /// Dark outlines and text on paper.
 pub const INK: Color32 = Color32::from_rgb(40, 40, 48);
-/// The canvas and the 3D view's background (the core renderer's background).
+/// The 3D view's background (the core renderer's background). The canvas and the template
+/// have none of their own: they lie on [`PANEL_BACKGROUND`].
 pub const PAPER: Color32 = Color32::from_rgb(246, 244, 240);
 /// The frame around panels.
 pub const PANEL: Color32 = Color32::from_rgb(232, 230, 226);

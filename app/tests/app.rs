@@ -229,13 +229,18 @@ fn placing_all_ten_joints_shows_results() {
 
 /// The area of the frame's rectangles filled with the panels' colour, a share of the window.
 fn panel_coloured_share(harness: &Harness<'_, KamaeApp>) -> f32 {
+    filled_share(harness, tokens::PANEL_BACKGROUND)
+}
+
+/// The area of the frame's rectangles filled with `colour`, a share of the window.
+fn filled_share(harness: &Harness<'_, KamaeApp>, colour: egui::Color32) -> f32 {
     let window = harness.ctx.content_rect();
     let filled: f32 = harness
         .output()
         .shapes
         .iter()
         .filter_map(|clipped| match &clipped.shape {
-            egui::Shape::Rect(rect) if rect.fill == tokens::PANEL_BACKGROUND => Some(
+            egui::Shape::Rect(rect) if rect.fill == colour => Some(
                 rect.rect
                     .intersect(clipped.clip_rect)
                     .intersect(window)
@@ -272,6 +277,9 @@ fn the_product_leaves_the_panels_fill_to_the_clear_colour() {
         panel_coloured_fade(&harness),
         "the grid's scroll fade has the panels' colour"
     );
+    // Nor do the canvas and the template paint a paper of their own over it.
+    let paper = filled_share(&harness, tokens::PAPER);
+    assert!(paper < 0.01, "{paper}");
     let clear = <KamaeApp as eframe::App>::clear_color(harness.state(), &egui::Visuals::light());
     assert_eq!(clear, tokens::PANEL_BACKGROUND.to_normalized_gamma_f32());
 }
