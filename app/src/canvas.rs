@@ -627,8 +627,8 @@ fn paint_canvas(
     let painter = ui.painter_at(rect);
     // No paper of its own: the canvas lies on the panels' colour (eframe's clear colour), which
     // a software rasteriser fills for nothing, while a fill of the canvas's 40 % of the window
-    // cost it more than a fifth of its work a frame (BENCHMARKS.md, "The canvas on the panels'
-    // colour"). Its outline and grid mark it.
+    // and the template's paper cost it a third of its work a frame (BENCHMARKS.md, "Shipped:
+    // the canvas and the template on the panels' colour"). Its outline and grid mark it.
     painter.rect_stroke(
         rect,
         0.0,
