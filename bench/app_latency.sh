@@ -17,6 +17,9 @@
 #                               compare old and new code in the same hour) instead of the e2e one
 #        BENCH_DISPLAY=98       X display number
 #        BENCH_OUT=DIR          where the frame logs are kept (default target/bench)
+#        BENCH_BUSY_LOOPS=N     keep N busy loops of the shell running beside the app for the
+#                               whole run (other programs keeping every core busy), to check
+#                               that no frame waits for a starved worker
 #        BENCH_RENICE=N         renice the app's worker threads (search, thumbnails, the
 #                               thread pool) to N after the taps, to measure what lower
 #                               priorities would give
@@ -69,9 +72,11 @@ bin_comm="$(basename "$bin" | cut -c1-15)"
 work="$(mktemp -d)"
 app_pid=""
 xvfb_pid=""
+busy_pids=()
 cleanup() {
     [ -n "$app_pid" ] && kill "$app_pid" 2>/dev/null || true
     [ -n "$xvfb_pid" ] && kill "$xvfb_pid" 2>/dev/null || true
+    for pid in "${busy_pids[@]}"; do kill "$pid" 2>/dev/null || true; done
     wait 2>/dev/null || true
     rm -rf "$work"
 }
@@ -80,6 +85,12 @@ trap cleanup EXIT
 # shellcheck source=../app/tests/xvfb_session.sh
 source "$repo/app/tests/xvfb_session.sh"
 start_xvfb "$display_number" 1280x800 "$work"
+
+for _ in $(seq "${BENCH_BUSY_LOOPS:-0}"); do
+    sh -c 'while :; do :; done' &
+    busy_pids+=("$!")
+done
+[ ${#busy_pids[@]} = 0 ] || log "${#busy_pids[@]} busy loops running beside the app"
 
 # Prints "name run_ns" per thread name of process $1 (threads of one name summed; the main
 # thread, whose name is the binary's, is "main"), from the kernel's schedstat, and the X
@@ -214,11 +225,11 @@ has() { case " $flags " in *" $1 "*) echo yes ;; *) echo no ;; esac; }
 
 python3 - "$out_dir/frames-default.tsv" "$out_dir/frames-stride1.tsv" \
     "$model" "$(has avx512_vpopcntdq)" "$(has avx2)" "$(nproc)" "$load_before" "$load_after" \
-    "$(date -u '+%Y-%m-%d %H:%M UTC')" "$drags" "$(basename "$bin")" <<'PY'
+    "$(date -u '+%Y-%m-%d %H:%M UTC')" "$drags" "$(basename "$bin")" "${#busy_pids[@]}" <<'PY'
 import csv, sys
 
 paths = sys.argv[1:3]
-model, vpopcnt, avx2, cores, load_before, load_after, date, drags, binary = sys.argv[3:12]
+model, vpopcnt, avx2, cores, load_before, load_after, date, drags, binary, busy = sys.argv[3:13]
 
 def rows(path):
     with open(path, newline="") as f:
@@ -294,7 +305,7 @@ lst = lambda vs: ", ".join(fmt(v) for v in vs) if vs else "n/a"
 print(f"CPU: {model} ({cores} cores); avx512vpopcntdq: {vpopcnt}, avx2: {avx2}")
 print(f"Date: {date}; load average (1, 5, 15 min) before: {load_before}, after: {load_after}")
 print(f"Drags per database: {drags} (60 steps each); frames under Xvfb 1280x800, Mesa software rendering")
-print(f"Binary: {binary}")
+print(f"Binary: {binary}" + (f"; {busy} busy loops beside the app" if busy != "0" else ""))
 print()
 print("| | default | stride 1 |")
 print("|---|---:|---:|")
