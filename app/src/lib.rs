@@ -25,6 +25,7 @@
 //! * [`file_dialog`]: a pure-egui file dialog (no portal needed).
 //! * [`reference`](mod@reference): reference images decoded with limits and downscaled.
 //! * [`persist`]: the sketch and settings kept between runs.
+//! * [`priority`]: the workers' lanes: a drag's work in the idle scheduling class.
 //! * [`status`]: background file writes and the status file for end-to-end tests.
 //! * [`frame_log`]: a line per frame for measuring (`KAMAE_FRAME_LOG`), off by default.
 //! * [`tokens`]: design tokens: sizes and colours.
@@ -44,6 +45,7 @@ pub mod library;
 pub mod notices;
 pub mod panels;
 pub mod persist;
+pub mod priority;
 pub mod rect_quads;
 pub mod reference;
 pub mod search;

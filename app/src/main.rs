@@ -18,6 +18,23 @@ use kamae_app::{AppConfig, KamaeApp, PanelBackground, frame_log, persist, status
 use std::path::PathBuf;
 use std::sync::Arc;
 
+/// Every allocation of the process, Rust's and (through the `override` feature) the C
+/// libraries', goes to mimalloc, for two reasons measured in BENCHMARKS.md ("Shipped: a drag's
+/// work in the idle scheduling class"):
+/// - it frees a block that another thread allocated without taking a lock, so the UI thread
+///   never waits for a drag lane's thread in the idle scheduling class ([`kamae_app::priority`]);
+///   glibc's allocator takes the lock of the thread's arena, which a preempted idle-class thread
+///   may hold for as long as other programs keep the cores busy;
+/// - it keeps freed memory for a second or more before it gives it back to the system, so the
+///   memory that a frame frees (Mesa's buffers too) is not faulted in again by the next frame.
+///   glibc gave back anything over 128 KiB at once: some 2 MB of fresh pages a frame.
+///
+/// Its `no_thp` feature keeps it off transparent huge pages: the UI thread's first touch of
+/// fresh 2 MiB pages, when the first drag began, made one frame 10 to 20 ms long.
+#[cfg(target_os = "linux")]
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 const USAGE: &str = "usage: kamae [--db FILE] [--synthetic POSES] [--window-size WxH]
 
 Sketch a stick figure, get matching 3D poses from motion capture.
@@ -114,7 +131,6 @@ fn parse_args(mut args: impl Iterator<Item = std::ffi::OsString>) -> Result<Opti
 }
 
 fn main() -> anyhow::Result<()> {
-    keep_freed_blocks_in_the_heap();
     let args = match parse_args(std::env::args_os().skip(1)) {
         Ok(Some(args)) => args,
         Ok(None) => return Ok(()),
@@ -180,28 +196,6 @@ fn main() -> anyhow::Result<()> {
     .map_err(|e| anyhow::anyhow!("could not start the window: {e}"))
 }
 
-/// The size of the block [`keep_freed_blocks_in_the_heap`] allocates and frees: glibc then
-/// serves blocks up to this size from its heap and keeps up to twice this size of freed memory.
-const HEAP_BLOCK_BYTES: usize = 8 << 20;
-
-/// Makes glibc's `malloc` keep the memory that each frame frees, instead of returning it to the
-/// system and faulting it in again in the next frame.
-///
-/// glibc starts with a threshold of 128 KiB: larger blocks get a mapping of their own, and
-/// when the top of its heap holds more than that freed, it shrinks the heap. A frame allocates
-/// and frees that much, so with the built-in database the heap shrank and grew some seven times
-/// a frame and the UI thread faulted in some 2 MB of fresh zeroed pages a frame (BENCHMARKS.md,
-/// "Keeping glibc's freed blocks in its heap"; a library opened with `--db` hid it, because
-/// freeing the built-in one raised the thresholds).
-/// glibc raises both thresholds when a mapped block above the first is freed (mallopt(3),
-/// `M_MMAP_THRESHOLD`), which is all this does, without `unsafe`: one block, allocated and
-/// freed. Other allocators are unaffected; it costs one untouched mapping at start.
-fn keep_freed_blocks_in_the_heap() {
-    let block: Vec<u8> = Vec::with_capacity(HEAP_BLOCK_BYTES);
-    // Without this the compiler may drop the allocation and its free altogether.
-    drop(std::hint::black_box(block));
-}
-
 #[cfg(test)]
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
@@ -223,11 +217,10 @@ mod tests {
 
     #[test]
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    fn freed_blocks_stay_in_the_heap_after_start() {
-        keep_freed_blocks_in_the_heap();
-        // A frame's worth of blocks below the first threshold, each touched, freed together:
-        // without the raise, glibc shrinks its heap after each round and the next one faults
-        // every page in again.
+    fn a_frames_freed_blocks_are_not_faulted_in_again() {
+        // A frame's worth of blocks, each touched, freed together: an allocator that gives
+        // them back to the system at once (glibc's, past 128 KiB at the top of its heap)
+        // faults every page in again in the next round.
         const ROUNDS: usize = 20;
         const BLOCKS: usize = 32;
         const BLOCK_BYTES: usize = 64 << 10;

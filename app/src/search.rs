@@ -2,11 +2,13 @@
 //! shown.
 //!
 //! [`run_search`] is a pure function of the database, the sketch and the search settings. It
-//! runs on one long-lived thread, the [`SearchWorker`], never on the UI thread: the UI hands it
-//! a [`SearchRequest`] and later takes a [`SearchAnswer`] back. The worker holds a single
-//! "latest request" slot, so a newer sketch replaces every request not yet started, and it wakes
-//! the UI (`egui::Context::request_repaint`) when an answer is ready, so the answer is painted
-//! without further input.
+//! runs on the [`SearchWorker`], never on the UI thread: the UI hands it a [`SearchRequest`] and
+//! later takes a [`SearchAnswer`] back. The worker holds a single "latest request" slot, so a
+//! newer sketch replaces every request not yet started, and it wakes the UI
+//! (`egui::Context::request_repaint`) when an answer is ready, so the answer is painted without
+//! further input. It has a long-lived thread for each [`Lane`]: a drag's requests are answered
+//! in the idle scheduling class, so that they never keep a core from the frame that shows them,
+//! and every other request at the normal priority ([`crate::priority`]).
 //!
 //! Every change of the sketch, the search settings or the database bumps the
 //! [`SearchState::revision`]; requests and answers carry it, and the database generation, so an
@@ -37,6 +39,7 @@
 //! request. The product uses [`SearchMode::Background`] and never waits.
 
 use crate::persist::SearchSettings;
+use crate::priority::{DRAG_LANE_PATIENCE, HandOver, Lane, QUIT_LOOK_INTERVAL};
 use crate::sketch::SketchModel;
 use kamae_core::fit::{FittedHit, RerankOptions, fit_view, search_and_rerank};
 use kamae_core::refine::{
@@ -44,7 +47,8 @@ use kamae_core::refine::{
 };
 use kamae_core::search::{HISTOGRAM_BINS, SearchResult};
 use kamae_core::{Database, QueryOptions, SearchOptions, Sketch, View};
-use std::sync::mpsc::{Receiver, Sender, channel};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, channel};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
@@ -343,6 +347,8 @@ pub struct SearchRequest {
     /// How long the worker waits for a newer request before it counts the histogram:
     /// [`HISTOGRAM_REST_WHILE_DRAGGING`] while a joint is dragged, otherwise zero.
     pub histogram_rest: Duration,
+    /// The lane that should answer: [`Lane::Drag`] while a joint is dragged.
+    pub lane: Lane,
 }
 
 /// The worker's answer to a [`SearchRequest`].
@@ -356,67 +362,165 @@ pub struct SearchAnswer {
     pub outcome: SearchOutcome,
 }
 
-/// The worker's "latest request" slot.
+/// One lane's "latest request" slot.
 #[derive(Default)]
-struct Slot {
+struct LaneSlot {
     /// The newest request not started yet; a newer one replaces it.
     request: Option<SearchRequest>,
-    /// The revision being searched.
-    running: Option<u64>,
-    quit: bool,
+    /// The revision being searched, and since when.
+    running: Option<(u64, Instant)>,
 }
 
-struct Shared {
-    slot: Mutex<Slot>,
+/// One lane's slot and the condition its thread waits on. The lanes share no lock: a drag
+/// lane's thread, preempted while it holds its own, keeps no settled thread waiting, and the UI
+/// only tries the drag lane's lock ([`crate::priority`]).
+#[derive(Default)]
+struct LaneShared {
+    slot: Mutex<LaneSlot>,
     wake: Condvar,
 }
 
+struct Shared {
+    lanes: [LaneShared; 2],
+    /// The newest revision submitted, to either lane: a lane's thread gives up the histogram
+    /// of an older one without taking the other lane's lock.
+    newest: AtomicU64,
+    quit: AtomicBool,
+}
+
+impl Shared {
+    /// Whether a request newer than `revision` was submitted, or the worker is told to quit.
+    fn superseded(&self, revision: u64) -> bool {
+        self.newest.load(Ordering::SeqCst) > revision || self.quit.load(Ordering::SeqCst)
+    }
+}
+
 /// Called by the worker when an answer is ready (the app: `egui::Context::request_repaint`).
-pub type WakeUi = Box<dyn Fn() + Send>;
+pub type WakeUi = Arc<dyn Fn() + Send + Sync>;
 
 /// How long the worker waits for a drag's next position before it counts the histogram of
 /// the last one: longer than the gap between two pointer events of a moving pen or mouse, short
 /// enough that the plot follows soon after the pen rests or lifts.
 pub const HISTOGRAM_REST_WHILE_DRAGGING: Duration = Duration::from_millis(120);
 
-/// The search worker: one long-lived thread answering the newest [`SearchRequest`].
+/// The names of the drag lane's threads: its search thread and its thread pool's threads.
+pub const DRAG_THREAD_NAMES: [&str; 2] = ["kamae-drag-srch", "kamae-drag-pool"];
+
+/// The search worker: a long-lived thread per [`Lane`], answering the newest
+/// [`SearchRequest`].
+///
+/// The settled lane's thread searches in the process's thread pool at the normal priority.
+/// The drag lane's thread and its own thread pool run in the idle scheduling class
+/// ([`crate::priority`]), so a drag's searches never keep a core from the UI thread. A newer
+/// request replaces the waiting one in either lane; a search already running finishes, and its
+/// answer is dropped by [`SearchState`] if a newer one was shown.
 pub struct SearchWorker {
     shared: Arc<Shared>,
     answers: Receiver<SearchAnswer>,
-    thread: Option<std::thread::JoinHandle<()>>,
+    threads: [Option<std::thread::JoinHandle<()>>; 2],
 }
 
 impl SearchWorker {
-    /// Starts the worker; it runs `search` and calls `wake_ui` after each answer.
+    /// Starts the worker's threads; they run `search` and call `wake_ui` after each answer (the
+    /// drag lane through a [`HandOver`]).
     pub fn spawn(search: SearchFunction, wake_ui: WakeUi) -> SearchWorker {
         let shared = Arc::new(Shared {
-            slot: Mutex::new(Slot::default()),
-            wake: Condvar::new(),
+            lanes: Default::default(),
+            newest: AtomicU64::new(0),
+            quit: AtomicBool::new(false),
         });
         let (sender, answers) = channel();
-        let worker_shared = Arc::clone(&shared);
-        let thread = std::thread::Builder::new()
-            .name("kamae-search".to_owned())
-            .spawn(move || worker_loop(&worker_shared, &search, &sender, &wake_ui))
-            .ok();
+        let threads = Lane::ALL.map(|lane| {
+            let shared = Arc::clone(&shared);
+            let search = Arc::clone(&search);
+            let (name, deliver): (_, Box<dyn Fn(SearchAnswer) -> bool + Send>) = match lane {
+                Lane::Settled => {
+                    let (sender, wake_ui) = (sender.clone(), Arc::clone(&wake_ui));
+                    let deliver = move |answer| {
+                        let sent = sender.send(answer).is_ok();
+                        if sent {
+                            wake_ui();
+                        }
+                        sent
+                    };
+                    ("kamae-search", Box::new(deliver))
+                }
+                Lane::Drag => {
+                    let wake_ui = Arc::clone(&wake_ui);
+                    let hand_over =
+                        HandOver::spawn("kamae-drag-answer", sender.clone(), move || wake_ui());
+                    (
+                        DRAG_THREAD_NAMES[0],
+                        Box::new(move |answer| hand_over.send(answer)),
+                    )
+                }
+            };
+            std::thread::Builder::new()
+                .name(name.to_owned())
+                .spawn(move || {
+                    // Without the idle class the lane still answers, at the normal priority.
+                    let _ = crate::priority::lower_current_thread(lane);
+                    worker_loop(&shared, lane, &search, &*deliver);
+                })
+                .ok()
+        });
         SearchWorker {
             shared,
             answers,
-            thread,
+            threads,
         }
     }
 
-    /// Whether the thread started (it may not, when the system is out of threads).
+    /// Whether the settled lane's thread started (it may not, when the system is out of
+    /// threads); without it the app searches on the UI thread.
     pub fn is_alive(&self) -> bool {
-        self.thread.as_ref().is_some_and(|t| !t.is_finished())
+        self.lane_is_alive(Lane::Settled)
     }
 
-    /// Hands `request` to the worker, replacing any request it has not started yet.
-    pub fn submit(&self, request: SearchRequest) {
-        if let Ok(mut slot) = self.shared.slot.lock() {
-            slot.request = Some(request);
+    fn lane_is_alive(&self, lane: Lane) -> bool {
+        self.threads[lane.index()]
+            .as_ref()
+            .is_some_and(|t| !t.is_finished())
+    }
+
+    /// Hands `request` to the worker, replacing any request it has not started yet, in either
+    /// lane, and says which lane it went to. A drag's request goes to the settled lane instead when the drag lane has no
+    /// thread, holds its lock just now, or has been on one search for longer than
+    /// [`DRAG_LANE_PATIENCE`] (other programs keep the cores busy, and the idle class gets
+    /// none). Never waits for the drag lane.
+    pub fn submit(&self, request: SearchRequest) -> Lane {
+        self.shared
+            .newest
+            .fetch_max(request.revision, Ordering::SeqCst);
+        let [settled, drag] = &self.shared.lanes;
+        let mut request = Some(request);
+        if request.as_ref().is_some_and(|r| r.lane == Lane::Drag)
+            && self.lane_is_alive(Lane::Drag)
+            && let Ok(mut slot) = drag.slot.try_lock()
+            && slot
+                .running
+                .is_none_or(|(_, since)| since.elapsed() <= DRAG_LANE_PATIENCE)
+        {
+            slot.request = request.take();
+            drop(slot);
+            drag.wake.notify_all();
+        } else if let Ok(mut slot) = drag.slot.try_lock() {
+            // Superseded; if the lock is held, the drag lane searches a stale sketch, whose
+            // answer is dropped.
+            slot.request = None;
         }
-        self.shared.wake.notify_one();
+        let lane = if request.is_some() {
+            Lane::Settled
+        } else {
+            Lane::Drag
+        };
+        if let Ok(mut slot) = settled.slot.lock() {
+            slot.request = request;
+        }
+        settled.wake.notify_all();
+        // A lane resting before its histogram gives it up for the newer request.
+        drag.wake.notify_all();
+        lane
     }
 
     /// The next answer, if one is ready.
@@ -429,118 +533,165 @@ impl SearchWorker {
         self.answers.recv_timeout(timeout).ok()
     }
 
-    /// Whether a request is waiting or being searched.
+    /// Whether a request is waiting or being searched, in either lane (a drag lane that holds
+    /// its lock just now counts as busy).
     pub fn is_busy(&self) -> bool {
-        self.shared
-            .slot
-            .lock()
-            .map(|slot| slot.request.is_some() || slot.running.is_some())
-            .unwrap_or(false)
+        self.shared.lanes.iter().any(|lane| {
+            lane.slot
+                .try_lock()
+                .map(|slot| slot.request.is_some() || slot.running.is_some())
+                .unwrap_or(true)
+        })
     }
 }
 
 impl Drop for SearchWorker {
     fn drop(&mut self) {
-        if let Ok(mut slot) = self.shared.slot.lock() {
-            slot.quit = true;
-            slot.request = None;
+        self.shared.quit.store(true, Ordering::SeqCst);
+        for (lane, shared) in Lane::ALL.iter().zip(&self.shared.lanes) {
+            // Under the lock, so that a thread about to wait sees the order to quit; the drag
+            // lane's is only tried, and its thread sees the order within
+            // [`QUIT_LOOK_INTERVAL`] if it missed the call.
+            let slot = match lane {
+                Lane::Settled => shared.slot.lock().ok(),
+                Lane::Drag => shared.slot.try_lock().ok(),
+            };
+            if let Some(mut slot) = slot {
+                slot.request = None;
+            }
+            shared.wake.notify_all();
         }
-        self.shared.wake.notify_all();
-        // The worker finishes at most the search in progress; don't wait for it.
-        drop(self.thread.take());
+        // The threads finish at most the search in progress; don't wait for them.
+        for thread in &mut self.threads {
+            drop(thread.take());
+        }
     }
 }
 
-/// The worker: takes the newest request, answers it, wakes the UI; until told to quit.
+/// The drag lane's own thread pool, in the idle scheduling class like its search thread, made
+/// on the lane's first request; `None` if it cannot be made (the search then runs on the
+/// process's pool).
+fn drag_lane_pool() -> Option<rayon::ThreadPool> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(rayon::current_num_threads())
+        .thread_name(|_| DRAG_THREAD_NAMES[1].to_owned())
+        .start_handler(|_| {
+            let _ = crate::priority::lower_current_thread(Lane::Drag);
+        })
+        .build()
+        .ok()
+}
+
+/// One lane's thread: takes the newest request of its lane, answers it, wakes the UI; until
+/// told to quit.
 fn worker_loop(
     shared: &Shared,
+    lane: Lane,
     search: &SearchFunction,
-    sender: &Sender<SearchAnswer>,
-    wake_ui: &WakeUi,
+    deliver: &dyn Fn(SearchAnswer) -> bool,
 ) {
+    let own = &shared.lanes[lane.index()];
+    let mut pool: Option<Option<rayon::ThreadPool>> = None;
     loop {
         let request = {
-            let Ok(mut slot) = shared.slot.lock() else {
+            let Ok(mut slot) = own.slot.lock() else {
                 return;
             };
             slot.running = None;
-            while slot.request.is_none() && !slot.quit {
-                slot = match shared.wake.wait(slot) {
-                    Ok(slot) => slot,
+            while slot.request.is_none() && !shared.quit.load(Ordering::SeqCst) {
+                slot = match own.wake.wait_timeout(slot, QUIT_LOOK_INTERVAL) {
+                    Ok((slot, _)) => slot,
                     Err(_) => return,
                 };
             }
-            let Some(request) = slot.request.take().filter(|_| !slot.quit) else {
+            let Some(request) = slot
+                .request
+                .take()
+                .filter(|_| !shared.quit.load(Ordering::SeqCst))
+            else {
                 return;
             };
-            slot.running = Some(request.revision);
+            slot.running = Some((request.revision, Instant::now()));
             request
         };
-        let outcome = answer_request(
-            search,
-            &request.database,
-            &request.sketch,
-            &request.settings,
-            request.pinned.as_ref(),
-        );
+        let pool = match lane {
+            Lane::Settled => None,
+            Lane::Drag => pool.get_or_insert_with(drag_lane_pool).as_ref(),
+        };
+        let in_lane = |work: &mut (dyn FnMut() + Send)| match pool {
+            Some(pool) => pool.install(&mut *work),
+            None => work(),
+        };
+        let mut outcome = None;
+        in_lane(&mut || {
+            outcome = Some(answer_request(
+                search,
+                &request.database,
+                &request.sketch,
+                &request.settings,
+                request.pinned.as_ref(),
+            ));
+        });
+        // The lane is free from here (a rest or a count gives way to a newer request), so a
+        // drag's next request may come to it again.
+        if let Ok(mut slot) = own.slot.lock() {
+            slot.running = None;
+        }
         let answer = SearchAnswer {
             revision: request.revision,
             database_generation: request.database_generation,
-            outcome,
+            outcome: outcome.unwrap_or_else(SearchOutcome::empty),
         };
         let pending = answer.outcome.histogram_state == HistogramState::Pending;
         let follow_up = pending.then(|| answer.clone());
-        if sender.send(answer).is_err() {
+        if !deliver(answer) {
             return;
         }
-        wake_ui();
-        // Then the histogram, unless a newer sketch waits, or until one does: its answer
-        // comes first.
-        let newer_waiting = || {
-            shared
-                .slot
-                .lock()
-                .map(|slot| slot.request.is_some() || slot.quit)
-                .unwrap_or(true)
-        };
+        // Then the histogram, unless a newer sketch came, or until one does: its answer comes
+        // first.
+        let newer_waiting = || shared.superseded(request.revision);
         if follow_up.is_some() && !request.histogram_rest.is_zero() {
-            rest_unless_newer(shared, request.histogram_rest);
+            rest_unless_newer(shared, own, request.revision, request.histogram_rest);
         }
         if let Some(mut answer) = follow_up
             && !newer_waiting()
         {
-            let counted = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                count_histogram(
-                    &request.database,
-                    &request.sketch,
-                    &request.settings,
-                    &mut answer.outcome,
-                    &newer_waiting,
-                );
-            }));
+            let mut counted = Err(());
+            in_lane(&mut || {
+                counted = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    count_histogram(
+                        &request.database,
+                        &request.sketch,
+                        &request.settings,
+                        &mut answer.outcome,
+                        &newer_waiting,
+                    );
+                }))
+                .map_err(|_| ());
+            });
             if counted.is_err() || answer.outcome.histogram_state != HistogramState::Counted {
                 continue;
             }
-            if sender.send(answer).is_err() {
+            if !deliver(answer) {
                 return;
             }
-            wake_ui();
         }
     }
 }
 
-/// Waits until a newer request (or the order to quit) arrives, or `rest` has passed.
-fn rest_unless_newer(shared: &Shared, rest: Duration) {
+/// Waits until a request newer than `revision` arrives (in either lane, or the order to
+/// quit), or `rest` has passed.
+fn rest_unless_newer(shared: &Shared, own: &LaneShared, revision: u64, rest: Duration) {
     let deadline = Instant::now() + rest;
-    let Ok(mut slot) = shared.slot.lock() else {
+    let Ok(mut slot) = own.slot.lock() else {
         return;
     };
-    while slot.request.is_none() && !slot.quit {
+    while !shared.superseded(revision) {
         let left = deadline.saturating_duration_since(Instant::now());
         if left.is_zero() {
             return;
         }
-        slot = match shared.wake.wait_timeout(slot, left) {
+        slot = match own.wake.wait_timeout(slot, left) {
             Ok((slot, _)) => slot,
             Err(_) => return,
         };
@@ -590,6 +741,8 @@ pub struct SearchState {
     pinned: Option<Pinned>,
     /// Whether a joint is being dragged ([`SearchState::set_dragging`]).
     dragging: bool,
+    /// The lane the last request went to.
+    submitted_lane: Lane,
 }
 
 impl Default for SearchState {
@@ -626,15 +779,35 @@ impl SearchState {
             count: 0,
             pinned: None,
             dragging: false,
+            submitted_lane: Lane::Settled,
         }
     }
 
-    /// Tells the search whether a joint is being dragged, so that its requests let the worker
-    /// wait for the drag's next position before counting the histogram
-    /// ([`HISTOGRAM_REST_WHILE_DRAGGING`]). Takes effect with the next request. In
+    /// Tells the search whether a joint is being dragged, so that its requests go to the drag
+    /// lane ([`Lane::Drag`]) and let the worker wait for the drag's next position before
+    /// counting the histogram ([`HISTOGRAM_REST_WHILE_DRAGGING`]). Takes effect with the next
+    /// request. In
     /// [`SearchMode::Blocking`] nothing waits, since the caller waits for the count.
+    ///
+    /// When a drag ends before its last request was answered and that request went to the drag
+    /// lane, it is asked again on the settled lane: the release changes nothing of the sketch,
+    /// so no other request would come, and the drag lane may be starved by other programs. A
+    /// request that went to the settled lane already (the drag lane was starved) is left to
+    /// finish.
     pub fn set_dragging(&mut self, dragging: bool) {
+        if self.drags_in_background()
+            && !dragging
+            && self.is_searching()
+            && self.submitted_lane == Lane::Drag
+        {
+            self.revision += 1;
+        }
         self.dragging = dragging;
+    }
+
+    /// Whether requests are a drag's: a joint is dragged and nothing waits for the answers.
+    fn drags_in_background(&self) -> bool {
+        self.dragging && self.mode == SearchMode::Background
     }
 
     /// Keeps `pinned` (the 3D view's pose) fitted and refined against every new sketch, even
@@ -716,16 +889,21 @@ impl SearchState {
             sketch: *model.joints(),
             settings: *settings,
             pinned: self.pinned,
-            histogram_rest: if self.dragging && self.mode == SearchMode::Background {
+            histogram_rest: if self.drags_in_background() {
                 HISTOGRAM_REST_WHILE_DRAGGING
             } else {
                 Duration::ZERO
+            },
+            lane: if self.drags_in_background() {
+                Lane::Drag
+            } else {
+                Lane::Settled
             },
         };
         let search = &self.search;
         let worker = self.worker.get_or_insert_with(|| {
             let ctx = ctx.clone();
-            SearchWorker::spawn(Arc::clone(search), Box::new(move || ctx.request_repaint()))
+            SearchWorker::spawn(Arc::clone(search), Arc::new(move || ctx.request_repaint()))
         });
         if !worker.is_alive() {
             // No thread to answer: search here rather than never.
@@ -737,6 +915,7 @@ impl SearchState {
                 self.pinned.as_ref(),
             );
             count_histogram(db, model.joints(), settings, &mut outcome, &|| false);
+            self.submitted_lane = Lane::Settled;
             let answered = self.accept(SearchAnswer {
                 revision: request.revision,
                 database_generation,
@@ -747,7 +926,7 @@ impl SearchState {
                 answered,
             };
         }
-        worker.submit(request);
+        self.submitted_lane = worker.submit(request);
         let answered = match self.mode {
             SearchMode::Background => false,
             SearchMode::Blocking => self.wait_for_current(BLOCKING_TIMEOUT),
@@ -910,6 +1089,7 @@ mod tests {
     use super::*;
     use glam::Vec2;
     use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::mpsc::Sender;
 
     const WAIT: Duration = Duration::from_secs(20);
 
@@ -1184,8 +1364,9 @@ mod tests {
             settings: SearchSettings::default(),
             pinned: None,
             histogram_rest: rest,
+            lane: Lane::Drag,
         };
-        let worker = SearchWorker::spawn(default_search_function(), Box::new(|| {}));
+        let worker = SearchWorker::spawn(default_search_function(), Arc::new(|| {}));
         worker.submit(request(1, *model.joints()));
         let first = worker
             .wait_answer(WAIT)
@@ -1311,7 +1492,7 @@ mod tests {
                 assert!(sketch.iter().flatten().count() > 0, "deliberate failure");
                 SearchOutcome::empty()
             }),
-            Box::new(move || {
+            Arc::new(move || {
                 count.fetch_add(1, Ordering::SeqCst);
             }),
         );
@@ -1323,6 +1504,7 @@ mod tests {
             settings: SearchSettings::default(),
             pinned: None,
             histogram_rest: Duration::ZERO,
+            lane: Lane::Settled,
         };
         for revision in 1..=2 {
             worker.submit(request(revision));
@@ -1337,5 +1519,153 @@ mod tests {
             std::thread::sleep(Duration::from_millis(1));
         }
         assert_eq!(woken.load(Ordering::SeqCst), 2);
+    }
+
+    #[test]
+    fn a_drag_is_searched_in_the_idle_class_and_other_requests_beside_it_at_once() {
+        // A fake search that says where it ran, and holds every search on a drag lane's thread
+        // until the test lets it go.
+        let (started_tx, started) = channel::<(String, bool)>();
+        let (permits, permit_rx) = channel::<()>();
+        let started_tx = Mutex::new(started_tx);
+        let permit_rx = Mutex::new(permit_rx);
+        let fake: SearchFunction = Arc::new(move |db, sketch, _settings| {
+            let thread = std::thread::current().name().unwrap_or("").to_owned();
+            let on_drag_lane = DRAG_THREAD_NAMES.contains(&thread.as_str());
+            let idle = crate::priority::current_thread_is_idle();
+            let _ = started_tx.lock().unwrap().send((thread, idle));
+            if on_drag_lane {
+                let _ = permit_rx.lock().unwrap().recv_timeout(WAIT);
+            }
+            marked(db, sketch)
+        });
+        let worker = SearchWorker::spawn(Arc::clone(&fake), Arc::new(|| {}));
+        let database = db(20);
+        let request = |revision: u64, lane: Lane| SearchRequest {
+            revision,
+            database_generation: 0,
+            database: Arc::clone(&database),
+            sketch: [None; kamae_core::JOINT_COUNT],
+            settings: SearchSettings::default(),
+            pinned: None,
+            histogram_rest: Duration::ZERO,
+            lane,
+        };
+        let linux = cfg!(target_os = "linux");
+        // A drag's request runs in the drag lane's own pool, in the idle class.
+        worker.submit(request(1, Lane::Drag));
+        let (thread, idle) = started
+            .recv_timeout(WAIT)
+            .expect("the drag's search starts");
+        assert_eq!(thread, DRAG_THREAD_NAMES[1]);
+        assert_eq!(idle, linux);
+        // A release while it runs is searched at once on the settled lane, at the normal
+        // priority, and answered before the drag's search ends.
+        worker.submit(request(2, Lane::Settled));
+        let (thread, idle) = started
+            .recv_timeout(WAIT)
+            .expect("the release's search starts");
+        assert_eq!((thread.as_str(), idle), ("kamae-search", false));
+        let answer = worker.wait_answer(WAIT).expect("the release's answer");
+        assert_eq!(answer.revision, 2);
+        // The drag lane has been on one search for longer than its patience (as when other
+        // programs keep the cores busy): the drag's next request goes to the settled lane.
+        std::thread::sleep(DRAG_LANE_PATIENCE + Duration::from_millis(20));
+        worker.submit(request(3, Lane::Drag));
+        let (thread, _) = started
+            .recv_timeout(WAIT)
+            .expect("the next drag search starts");
+        assert_eq!(thread, "kamae-search");
+        assert_eq!(worker.wait_answer(WAIT).map(|a| a.revision), Some(3));
+        // The held search ends with its own, older, answer; the lane takes drags again.
+        permits.send(()).unwrap();
+        assert_eq!(worker.wait_answer(WAIT).map(|a| a.revision), Some(1));
+        worker.submit(request(4, Lane::Drag));
+        let (thread, _) = started
+            .recv_timeout(WAIT)
+            .expect("the drag lane searches again");
+        assert_eq!(thread, DRAG_THREAD_NAMES[1]);
+        permits.send(()).unwrap();
+        assert_eq!(worker.wait_answer(WAIT).map(|a| a.revision), Some(4));
+        // The state asks for the drag lane only in the background and only while dragging.
+        let ctx = egui::Context::default();
+        let settings = SearchSettings::default();
+        let mut model = SketchModel::new();
+        let mut search = SearchState::new(SearchMode::Background, fake);
+        search.set_dragging(true);
+        model.place_next(Vec2::new(0.0, 0.0));
+        let _ = search.refresh(&ctx, &database, &model, &settings, 0);
+        let (thread, _) = started.recv_timeout(WAIT).expect("the state's drag search");
+        assert_eq!(thread, DRAG_THREAD_NAMES[1]);
+        permits.send(()).unwrap();
+        assert!(search.wait_for_current(WAIT));
+        search.set_dragging(false);
+        model.place_next(Vec2::new(0.0, 50.0));
+        let _ = search.refresh(&ctx, &database, &model, &settings, 0);
+        let (thread, _) = started
+            .recv_timeout(WAIT)
+            .expect("the state's settled search");
+        assert_eq!(thread, "kamae-search");
+        assert!(search.wait_for_current(WAIT));
+        assert_eq!(search.result().max_score, 2);
+        // A drag that ends while its last search is held in the drag lane: the release asks
+        // for the same sketch again on the settled lane, which answers it.
+        search.set_dragging(true);
+        model.place_next(Vec2::new(0.0, 90.0));
+        let _ = search.refresh(&ctx, &database, &model, &settings, 0);
+        let (thread, _) = started.recv_timeout(WAIT).expect("the drag's last search");
+        assert_eq!(thread, DRAG_THREAD_NAMES[1]);
+        let held = search.revision();
+        search.set_dragging(false);
+        let refresh = search.refresh(&ctx, &database, &model, &settings, 0);
+        assert!(matches!(
+            refresh,
+            Refresh::Submitted {
+                sketch_changed: false,
+                ..
+            }
+        ));
+        let (thread, _) = started.recv_timeout(WAIT).expect("the release's search");
+        assert_eq!(thread, "kamae-search");
+        assert!(search.wait_next_answer(WAIT));
+        assert_eq!(search.results_revision(), held + 1);
+        assert_eq!(search.result().max_score, 3);
+        assert!(!search.is_searching());
+        // The held search ends; its older answer is dropped.
+        permits.send(()).unwrap();
+        assert!(search.wait_next_answer(WAIT));
+        assert_eq!(search.results_revision(), held + 1);
+        // A drag whose last answer came in time asks for nothing more at its release.
+        search.set_dragging(true);
+        search.set_dragging(false);
+        assert_eq!(
+            search.refresh(&ctx, &database, &model, &settings, 0),
+            Refresh::Unchanged
+        );
+        // A drag whose last request went to the settled lane, past the held drag lane's
+        // patience: the release leaves that search to finish rather than ask again.
+        search.set_dragging(true);
+        model.place_next(Vec2::new(0.0, 130.0));
+        let _ = search.refresh(&ctx, &database, &model, &settings, 0);
+        let (thread, _) = started.recv_timeout(WAIT).expect("a held drag search");
+        assert_eq!(thread, DRAG_THREAD_NAMES[1]);
+        std::thread::sleep(DRAG_LANE_PATIENCE + Duration::from_millis(20));
+        model.place_next(Vec2::new(0.0, 170.0));
+        let _ = search.refresh(&ctx, &database, &model, &settings, 0);
+        let (thread, _) = started
+            .recv_timeout(WAIT)
+            .expect("the drag's settled search");
+        assert_eq!(thread, "kamae-search");
+        let last = search.revision();
+        // Not taken in yet, so the results shown are older than the request.
+        assert!(search.is_searching());
+        search.set_dragging(false);
+        assert_eq!(
+            search.refresh(&ctx, &database, &model, &settings, 0),
+            Refresh::Unchanged
+        );
+        assert!(search.wait_for_current(WAIT));
+        assert_eq!(search.results_revision(), last);
+        permits.send(()).unwrap();
     }
 }

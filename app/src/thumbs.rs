@@ -15,12 +15,20 @@
 //! rendered of the same pose (a *stand-in*), and during a gesture ([`Pace::Gesture`]) a card
 //! whose stand-in is younger than [`GESTURE_REFRESH`] asks for nothing, and nothing is
 //! prefetched. When the gesture ends every card asks for its exact thumbnail again.
+//!
+//! The worker has a thread for each [`Lane`] ([`crate::priority`]): during a gesture the
+//! to-do list is the drag lane's, whose thread runs in the idle scheduling class so that a
+//! drag's thumbnails never keep a core from the frame; otherwise the settled lane's thread, at
+//! the normal priority, renders it. If the idle class gets no core (other programs keep every
+//! core busy), the cards keep their stand-ins until the gesture ends.
 
+use crate::priority::{HandOver, Lane, QUIT_LOOK_INTERVAL};
 use egui::{ColorImage, TextureHandle, TextureOptions};
 use kamae_core::Database;
 use kamae_core::render::{Figure, RenderStyle, render_figure};
 use std::collections::HashMap;
-use std::sync::mpsc::{Receiver, Sender, channel};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, channel};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
@@ -84,20 +92,33 @@ struct Wanted {
     channels: Option<Vec<f32>>,
 }
 
+/// One lane's to-do list.
 #[derive(Default)]
 struct Queue {
     wanted: Vec<Wanted>,
-    /// The key being rendered.
+    /// The key the lane's thread is rendering.
     current: Option<ThumbKey>,
-    quit: bool,
 }
 
-struct Shared {
+/// One lane's list and the condition its thread waits on. The lanes share no lock, and the UI
+/// only tries the drag lane's ([`crate::priority`]).
+#[derive(Default)]
+struct LaneQueue {
     queue: Mutex<Queue>,
     wake: Condvar,
 }
 
-type Rendered = (ThumbKey, Result<ColorImage, String>);
+#[derive(Default)]
+struct Shared {
+    lanes: [LaneQueue; 2],
+    quit: AtomicBool,
+}
+
+/// A finished rendering, and the lane that rendered it.
+type Rendered = (ThumbKey, Result<ColorImage, String>, Lane);
+
+/// The name of the drag lane's thumbnail thread.
+pub const DRAG_THREAD_NAME: &str = "kamae-drag-thmb";
 
 /// The thumbnail cache and its worker.
 pub struct Thumbnails {
@@ -107,6 +128,10 @@ pub struct Thumbnails {
     failed: HashMap<ThumbKey, String>,
     wanted: Vec<Wanted>,
     last_sent: Vec<ThumbKey>,
+    /// The lane the last list sent went to.
+    last_lane: Lane,
+    /// Renderings taken in from each lane, in [`Lane::ALL`] order.
+    rendered_by_lane: [usize; 2],
     frame: u64,
     /// Cards drawn this frame whose thumbnail was not ready (for the frame log).
     missing_drawn: usize,
@@ -122,22 +147,50 @@ pub struct Thumbnails {
     deferred: usize,
     /// Cards drawn this frame with neither their thumbnail nor a stand-in.
     blank_drawn: usize,
-    worker: Option<std::thread::JoinHandle<()>>,
+    workers: [Option<std::thread::JoinHandle<()>>; 2],
 }
 
 impl Thumbnails {
-    /// Starts a worker rendering thumbnails of `db`; it asks `ctx` to repaint when one is done.
+    /// Starts the worker's threads rendering thumbnails of `db`; they ask `ctx` to repaint when
+    /// one is done.
     pub fn new(db: Arc<Database>, ctx: egui::Context) -> Thumbnails {
-        let shared = Arc::new(Shared {
-            queue: Mutex::new(Queue::default()),
-            wake: Condvar::new(),
-        });
+        let shared = Arc::new(Shared::default());
         let (sender, results) = channel();
-        let worker_shared = Arc::clone(&shared);
-        let worker = std::thread::Builder::new()
-            .name("kamae-thumbnails".to_owned())
-            .spawn(move || worker_loop(&db, &worker_shared, &sender, &ctx))
-            .ok();
+        let workers = Lane::ALL.map(|lane| {
+            let (db, shared) = (Arc::clone(&db), Arc::clone(&shared));
+            let ctx = ctx.clone();
+            let (name, deliver): (_, Box<dyn Fn(Rendered) -> bool + Send>) = match lane {
+                Lane::Settled => {
+                    let sender = sender.clone();
+                    let deliver = move |rendered| {
+                        let sent = sender.send(rendered).is_ok();
+                        if sent {
+                            ctx.request_repaint();
+                        }
+                        sent
+                    };
+                    ("kamae-thumbnails", Box::new(deliver))
+                }
+                Lane::Drag => {
+                    let hand_over =
+                        HandOver::spawn("kamae-drag-thumb", sender.clone(), move || {
+                            ctx.request_repaint();
+                        });
+                    (
+                        DRAG_THREAD_NAME,
+                        Box::new(move |rendered| hand_over.send(rendered)),
+                    )
+                }
+            };
+            std::thread::Builder::new()
+                .name(name.to_owned())
+                .spawn(move || {
+                    // Without the idle class the lane still renders, at the normal priority.
+                    let _ = crate::priority::lower_current_thread(lane);
+                    worker_loop(&db, lane, &shared, &*deliver);
+                })
+                .ok()
+        });
         Thumbnails {
             shared,
             results,
@@ -145,6 +198,8 @@ impl Thumbnails {
             failed: HashMap::new(),
             wanted: Vec::new(),
             last_sent: Vec::new(),
+            last_lane: Lane::Settled,
+            rendered_by_lane: [0; 2],
             frame: 0,
             missing_drawn: 0,
             uploaded: 0,
@@ -153,7 +208,7 @@ impl Thumbnails {
             now: Instant::now(),
             deferred: 0,
             blank_drawn: 0,
-            worker,
+            workers,
         }
     }
 
@@ -168,7 +223,8 @@ impl Thumbnails {
         self.pace = pace;
         self.now = now;
         self.wanted.clear();
-        while let Ok((key, image)) = self.results.try_recv() {
+        while let Ok((key, image, lane)) = self.results.try_recv() {
+            self.rendered_by_lane[lane.index()] += 1;
             match image {
                 Ok(image) => {
                     let name = format!("thumb-{}-{}-{}", key.pose, key.view, key.side_px);
@@ -267,8 +323,16 @@ impl Thumbnails {
             ctx.request_repaint_after(GESTURE_REFRESH);
         }
         let wanted_keys: Vec<ThumbKey> = self.wanted.iter().map(|w| w.key).collect();
-        if wanted_keys != self.last_sent {
-            if let Ok(mut queue) = self.shared.queue.lock() {
+        let drag_lane_alive = self.workers[Lane::Drag.index()]
+            .as_ref()
+            .is_some_and(|t| !t.is_finished());
+        let lane = match self.pace {
+            Pace::Gesture if drag_lane_alive => Lane::Drag,
+            _ => Lane::Settled,
+        };
+        if wanted_keys != self.last_sent || lane != self.last_lane {
+            let [settled, drag] = &self.shared.lanes;
+            let wanted = |queue: &mut Queue| {
                 let current = queue.current;
                 queue.wanted.clear();
                 queue.wanted.extend(
@@ -277,9 +341,34 @@ impl Thumbnails {
                         .filter(|w| Some(w.key) != current)
                         .cloned(),
                 );
+            };
+            // The drag lane's lock is only tried: its thread may be preempted holding it.
+            let delivered = match lane {
+                Lane::Settled => {
+                    if let Ok(mut queue) = settled.queue.lock() {
+                        wanted(&mut queue);
+                    }
+                    if let Ok(mut queue) = drag.queue.try_lock() {
+                        queue.wanted.clear();
+                    }
+                    true
+                }
+                Lane::Drag => {
+                    if let Ok(mut queue) = settled.queue.lock() {
+                        queue.wanted.clear();
+                    }
+                    drag.queue.try_lock().map(|mut q| wanted(&mut q)).is_ok()
+                }
+            };
+            settled.wake.notify_all();
+            drag.wake.notify_all();
+            if delivered {
+                self.last_sent = wanted_keys;
+                self.last_lane = lane;
+            } else {
+                // Sent again next frame.
+                ctx.request_repaint();
             }
-            self.shared.wake.notify_one();
-            self.last_sent = wanted_keys;
         }
         if self.textures.len() > MAX_CACHED_TEXTURES {
             let mut by_age: Vec<(u64, ThumbKey)> = self
@@ -302,11 +391,16 @@ impl Thumbnails {
     pub fn pending(&self) -> usize {
         let busy = self
             .shared
-            .queue
-            .lock()
-            .map(|q| q.current.is_some())
-            .unwrap_or(false);
-        self.wanted.len() + usize::from(busy)
+            .lanes
+            .iter()
+            .map(|lane| {
+                lane.queue
+                    .try_lock()
+                    .map(|q| usize::from(q.current.is_some()))
+                    .unwrap_or(1)
+            })
+            .sum::<usize>();
+        self.wanted.len() + busy
     }
 
     /// Cards drawn this frame with neither their thumbnail nor a stand-in.
@@ -338,30 +432,42 @@ impl Thumbnails {
 
 impl Drop for Thumbnails {
     fn drop(&mut self) {
-        if let Ok(mut queue) = self.shared.queue.lock() {
-            queue.quit = true;
+        self.shared.quit.store(true, Ordering::SeqCst);
+        for (lane, shared) in Lane::ALL.iter().zip(&self.shared.lanes) {
+            // Under the lock, so that a thread about to wait sees the order to quit; the drag
+            // lane's is only tried, and its thread sees the order within
+            // [`QUIT_LOOK_INTERVAL`] if it missed the call.
+            match lane {
+                Lane::Settled => drop(shared.queue.lock()),
+                Lane::Drag => drop(shared.queue.try_lock()),
+            }
+            shared.wake.notify_all();
         }
-        self.shared.wake.notify_all();
-        // The worker finishes at most the one rendering in progress; don't wait for it.
-        drop(self.worker.take());
+        // The threads finish at most the rendering in progress; don't wait for them.
+        for worker in &mut self.workers {
+            drop(worker.take());
+        }
     }
 }
 
-fn worker_loop(db: &Database, shared: &Shared, sender: &Sender<Rendered>, ctx: &egui::Context) {
+/// One lane's thread: renders the to-do list while it is its lane's; until told to quit.
+fn worker_loop(db: &Database, lane: Lane, shared: &Shared, deliver: &dyn Fn(Rendered) -> bool) {
     let style = RenderStyle::default();
+    let own = &shared.lanes[lane.index()];
+    let quit = || shared.quit.load(Ordering::SeqCst);
     loop {
         let key = {
-            let Ok(mut queue) = shared.queue.lock() else {
+            let Ok(mut queue) = own.queue.lock() else {
                 return;
             };
             queue.current = None;
-            while queue.wanted.is_empty() && !queue.quit {
-                queue = match shared.wake.wait(queue) {
-                    Ok(q) => q,
+            while queue.wanted.is_empty() && !quit() {
+                queue = match own.wake.wait_timeout(queue, QUIT_LOOK_INTERVAL) {
+                    Ok((q, _)) => q,
                     Err(_) => return,
                 };
             }
-            if queue.quit {
+            if quit() {
                 return;
             }
             let wanted = queue.wanted.remove(0);
@@ -375,10 +481,9 @@ fn worker_loop(db: &Database, shared: &Shared, sender: &Sender<Rendered>, ctx: &
             render_thumbnail(db, key, channels.as_deref(), &style)
         }))
         .unwrap_or_else(|_| Err("the renderer failed on this pose".to_owned()));
-        if sender.send((key, image)).is_err() {
+        if !deliver((key, image, lane)) {
             return;
         }
-        ctx.request_repaint();
     }
 }
 
@@ -530,5 +635,36 @@ mod tests {
         let quiet = idle_context();
         thumbs.end_frame(&quiet);
         assert!(!quiet.has_requested_repaint());
+    }
+
+    #[test]
+    fn a_gestures_thumbnails_come_from_the_drag_lane_and_the_rest_from_the_settled_one() {
+        let db = Arc::new(crate::default_database().unwrap());
+        let ctx = egui::Context::default();
+        let mut thumbs = Thumbnails::new(db, ctx.clone());
+        let deadline = Instant::now() + Duration::from_secs(20);
+        // A pose with no stand-in, mid-gesture: asked for, and rendered by the drag lane.
+        while !thumbs.textures.contains_key(&key(3, 0)) {
+            assert!(Instant::now() < deadline, "the drag lane rendered nothing");
+            thumbs.begin_frame(&ctx, Pace::Gesture, Instant::now());
+            let _ = thumbs.get(key(3, 0), None);
+            thumbs.end_frame(&ctx);
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        assert_eq!(thumbs.rendered_by_lane, [0, 1]);
+        // Settled, the settled lane renders.
+        let _ = rendered(&mut thumbs, &ctx, key(4, 0));
+        assert_eq!(thumbs.rendered_by_lane, [1, 1]);
+        // When a gesture ends, its list passes to the settled lane though it is the same list.
+        let pending = key(6, 0);
+        thumbs.begin_frame(&ctx, Pace::Gesture, Instant::now());
+        let _ = thumbs.get(pending, None);
+        thumbs.end_frame(&ctx);
+        assert_eq!(thumbs.last_lane, Lane::Drag);
+        thumbs.begin_frame(&ctx, Pace::Settled, Instant::now());
+        let _ = thumbs.get(pending, None);
+        thumbs.end_frame(&ctx);
+        assert_eq!(thumbs.last_lane, Lane::Settled);
+        let _ = rendered(&mut thumbs, &ctx, pending);
     }
 }

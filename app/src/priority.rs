@@ -1,0 +1,265 @@
+//! Which work may wait for the UI: the *lanes* of the app's workers.
+//!
+//! While a joint is dragged, every pointer position asks for a search, a refinement of the
+//! first results and some thumbnails. On a machine with few cores that work held the cores the
+//! UI thread (and the display server it asks questions of) woke up for, and a frame waited for
+//! a core before it could draw. The drag's work is worth less than the frame that shows it:
+//! the next pointer position replaces it within a few milliseconds.
+//!
+//! So the workers have two lanes ([`Lane`]). A drag's work runs on threads of the
+//! [`Lane::Drag`] lane, which lower themselves to Linux's idle scheduling class
+//! ([`lower_current_thread`]): the kernel runs them only on cores nothing else wants, and a
+//! waking UI thread takes their core at once. Everything else (a tap, a release, a file) runs
+//! on the [`Lane::Settled`] lane at the normal priority. A thread cannot leave the idle class
+//! without privileges, so the lanes are separate threads, not one thread that changes class.
+//!
+//! Work in the idle class can starve when other programs keep every core busy. So a lane's
+//! owner hands a drag's work to the settled lane once the drag lane has been on one piece of
+//! work for longer than [`DRAG_LANE_PATIENCE`], and a drag's release is settled work anyway.
+//!
+//! A starved idle-class thread must never hold what a normal thread waits for (a priority
+//! inversion: with two busy programs beside the app, a frame waited up to 1.6 s for an
+//! idle-class thread). So:
+//! - the settled lane shares no lock with the drag lane, and the UI thread only ever *tries*
+//!   the drag lane's locks and goes on without them;
+//! - a drag lane's answers reach the UI through a [`HandOver`], a thread of the normal class,
+//!   since reading a channel can wait for its writer, and waking the UI takes egui's lock;
+//! - the app's binary allocates with mimalloc (on Linux, for the C libraries as well), which
+//!   frees a block that another thread allocated without a lock. With glibc's allocator the UI
+//!   thread, freeing a drag thread's search results or pixels, waited on the lock of that
+//!   thread's arena, which the thread held when it was preempted (seen in `/proc`: the UI
+//!   thread in a futex wait on an address 48 bytes into a 64 MiB-aligned mapping, a glibc
+//!   arena's lock, while the drag lane's thumbnail thread, in the idle class, waited for a
+//!   core). Tests and other binaries that use this library keep their own allocator; only
+//!   their frames may then wait.
+//!
+//! Measured in BENCHMARKS.md, "Shipped: a drag's work in the idle scheduling class".
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Sender, channel};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+/// A worker lane: the priority its threads run at.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Lane {
+    /// Work whose answer the artist waits for (a tap, a release, a loaded file): the normal
+    /// priority.
+    #[default]
+    Settled,
+    /// Work for a joint being dragged, replaced by the next pointer position within
+    /// milliseconds: the idle scheduling class where there is one.
+    Drag,
+}
+
+impl Lane {
+    /// Both lanes, settled first.
+    pub const ALL: [Lane; 2] = [Lane::Settled, Lane::Drag];
+
+    /// The lane's index in [`Lane::ALL`].
+    pub fn index(self) -> usize {
+        match self {
+            Lane::Settled => 0,
+            Lane::Drag => 1,
+        }
+    }
+}
+
+/// How long the drag lane may be on one piece of work before a drag's next work goes to the
+/// settled lane instead: several times what a search with its refinement takes on a busy
+/// machine (BENCHMARKS.md), so it only moves work when the idle class is starved by other
+/// programs.
+pub const DRAG_LANE_PATIENCE: Duration = Duration::from_millis(100);
+
+/// How long a lane's waiting thread sleeps before it looks again whether it is told to quit.
+/// The UI only tries a drag lane's lock, so the order to quit may come while that lane's thread
+/// is between its look and its wait, and the call that wakes it is missed.
+pub const QUIT_LOOK_INTERVAL: Duration = Duration::from_secs(1);
+
+/// Lowers the calling thread to the scheduling class of `lane`: Linux's `SCHED_IDLE` for
+/// [`Lane::Drag`], nothing for [`Lane::Settled`]. Where there is no idle class (other systems),
+/// or the system refuses, the thread stays as it is and the error says why; the lanes still
+/// work, only without the priority.
+pub fn lower_current_thread(lane: Lane) -> Result<(), String> {
+    match lane {
+        Lane::Settled => Ok(()),
+        Lane::Drag => lower_to_idle(),
+    }
+}
+
+#[cfg(target_os = "linux")]
+fn lower_to_idle() -> Result<(), String> {
+    use thread_priority::unix::{
+        NormalThreadSchedulePolicy, ThreadSchedulePolicy, set_thread_priority_and_policy,
+        thread_native_id,
+    };
+    set_thread_priority_and_policy(
+        thread_native_id(),
+        thread_priority::ThreadPriority::Min,
+        ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Idle),
+    )
+    .map_err(|e| format!("the idle scheduling class was refused: {e:?}"))
+}
+
+#[cfg(not(target_os = "linux"))]
+fn lower_to_idle() -> Result<(), String> {
+    Err("no idle scheduling class on this system".to_owned())
+}
+
+/// Hands values from an idle-class thread to a channel that the UI thread reads, through a
+/// thread of the normal class.
+///
+/// The UI thread must never wait for an idle-class thread, and reading a channel can: a
+/// receiver that finds a message claimed but not yet written spins until the sender, which
+/// may be preempted just then, writes it. And egui's `request_repaint` takes the context's
+/// lock. So an idle-class thread only puts its value in a mailbox under a lock that no thread
+/// of the normal class but the hand-over's own takes, and the hand-over's thread moves it to
+/// the channel and calls the wake function.
+pub struct HandOver<T> {
+    mailbox: Arc<Mutex<Vec<T>>>,
+    /// Wakes the hand-over's thread; `None` if it could not be started.
+    relay: Option<Sender<()>>,
+    /// Used directly when the hand-over's thread could not be started.
+    direct: Sender<T>,
+    /// Cleared by the hand-over's thread when the channel's receiver is gone.
+    open: Arc<AtomicBool>,
+}
+
+impl<T: Send + 'static> HandOver<T> {
+    /// Starts the hand-over's thread (`name`), which moves every value given to
+    /// [`HandOver::send`] to `sender` and then calls `wake`, until the hand-over is dropped or
+    /// the channel's receiver is. If the thread cannot be started, [`HandOver::send`] sends and
+    /// wakes itself.
+    pub fn spawn(name: &str, sender: Sender<T>, wake: impl Fn() + Send + 'static) -> HandOver<T> {
+        let mailbox: Arc<Mutex<Vec<T>>> = Arc::default();
+        let open = Arc::new(AtomicBool::new(true));
+        let (relay, wakes) = channel::<()>();
+        let (thread_mailbox, thread_open, thread_sender) =
+            (Arc::clone(&mailbox), Arc::clone(&open), sender.clone());
+        let started = std::thread::Builder::new()
+            .name(name.to_owned())
+            .spawn(move || {
+                while wakes.recv().is_ok() {
+                    while wakes.try_recv().is_ok() {}
+                    let values = match thread_mailbox.lock() {
+                        Ok(mut mailbox) => std::mem::take(&mut *mailbox),
+                        Err(_) => break,
+                    };
+                    if values
+                        .into_iter()
+                        .any(|value| thread_sender.send(value).is_err())
+                    {
+                        break;
+                    }
+                    wake();
+                }
+                thread_open.store(false, Ordering::SeqCst);
+            })
+            .is_ok();
+        HandOver {
+            mailbox,
+            relay: started.then_some(relay),
+            direct: sender,
+            open,
+        }
+    }
+
+    /// Passes `value` on; never waits for a thread of another class. False once the channel's
+    /// receiver is gone (the value is dropped).
+    pub fn send(&self, value: T) -> bool {
+        let Some(relay) = &self.relay else {
+            return self.direct.send(value).is_ok();
+        };
+        if !self.open.load(Ordering::SeqCst) {
+            return false;
+        }
+        match self.mailbox.lock() {
+            Ok(mut mailbox) => mailbox.push(value),
+            Err(_) => return false,
+        }
+        relay.send(()).is_ok()
+    }
+}
+
+/// Whether the calling thread runs in the idle scheduling class (Linux; false elsewhere).
+pub fn current_thread_is_idle() -> bool {
+    #[cfg(target_os = "linux")]
+    {
+        use thread_priority::unix::{
+            NormalThreadSchedulePolicy, ThreadSchedulePolicy, thread_schedule_policy,
+        };
+        matches!(
+            thread_schedule_policy(),
+            Ok(ThreadSchedulePolicy::Normal(
+                NormalThreadSchedulePolicy::Idle
+            ))
+        )
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        false
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_drag_lane_thread_runs_in_the_idle_class_and_a_settled_one_does_not() {
+        let drag =
+            std::thread::spawn(|| (lower_current_thread(Lane::Drag), current_thread_is_idle()));
+        let settled = std::thread::spawn(|| {
+            (
+                lower_current_thread(Lane::Settled),
+                current_thread_is_idle(),
+            )
+        });
+        let (Ok(drag), Ok(settled)) = (drag.join(), settled.join()) else {
+            panic!("a test thread panicked");
+        };
+        assert_eq!(settled, (Ok(()), false));
+        if cfg!(target_os = "linux") {
+            assert_eq!(drag, (Ok(()), true));
+        } else {
+            assert!(drag.0.is_err() && !drag.1);
+        }
+        // The test's own thread is untouched.
+        assert!(!current_thread_is_idle());
+    }
+
+    #[test]
+    fn the_hand_over_passes_values_on_and_wakes_from_a_thread_of_the_normal_class() {
+        let (to_ui, values) = channel();
+        let (woken, wakes) = channel();
+        let hand_over = Arc::new(HandOver::spawn("test-hand-over", to_ui, move || {
+            let _ = woken.send((
+                std::thread::current().name().map(str::to_owned),
+                current_thread_is_idle(),
+            ));
+        }));
+        let idle = Arc::clone(&hand_over);
+        let thread = std::thread::spawn(move || {
+            let _ = lower_current_thread(Lane::Drag);
+            (idle.send(1), idle.send(2), current_thread_is_idle())
+        });
+        let Ok(sent) = thread.join() else {
+            panic!("the idle thread panicked");
+        };
+        assert_eq!(sent, (true, true, cfg!(target_os = "linux")));
+        let wait = Duration::from_secs(20);
+        assert_eq!(values.recv_timeout(wait), Ok(1));
+        assert_eq!(values.recv_timeout(wait), Ok(2));
+        assert_eq!(
+            wakes.recv_timeout(wait),
+            Ok((Some("test-hand-over".to_owned()), false))
+        );
+        // Once the UI's end is gone, the hand-over says so.
+        drop(values);
+        let deadline = std::time::Instant::now() + wait;
+        while hand_over.send(3) && std::time::Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        assert!(!hand_over.send(4));
+    }
+}
