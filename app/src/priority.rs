@@ -87,6 +87,23 @@ pub fn lower_current_thread(lane: Lane) -> Result<(), String> {
     }
 }
 
+/// Starts a thread named `name` that lowers itself to the class of `lane`
+/// ([`lower_current_thread`]) and then runs `work`; `None` if the system cannot start it.
+/// Where the class is refused, the thread runs at the normal priority: the lane still works.
+pub fn spawn_in_lane(
+    name: &str,
+    lane: Lane,
+    work: impl FnOnce() + Send + 'static,
+) -> Option<std::thread::JoinHandle<()>> {
+    std::thread::Builder::new()
+        .name(name.to_owned())
+        .spawn(move || {
+            let _ = lower_current_thread(lane);
+            work();
+        })
+        .ok()
+}
+
 #[cfg(target_os = "linux")]
 fn lower_to_idle() -> Result<(), String> {
     use thread_priority::unix::{
@@ -226,6 +243,25 @@ mod tests {
         }
         // The test's own thread is untouched.
         assert!(!current_thread_is_idle());
+        // The same through `spawn_in_lane`, which names the thread.
+        let (sent, seen) = channel();
+        for lane in Lane::ALL {
+            let sent = sent.clone();
+            let thread = spawn_in_lane("test-lane", lane, move || {
+                let name = std::thread::current().name().map(str::to_owned);
+                let _ = sent.send((lane, name, current_thread_is_idle()));
+            });
+            assert!(thread.is_some_and(|t| t.join().is_ok()));
+        }
+        drop(sent);
+        let name = Some("test-lane".to_owned());
+        assert_eq!(
+            seen.iter().collect::<Vec<_>>(),
+            [
+                (Lane::Settled, name.clone(), false),
+                (Lane::Drag, name, cfg!(target_os = "linux")),
+            ]
+        );
     }
 
     #[test]

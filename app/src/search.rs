@@ -39,7 +39,7 @@
 //! request. The product uses [`SearchMode::Background`] and never waits.
 
 use crate::persist::SearchSettings;
-use crate::priority::{DRAG_LANE_PATIENCE, HandOver, Lane, QUIT_LOOK_INTERVAL};
+use crate::priority::{DRAG_LANE_PATIENCE, HandOver, Lane, QUIT_LOOK_INTERVAL, spawn_in_lane};
 use crate::sketch::SketchModel;
 use kamae_core::fit::{FittedHit, RerankOptions, fit_view, search_and_rerank};
 use kamae_core::refine::{
@@ -455,14 +455,9 @@ impl SearchWorker {
                     )
                 }
             };
-            std::thread::Builder::new()
-                .name(name.to_owned())
-                .spawn(move || {
-                    // Without the idle class the lane still answers, at the normal priority.
-                    let _ = crate::priority::lower_current_thread(lane);
-                    worker_loop(&shared, lane, &search, &*deliver);
-                })
-                .ok()
+            spawn_in_lane(name, lane, move || {
+                worker_loop(&shared, lane, &search, &*deliver);
+            })
         });
         SearchWorker {
             shared,

@@ -22,7 +22,7 @@
 //! the normal priority, renders it. If the idle class gets no core (other programs keep every
 //! core busy), the cards keep their stand-ins until the gesture ends.
 
-use crate::priority::{HandOver, Lane, QUIT_LOOK_INTERVAL};
+use crate::priority::{HandOver, Lane, QUIT_LOOK_INTERVAL, spawn_in_lane};
 use egui::{ColorImage, TextureHandle, TextureOptions};
 use kamae_core::Database;
 use kamae_core::render::{Figure, RenderStyle, render_figure};
@@ -182,14 +182,9 @@ impl Thumbnails {
                     )
                 }
             };
-            std::thread::Builder::new()
-                .name(name.to_owned())
-                .spawn(move || {
-                    // Without the idle class the lane still renders, at the normal priority.
-                    let _ = crate::priority::lower_current_thread(lane);
-                    worker_loop(&db, lane, &shared, &*deliver);
-                })
-                .ok()
+            spawn_in_lane(name, lane, move || {
+                worker_loop(&db, lane, &shared, &*deliver)
+            })
         });
         Thumbnails {
             shared,
