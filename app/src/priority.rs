@@ -37,7 +37,7 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Sender, channel};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 
 /// A worker lane: the priority its threads run at.
@@ -61,6 +61,16 @@ impl Lane {
         match self {
             Lane::Settled => 0,
             Lane::Drag => 1,
+        }
+    }
+    /// Locks `mutex`, one of this lane's, the way the UI thread may: it waits for a settled
+    /// lane's lock and only tries a drag lane's, whose holder may be an idle-class thread that
+    /// other programs keep off the cores. `None` when the drag lane's is held, or the lock is
+    /// poisoned.
+    pub fn lock_from_ui<T>(self, mutex: &Mutex<T>) -> Option<MutexGuard<'_, T>> {
+        match self {
+            Lane::Settled => mutex.lock().ok(),
+            Lane::Drag => mutex.try_lock().ok(),
         }
     }
 }
@@ -123,61 +133,52 @@ fn lower_to_idle() -> Result<(), String> {
     Err("no idle scheduling class on this system".to_owned())
 }
 
-/// Hands values from an idle-class thread to a channel that the UI thread reads, through a
-/// thread of the normal class.
+/// How a lane's thread hands its values to the UI thread: a channel that the UI reads, and a
+/// wake function called after each value.
 ///
-/// The UI thread must never wait for an idle-class thread, and reading a channel can: a
-/// receiver that finds a message claimed but not yet written spins until the sender, which
-/// may be preempted just then, writes it. And egui's `request_repaint` takes the context's
-/// lock. So an idle-class thread only puts its value in a mailbox under a lock that no thread
-/// of the normal class but the hand-over's own takes, and the hand-over's thread moves it to
-/// the channel and calls the wake function.
+/// The settled lane's thread sends and wakes itself. The drag lane's must not: reading a
+/// channel can wait for its writer (a receiver that finds a message claimed but not yet
+/// written spins until the sender, which may be preempted just then, writes it), and egui's
+/// `request_repaint` takes the context's lock. So an idle-class thread only puts its value in a
+/// mailbox under a lock that no thread of the normal class but the hand-over's own takes, and
+/// the hand-over's thread, of the normal class, moves it to the channel and wakes the UI.
 pub struct HandOver<T> {
+    sender: Sender<T>,
+    wake: Arc<dyn Fn() + Send + Sync>,
+    /// The hand-over's thread, for the drag lane; `None` for the settled lane or if the thread
+    /// could not be started (then the lane's thread sends and wakes itself).
+    relay: Option<Relay<T>>,
+}
+
+/// The drag lane's side of a [`HandOver`]'s thread.
+struct Relay<T> {
     mailbox: Arc<Mutex<Vec<T>>>,
-    /// Wakes the hand-over's thread; `None` if it could not be started.
-    relay: Option<Sender<()>>,
-    /// Used directly when the hand-over's thread could not be started.
-    direct: Sender<T>,
+    /// Wakes the hand-over's thread.
+    wakes: Sender<()>,
     /// Cleared by the hand-over's thread when the channel's receiver is gone.
     open: Arc<AtomicBool>,
 }
 
 impl<T: Send + 'static> HandOver<T> {
-    /// Starts the hand-over's thread (`name`), which moves every value given to
-    /// [`HandOver::send`] to `sender` and then calls `wake`, until the hand-over is dropped or
-    /// the channel's receiver is. If the thread cannot be started, [`HandOver::send`] sends and
-    /// wakes itself.
-    pub fn spawn(name: &str, sender: Sender<T>, wake: impl Fn() + Send + 'static) -> HandOver<T> {
-        let mailbox: Arc<Mutex<Vec<T>>> = Arc::default();
-        let open = Arc::new(AtomicBool::new(true));
-        let (relay, wakes) = channel::<()>();
-        let (thread_mailbox, thread_open, thread_sender) =
-            (Arc::clone(&mailbox), Arc::clone(&open), sender.clone());
-        let started = std::thread::Builder::new()
-            .name(name.to_owned())
-            .spawn(move || {
-                while wakes.recv().is_ok() {
-                    while wakes.try_recv().is_ok() {}
-                    let values = match thread_mailbox.lock() {
-                        Ok(mut mailbox) => std::mem::take(&mut *mailbox),
-                        Err(_) => break,
-                    };
-                    if values
-                        .into_iter()
-                        .any(|value| thread_sender.send(value).is_err())
-                    {
-                        break;
-                    }
-                    wake();
-                }
-                thread_open.store(false, Ordering::SeqCst);
-            })
-            .is_ok();
+    /// The hand-over for a thread of `lane` that sends to `sender` and wakes the UI with
+    /// `wake`. For [`Lane::Drag`] it starts the hand-over's thread (`relay_name`), which moves
+    /// every value given to [`HandOver::send`] to `sender` and then calls `wake`, until the
+    /// hand-over is dropped or the channel's receiver is.
+    pub fn new(
+        lane: Lane,
+        relay_name: &str,
+        sender: Sender<T>,
+        wake: impl Fn() + Send + Sync + 'static,
+    ) -> HandOver<T> {
+        let wake: Arc<dyn Fn() + Send + Sync> = Arc::new(wake);
+        let relay = match lane {
+            Lane::Settled => None,
+            Lane::Drag => Relay::spawn(relay_name, sender.clone(), Arc::clone(&wake)),
+        };
         HandOver {
-            mailbox,
-            relay: started.then_some(relay),
-            direct: sender,
-            open,
+            sender,
+            wake,
+            relay,
         }
     }
 
@@ -185,16 +186,52 @@ impl<T: Send + 'static> HandOver<T> {
     /// receiver is gone (the value is dropped).
     pub fn send(&self, value: T) -> bool {
         let Some(relay) = &self.relay else {
-            return self.direct.send(value).is_ok();
+            let sent = self.sender.send(value).is_ok();
+            if sent {
+                (self.wake)();
+            }
+            return sent;
         };
-        if !self.open.load(Ordering::SeqCst) {
+        if !relay.open.load(Ordering::SeqCst) {
             return false;
         }
-        match self.mailbox.lock() {
+        match relay.mailbox.lock() {
             Ok(mut mailbox) => mailbox.push(value),
             Err(_) => return false,
         }
-        relay.send(()).is_ok()
+        relay.wakes.send(()).is_ok()
+    }
+}
+
+impl<T: Send + 'static> Relay<T> {
+    /// Starts the hand-over's thread; `None` if the system cannot start it.
+    fn spawn(name: &str, sender: Sender<T>, wake: Arc<dyn Fn() + Send + Sync>) -> Option<Relay<T>> {
+        let mailbox: Arc<Mutex<Vec<T>>> = Arc::default();
+        let open = Arc::new(AtomicBool::new(true));
+        let (wakes, woken) = channel::<()>();
+        let (thread_mailbox, thread_open) = (Arc::clone(&mailbox), Arc::clone(&open));
+        std::thread::Builder::new()
+            .name(name.to_owned())
+            .spawn(move || {
+                while woken.recv().is_ok() {
+                    while woken.try_recv().is_ok() {}
+                    let values = match thread_mailbox.lock() {
+                        Ok(mut mailbox) => std::mem::take(&mut *mailbox),
+                        Err(_) => break,
+                    };
+                    if values.into_iter().any(|value| sender.send(value).is_err()) {
+                        break;
+                    }
+                    wake();
+                }
+                thread_open.store(false, Ordering::SeqCst);
+            })
+            .ok()?;
+        Some(Relay {
+            mailbox,
+            wakes,
+            open,
+        })
     }
 }
 
@@ -268,12 +305,17 @@ mod tests {
     fn the_hand_over_passes_values_on_and_wakes_from_a_thread_of_the_normal_class() {
         let (to_ui, values) = channel();
         let (woken, wakes) = channel();
-        let hand_over = Arc::new(HandOver::spawn("test-hand-over", to_ui, move || {
-            let _ = woken.send((
-                std::thread::current().name().map(str::to_owned),
-                current_thread_is_idle(),
-            ));
-        }));
+        let hand_over = Arc::new(HandOver::new(
+            Lane::Drag,
+            "test-hand-over",
+            to_ui,
+            move || {
+                let _ = woken.send((
+                    std::thread::current().name().map(str::to_owned),
+                    current_thread_is_idle(),
+                ));
+            },
+        ));
         let idle = Arc::clone(&hand_over);
         let thread = std::thread::spawn(move || {
             let _ = lower_current_thread(Lane::Drag);
@@ -297,5 +339,19 @@ mod tests {
             std::thread::sleep(Duration::from_millis(1));
         }
         assert!(!hand_over.send(4));
+        // A settled lane's thread sends and wakes itself.
+        let (to_ui, values) = channel();
+        let (woken, wakes) = channel();
+        let settled = HandOver::new(Lane::Settled, "unused", to_ui, move || {
+            let _ = woken.send(std::thread::current().name().map(str::to_owned));
+        });
+        assert!(settled.send(5));
+        assert_eq!(values.try_recv(), Ok(5));
+        assert_eq!(
+            wakes.try_recv(),
+            Ok(std::thread::current().name().map(str::to_owned))
+        );
+        drop(values);
+        assert!(!settled.send(6));
     }
 }

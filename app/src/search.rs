@@ -433,30 +433,14 @@ impl SearchWorker {
         let threads = Lane::ALL.map(|lane| {
             let shared = Arc::clone(&shared);
             let search = Arc::clone(&search);
-            let (name, deliver): (_, Box<dyn Fn(SearchAnswer) -> bool + Send>) = match lane {
-                Lane::Settled => {
-                    let (sender, wake_ui) = (sender.clone(), Arc::clone(&wake_ui));
-                    let deliver = move |answer| {
-                        let sent = sender.send(answer).is_ok();
-                        if sent {
-                            wake_ui();
-                        }
-                        sent
-                    };
-                    ("kamae-search", Box::new(deliver))
-                }
-                Lane::Drag => {
-                    let wake_ui = Arc::clone(&wake_ui);
-                    let hand_over =
-                        HandOver::spawn("kamae-drag-answer", sender.clone(), move || wake_ui());
-                    (
-                        DRAG_THREAD_NAMES[0],
-                        Box::new(move |answer| hand_over.send(answer)),
-                    )
-                }
+            let (name, relay_name) = match lane {
+                Lane::Settled => ("kamae-search", ""),
+                Lane::Drag => (DRAG_THREAD_NAMES[0], "kamae-drag-answer"),
             };
+            let wake_ui = Arc::clone(&wake_ui);
+            let hand_over = HandOver::new(lane, relay_name, sender.clone(), move || wake_ui());
             spawn_in_lane(name, lane, move || {
-                worker_loop(&shared, lane, &search, &*deliver);
+                worker_loop(&shared, lane, &search, &hand_over);
             })
         });
         SearchWorker {
@@ -491,7 +475,7 @@ impl SearchWorker {
         let mut request = Some(request);
         if request.as_ref().is_some_and(|r| r.lane == Lane::Drag)
             && self.lane_is_alive(Lane::Drag)
-            && let Ok(mut slot) = drag.slot.try_lock()
+            && let Some(mut slot) = Lane::Drag.lock_from_ui(&drag.slot)
             && slot
                 .running
                 .is_none_or(|(_, since)| since.elapsed() <= DRAG_LANE_PATIENCE)
@@ -499,7 +483,7 @@ impl SearchWorker {
             slot.request = request.take();
             drop(slot);
             drag.wake.notify_all();
-        } else if let Ok(mut slot) = drag.slot.try_lock() {
+        } else if let Some(mut slot) = Lane::Drag.lock_from_ui(&drag.slot) {
             // Superseded; if the lock is held, the drag lane searches a stale sketch, whose
             // answer is dropped.
             slot.request = None;
@@ -509,7 +493,7 @@ impl SearchWorker {
         } else {
             Lane::Drag
         };
-        if let Ok(mut slot) = settled.slot.lock() {
+        if let Some(mut slot) = Lane::Settled.lock_from_ui(&settled.slot) {
             slot.request = request;
         }
         settled.wake.notify_all();
@@ -547,11 +531,7 @@ impl Drop for SearchWorker {
             // Under the lock, so that a thread about to wait sees the order to quit; the drag
             // lane's is only tried, and its thread sees the order within
             // [`QUIT_LOOK_INTERVAL`] if it missed the call.
-            let slot = match lane {
-                Lane::Settled => shared.slot.lock().ok(),
-                Lane::Drag => shared.slot.try_lock().ok(),
-            };
-            if let Some(mut slot) = slot {
+            if let Some(mut slot) = lane.lock_from_ui(&shared.slot) {
                 slot.request = None;
             }
             shared.wake.notify_all();
@@ -583,7 +563,7 @@ fn worker_loop(
     shared: &Shared,
     lane: Lane,
     search: &SearchFunction,
-    deliver: &dyn Fn(SearchAnswer) -> bool,
+    to_ui: &HandOver<SearchAnswer>,
 ) {
     let own = &shared.lanes[lane.index()];
     let mut pool: Option<Option<rayon::ThreadPool>> = None;
@@ -639,7 +619,7 @@ fn worker_loop(
         };
         let pending = answer.outcome.histogram_state == HistogramState::Pending;
         let follow_up = pending.then(|| answer.clone());
-        if !deliver(answer) {
+        if !to_ui.send(answer) {
             return;
         }
         // Then the histogram, unless a newer sketch came, or until one does: its answer comes
@@ -667,7 +647,7 @@ fn worker_loop(
             if counted.is_err() || answer.outcome.histogram_state != HistogramState::Counted {
                 continue;
             }
-            if !deliver(answer) {
+            if !to_ui.send(answer) {
                 return;
             }
         }

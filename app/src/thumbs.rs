@@ -159,31 +159,15 @@ impl Thumbnails {
         let workers = Lane::ALL.map(|lane| {
             let (db, shared) = (Arc::clone(&db), Arc::clone(&shared));
             let ctx = ctx.clone();
-            let (name, deliver): (_, Box<dyn Fn(Rendered) -> bool + Send>) = match lane {
-                Lane::Settled => {
-                    let sender = sender.clone();
-                    let deliver = move |rendered| {
-                        let sent = sender.send(rendered).is_ok();
-                        if sent {
-                            ctx.request_repaint();
-                        }
-                        sent
-                    };
-                    ("kamae-thumbnails", Box::new(deliver))
-                }
-                Lane::Drag => {
-                    let hand_over =
-                        HandOver::spawn("kamae-drag-thumb", sender.clone(), move || {
-                            ctx.request_repaint();
-                        });
-                    (
-                        DRAG_THREAD_NAME,
-                        Box::new(move |rendered| hand_over.send(rendered)),
-                    )
-                }
+            let (name, relay_name) = match lane {
+                Lane::Settled => ("kamae-thumbnails", ""),
+                Lane::Drag => (DRAG_THREAD_NAME, "kamae-drag-thumb"),
             };
+            let hand_over = HandOver::new(lane, relay_name, sender.clone(), move || {
+                ctx.request_repaint();
+            });
             spawn_in_lane(name, lane, move || {
-                worker_loop(&db, lane, &shared, &*deliver)
+                worker_loop(&db, lane, &shared, &hand_over)
             })
         });
         Thumbnails {
@@ -340,19 +324,22 @@ impl Thumbnails {
             // The drag lane's lock is only tried: its thread may be preempted holding it.
             let delivered = match lane {
                 Lane::Settled => {
-                    if let Ok(mut queue) = settled.queue.lock() {
+                    if let Some(mut queue) = Lane::Settled.lock_from_ui(&settled.queue) {
                         wanted(&mut queue);
                     }
-                    if let Ok(mut queue) = drag.queue.try_lock() {
+                    if let Some(mut queue) = Lane::Drag.lock_from_ui(&drag.queue) {
                         queue.wanted.clear();
                     }
                     true
                 }
                 Lane::Drag => {
-                    if let Ok(mut queue) = settled.queue.lock() {
+                    if let Some(mut queue) = Lane::Settled.lock_from_ui(&settled.queue) {
                         queue.wanted.clear();
                     }
-                    drag.queue.try_lock().map(|mut q| wanted(&mut q)).is_ok()
+                    Lane::Drag
+                        .lock_from_ui(&drag.queue)
+                        .map(|mut q| wanted(&mut q))
+                        .is_some()
                 }
             };
             settled.wake.notify_all();
@@ -432,10 +419,7 @@ impl Drop for Thumbnails {
             // Under the lock, so that a thread about to wait sees the order to quit; the drag
             // lane's is only tried, and its thread sees the order within
             // [`QUIT_LOOK_INTERVAL`] if it missed the call.
-            match lane {
-                Lane::Settled => drop(shared.queue.lock()),
-                Lane::Drag => drop(shared.queue.try_lock()),
-            }
+            drop(lane.lock_from_ui(&shared.queue));
             shared.wake.notify_all();
         }
         // The threads finish at most the rendering in progress; don't wait for them.
@@ -446,7 +430,7 @@ impl Drop for Thumbnails {
 }
 
 /// One lane's thread: renders the to-do list while it is its lane's; until told to quit.
-fn worker_loop(db: &Database, lane: Lane, shared: &Shared, deliver: &dyn Fn(Rendered) -> bool) {
+fn worker_loop(db: &Database, lane: Lane, shared: &Shared, to_ui: &HandOver<Rendered>) {
     let style = RenderStyle::default();
     let own = &shared.lanes[lane.index()];
     let quit = || shared.quit.load(Ordering::SeqCst);
@@ -476,7 +460,7 @@ fn worker_loop(db: &Database, lane: Lane, shared: &Shared, deliver: &dyn Fn(Rend
             render_thumbnail(db, key, channels.as_deref(), &style)
         }))
         .unwrap_or_else(|_| Err("the renderer failed on this pose".to_owned()));
-        if !deliver((key, image, lane)) {
+        if !to_ui.send((key, image, lane)) {
             return;
         }
     }
