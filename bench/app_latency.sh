@@ -20,6 +20,11 @@
 #        BENCH_BUSY_LOOPS=N     keep N busy loops of the shell running beside the app for the
 #                               whole run (other programs keeping every core busy), to check
 #                               that no frame waits for a starved worker
+#        BENCH_DRIVER=chain     how the drags are driven: `chain` (the default) sends each drag
+#                               from one xdotool process, its steps 16 ms apart; `processes`
+#                               starts an xdotool and a `sleep` for every step, as the tables
+#                               before 2026-12-25 (sixteenth session) were measured (steps some
+#                               26 ms apart, and the start-ups on the app's cores)
 #        BENCH_RENICE=N         renice the app's worker threads (search, thumbnails, the
 #                               thread pool) to N after the taps, to measure what lower
 #                               priorities would give
@@ -34,6 +39,7 @@ target_dir="${CARGO_TARGET_DIR:-$repo/target}"
 out_dir="${BENCH_OUT:-$target_dir/bench}"
 mkdir -p "$out_dir"
 drags="${BENCH_DRAGS:-5}"
+driver="${BENCH_DRIVER:-chain}"
 display_number="${BENCH_DISPLAY:-98}"
 stride1_db="$out_dir/stride1.kamae"
 
@@ -45,6 +51,10 @@ die() {
     exit 1
 }
 
+case "$driver" in
+    chain | processes) ;;
+    *) die "BENCH_DRIVER must be chain or processes, not '$driver'" ;;
+esac
 for tool in Xvfb xdotool python3; do
     command -v "$tool" >/dev/null || die "$tool is missing (see app/tests/e2e.sh for the packages)"
 done
@@ -182,20 +192,30 @@ run_one() {
         read -r tx ty <<<"${targets[$((r % ${#targets[@]}))]}"
         tx=$((cx - 92 + tx))
         ty=$((cy - 18 + ty))
-        xdotool mousemove "$x" "$y"
-        sleep 0.1
-        xdotool mousedown 1
-        sleep 0.05
         awk -v x="$x" -v y="$y" -v tx="$tx" -v ty="$ty" 'BEGIN {
             for (s = 1; s <= 60; s++) {
                 f = s / 60; w = (s % 2 ? 3 : -3) * (s < 60)
                 printf "%d %d\n", x + (tx - x) * f + w, y + (ty - y) * f - w
             } }' >"$work/path"
-        while read -r px py; do
-            xdotool mousemove "$px" "$py"
-            sleep 0.016
-        done <"$work/path"
-        xdotool mouseup 1
+        if [ "$driver" = processes ]; then
+            xdotool mousemove "$x" "$y"
+            sleep 0.1
+            xdotool mousedown 1
+            sleep 0.05
+            while read -r px py; do
+                xdotool mousemove "$px" "$py"
+                sleep 0.016
+            done <"$work/path"
+            xdotool mouseup 1
+        else
+            # One xdotool process for the whole drag: a process started for every step (and a
+            # `sleep` between them) took the core that the UI thread woke up on.
+            local chain=(mousemove "$x" "$y" sleep 0.1 mousedown 1 sleep 0.05)
+            while read -r px py; do
+                chain+=(mousemove "$px" "$py" sleep 0.016)
+            done <"$work/path"
+            xdotool "${chain[@]}" mouseup 1
+        fi
         x=$tx
         y=$ty
         sleep 2.5
@@ -225,11 +245,11 @@ has() { case " $flags " in *" $1 "*) echo yes ;; *) echo no ;; esac; }
 
 python3 - "$out_dir/frames-default.tsv" "$out_dir/frames-stride1.tsv" \
     "$model" "$(has avx512_vpopcntdq)" "$(has avx2)" "$(nproc)" "$load_before" "$load_after" \
-    "$(date -u '+%Y-%m-%d %H:%M UTC')" "$drags" "$(basename "$bin")" "${#busy_pids[@]}" <<'PY'
+    "$(date -u '+%Y-%m-%d %H:%M UTC')" "$drags" "$(basename "$bin")" "${#busy_pids[@]}" "$driver" <<'PY'
 import csv, sys
 
 paths = sys.argv[1:3]
-model, vpopcnt, avx2, cores, load_before, load_after, date, drags, binary, busy = sys.argv[3:13]
+model, vpopcnt, avx2, cores, load_before, load_after, date, drags, binary, busy, driver = sys.argv[3:14]
 
 def rows(path):
     with open(path, newline="") as f:
@@ -304,7 +324,8 @@ fmt = lambda v: "n/a" if v != v else ("never" if v == float("inf") else f"{v:.1f
 lst = lambda vs: ", ".join(fmt(v) for v in vs) if vs else "n/a"
 print(f"CPU: {model} ({cores} cores); avx512vpopcntdq: {vpopcnt}, avx2: {avx2}")
 print(f"Date: {date}; load average (1, 5, 15 min) before: {load_before}, after: {load_after}")
-print(f"Drags per database: {drags} (60 steps each); frames under Xvfb 1280x800, Mesa software rendering")
+steps = "one xdotool process a drag" if driver == "chain" else "an xdotool process a step"
+print(f"Drags per database: {drags} (60 steps each, {steps}); frames under Xvfb 1280x800, Mesa software rendering")
 print(f"Binary: {binary}" + (f"; {busy} busy loops beside the app" if busy != "0" else ""))
 print()
 print("| | default | stride 1 |")
