@@ -11,7 +11,8 @@
 //!   them), [`feature`] (the 90-bit joint-order feature, the paper's "joint-order
 //!   relationships"), [`view`] (camera directions, the paper's 24-view set and orthographic
 //!   projection), [`fsutil`] (atomic file writes), [`display`] (numbers written for people,
-//!   `1,234,567`) and [`serde_bounds`] (deserialisers that never trust a length field).
+//!   `1,234,567`), [`serde_bounds`] (deserialisers that never trust a length field) and
+//!   [`yielding`] (long loops that give the core up every so often on a thread that asks).
 //! * Layer 1: [`query`] (a partial sketch as a code plus mask, with the near-tie tolerance),
 //!   [`skeleton`] (Acclaim skeletons, forward kinematics, normalised pose joints) and [`align`]
 //!   (similarity fits that lay a result over the sketch, and 3D Procrustes).
@@ -55,6 +56,7 @@ pub mod serde_bounds;
 pub mod skeleton;
 pub mod synthetic;
 pub mod view;
+pub mod yielding;
 
 pub use db::Database;
 pub use feature::Feature;

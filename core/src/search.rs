@@ -882,6 +882,8 @@ impl Scan<'_> {
         scores: &'s mut [u8],
         partial: &mut Partial,
     ) -> &'s mut [u8] {
+        // A block is some tens of microseconds of scoring.
+        crate::yielding::yield_point();
         let block = &mut scores[..features.len()];
         self.kernel.score_unchecked_dispatch(
             &self.index.lo[features.clone()],

@@ -24,6 +24,7 @@ const LAYERS: &[(u8, &[&str])] = &[
             "fsutil",
             "display",
             "serde_bounds",
+            "yielding",
         ],
     ),
     (1, &["query", "skeleton", "align"]),

@@ -161,13 +161,33 @@ fn affine_residuals_into(
     if runs >= PARALLEL_MIN_RUNS {
         let (a, b) = residuals.split_at_mut(runs / 2 * lanes);
         rayon::join(
-            || kernel.affine_residuals(&affine, 0, a),
-            || kernel.affine_residuals(&affine, runs / 2 * lanes, b),
+            || residuals_in_pieces(kernel, &affine, 0, a),
+            || residuals_in_pieces(kernel, &affine, runs / 2 * lanes, b),
         );
     } else {
-        kernel.affine_residuals(&affine, 0, residuals);
+        residuals_in_pieces(kernel, &affine, 0, residuals);
     }
     residuals.truncate(columns.poses());
+}
+
+/// Poses whose affine residuals are computed between two [`crate::yielding::yield_point`]s:
+/// some tens of microseconds of work.
+const YIELD_PIECE_POSES: usize = 4096;
+
+/// `kernel`'s affine residuals of poses `first..first + out.len()`, a piece of
+/// [`YIELD_PIECE_POSES`] at a time with a yield point before each.
+fn residuals_in_pieces(
+    kernel: AffineKernel,
+    affine: &AffineSketch<'_>,
+    first: usize,
+    out: &mut [f32],
+) {
+    // A multiple of every kernel's lanes, so each piece starts on a lane boundary.
+    const _: () = assert!(YIELD_PIECE_POSES.is_multiple_of(JointColumns::LANES));
+    for (i, piece) in out.chunks_mut(YIELD_PIECE_POSES).enumerate() {
+        crate::yielding::yield_point();
+        kernel.affine_residuals(affine, first + i * YIELD_PIECE_POSES, piece);
+    }
 }
 
 /// [`affine_pool`] with a given kernel for the residuals (for benchmarks; one this CPU cannot

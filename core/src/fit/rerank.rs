@@ -78,6 +78,7 @@ fn fit_candidates(
         .par_iter()
         .with_min_len(PARALLEL_MIN_FITTED)
         .filter_map(|&(_, hit)| {
+            crate::yielding::yield_point();
             let pose = db.pose(hit.pose)?;
             // A hit names a view of this database's set; one that does not is no candidate
             // (rather than one fitted from the front view).

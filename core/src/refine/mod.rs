@@ -275,7 +275,10 @@ pub fn refine_hits(
     first
         .par_iter()
         .with_max_len(1)
-        .map(|hit| refine_hit(db, hit, sketch, options))
+        .map(|hit| {
+            crate::yielding::yield_point();
+            refine_hit(db, hit, sketch, options)
+        })
         .collect()
 }
 
