@@ -24,6 +24,10 @@
 //!   the drag lane's locks and goes on without them;
 //! - a drag lane's answers reach the UI through a [`HandOver`], a thread of the normal class,
 //!   since reading a channel can wait for its writer, and waking the UI takes egui's lock;
+//! - a drag lane's thread gives its core up every [`DRAG_LANE_YIELD_INTERVAL`] inside the
+//!   core's long loops ([`kamae_core::yielding`]): an idle-class thread that the scheduler has
+//!   picked keeps the core until a wake-up, the end of its slice or a timer tick, and a UI thread
+//!   already queued behind it waited up to a tick (4 ms at 250 Hz);
 //! - the app's binary allocates with mimalloc (on Linux, for the C libraries as well), which
 //!   frees a block that another thread allocated without a lock. With glibc's allocator the UI
 //!   thread, freeing a drag thread's search results or pixels, waited on the lock of that
@@ -86,14 +90,24 @@ pub const DRAG_LANE_PATIENCE: Duration = Duration::from_millis(100);
 /// is between its look and its wait, and the call that wakes it is missed.
 pub const QUIT_LOOK_INTERVAL: Duration = Duration::from_secs(1);
 
+/// How often a drag lane's thread gives its core up inside long work
+/// ([`kamae_core::yielding`]): the scheduler takes a core from an idle-class thread only at a
+/// wake-up, at the end of its slice or at a timer tick (4 ms at 250 Hz), so a UI thread queued
+/// behind it waited up to that long. A yield costs under a microsecond when nothing else waits.
+pub const DRAG_LANE_YIELD_INTERVAL: Duration = Duration::from_micros(100);
+
 /// Lowers the calling thread to the scheduling class of `lane`: Linux's `SCHED_IDLE` for
 /// [`Lane::Drag`], nothing for [`Lane::Settled`]. Where there is no idle class (other systems),
 /// or the system refuses, the thread stays as it is and the error says why; the lanes still
-/// work, only without the priority.
+/// work, only without the priority. A drag lane's thread also yields its core every
+/// [`DRAG_LANE_YIELD_INTERVAL`] inside the core's long loops, in either case.
 pub fn lower_current_thread(lane: Lane) -> Result<(), String> {
     match lane {
         Lane::Settled => Ok(()),
-        Lane::Drag => lower_to_idle(),
+        Lane::Drag => {
+            kamae_core::yielding::set_thread_yield_interval(Some(DRAG_LANE_YIELD_INTERVAL));
+            lower_to_idle()
+        }
     }
 }
 
@@ -258,6 +272,40 @@ pub fn current_thread_is_idle() -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_drag_lane_thread_yields_inside_long_work_and_a_settled_one_does_not() {
+        use kamae_core::yielding::{thread_yield_interval, thread_yields, yield_point};
+        use std::time::Instant;
+        const WANTED_YIELDS: u64 = 10;
+        // Long work, as the core's loops do it: a yield point between pieces, until the
+        // thread has yielded `WANTED_YIELDS` times (or for a while, if it never does).
+        let in_lane = |lane: Lane, patience: Duration| {
+            std::thread::spawn(move || {
+                let _ = lower_current_thread(lane);
+                let start = Instant::now();
+                while thread_yields() < WANTED_YIELDS && start.elapsed() < patience {
+                    yield_point();
+                }
+                (thread_yield_interval(), thread_yields(), start.elapsed())
+            })
+            .join()
+        };
+        let drag = in_lane(Lane::Drag, Duration::from_secs(10));
+        let settled = in_lane(Lane::Settled, 20 * DRAG_LANE_YIELD_INTERVAL);
+        let (Ok(drag), Ok(settled)) = (drag, settled) else {
+            panic!("a test thread panicked");
+        };
+        assert_eq!(drag.0, Some(DRAG_LANE_YIELD_INTERVAL));
+        assert_eq!(drag.1, WANTED_YIELDS);
+        // Never more often than the interval: each yield waits a whole one since the last.
+        assert!(
+            drag.2 >= WANTED_YIELDS as u32 * DRAG_LANE_YIELD_INTERVAL,
+            "{:?}",
+            drag.2
+        );
+        assert_eq!((settled.0, settled.1), (None, 0));
+    }
 
     #[test]
     fn a_drag_lane_thread_runs_in_the_idle_class_and_a_settled_one_does_not() {

@@ -489,6 +489,9 @@ pub fn render_thumbnail(
             .get(usize::from(key.view))
             .ok_or_else(|| format!("no view {}", key.view))?,
     };
+    // A thumbnail is some hundreds of microseconds of rendering: a drag lane's thread gives
+    // its core up between two.
+    kamae_core::yielding::yield_point();
     let pixmap = render_figure(&figure, &view, key.side_px, key.side_px, style)
         .map_err(|e| e.to_string())?;
     Ok(ColorImage::from_rgba_premultiplied(
