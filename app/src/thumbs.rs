@@ -310,7 +310,7 @@ impl Thumbnails {
             _ => Lane::Settled,
         };
         if wanted_keys != self.last_sent || lane != self.last_lane {
-            let [settled, drag] = &self.shared.lanes;
+            let queues = &self.shared.lanes;
             let wanted = |queue: &mut Queue| {
                 let current = queue.current;
                 queue.wanted.clear();
@@ -321,29 +321,25 @@ impl Thumbnails {
                         .cloned(),
                 );
             };
-            // The drag lane's lock is only tried: its thread may be preempted holding it.
-            let delivered = match lane {
-                Lane::Settled => {
-                    if let Some(mut queue) = Lane::Settled.lock_from_ui(&settled.queue) {
-                        wanted(&mut queue);
-                    }
-                    if let Some(mut queue) = Lane::Drag.lock_from_ui(&drag.queue) {
-                        queue.wanted.clear();
-                    }
-                    true
-                }
-                Lane::Drag => {
-                    if let Some(mut queue) = Lane::Settled.lock_from_ui(&settled.queue) {
-                        queue.wanted.clear();
-                    }
-                    Lane::Drag
-                        .lock_from_ui(&drag.queue)
-                        .map(|mut q| wanted(&mut q))
-                        .is_some()
-                }
+            let other = match lane {
+                Lane::Settled => Lane::Drag,
+                Lane::Drag => Lane::Settled,
             };
-            settled.wake.notify_all();
-            drag.wake.notify_all();
+            // The list goes to `lane` and the other lane's is emptied. The drag lane's lock is
+            // only tried: its thread may be preempted holding it. A settled list counts as sent
+            // whatever its lock says (only a poisoned lock fails, which sending again would not
+            // mend).
+            let filled = lane
+                .lock_from_ui(&queues[lane.index()].queue)
+                .map(|mut queue| wanted(&mut queue))
+                .is_some();
+            if let Some(mut queue) = other.lock_from_ui(&queues[other.index()].queue) {
+                queue.wanted.clear();
+            }
+            let delivered = filled || lane == Lane::Settled;
+            for queue in queues {
+                queue.wake.notify_all();
+            }
             if delivered {
                 self.last_sent = wanted_keys;
                 self.last_lane = lane;
